@@ -1,0 +1,84 @@
+"""The LLM layer: one small API over any OpenAI-compatible endpoint, cached and counted.
+
+Calling it (any package; `role` is what token accounting groups by):
+
+    from app.llm import LLM, open_llm, LLMError
+
+    with open_llm() as llm:          # worker, CLI, benchmark: builds from EXEMPLAR_LLM_* settings;
+                                     # starts the embedded Gemma 3 270M if no endpoint is set
+        done = llm.complete("Question: 2 + 3?\\n# Python code, return ans\\n",
+                            role="code_generation", stop=["\\n\\n"], max_tokens=64)
+        done.text, done.usage.prompt_tokens, done.cached
+
+        # a role's prompt template from app/llm/prompts/<name>.toml, with its stops and limits
+        done = llm.run("code_pot", examples=[{"question": "...", "answer": "ans = ..."}],
+                       query={"question": "..."})
+        llm.usage().as_dict()        # tokens, latency, cache hits/misses by role
+
+In a route, take the app's shared instance (started in the lifespan):
+
+    from app.llm import LLM, get_llm
+
+    @router.post("/v1/solve")
+    async def solve(body: SolveIn, llm: LLM = Depends(get_llm)):
+        done = await llm.arun("code_pot", examples, {"question": body.question})
+
+Failures are typed (`app.llm.errors`): `LLMUnavailable` (down, 5xx, 429 after retries),
+`LLMTimeout` (slow: no answer within EXEMPLAR_LLM_TIMEOUT_S, retries included),
+`LLMBadResponse` (garbage), `LLMRequestRejected` (4xx); each has `http_status` for the API.
+
+Calls at temperature 0 are cached in the database (`llm_cache`, keyed by a hash of model,
+prompt and parameters); every call is logged in `llm_calls` (role, tokens, latency, cached,
+tag). Pass `tag=` (a job or benchmark run id) to sum one run's cost: `llm.usage(tag=...)`.
+See docs/llm.md for the settings and for pointing at a real endpoint.
+"""
+
+from starlette.requests import Request
+
+from app.llm.client import OpenAICompatClient
+from app.llm.embedded import EmbeddedServer
+from app.llm.errors import (
+    LLMBadResponse,
+    LLMError,
+    LLMRateLimited,
+    LLMRequestRejected,
+    LLMTimeout,
+    LLMUnavailable,
+)
+from app.llm.factory import build_llm, open_llm
+from app.llm.prompts import Prompt, PromptTemplate, render
+from app.llm.service import LLM, Completion, Usage
+from app.llm.store import CallRecord, LLMStore, MemoryLLMStore, UsageSummary
+
+
+def get_llm(request: Request) -> LLM:
+    """FastAPI dependency: the app's shared `LLM` (set on `app.state.llm` by the lifespan)."""
+    llm = getattr(request.app.state, "llm", None)
+    if llm is None:
+        raise LLMUnavailable("the LLM is not started in this app (app.state.llm is unset)")
+    return llm
+
+
+__all__ = [
+    "LLM",
+    "CallRecord",
+    "Completion",
+    "EmbeddedServer",
+    "LLMBadResponse",
+    "LLMError",
+    "LLMRateLimited",
+    "LLMRequestRejected",
+    "LLMStore",
+    "LLMTimeout",
+    "LLMUnavailable",
+    "MemoryLLMStore",
+    "OpenAICompatClient",
+    "Prompt",
+    "PromptTemplate",
+    "Usage",
+    "UsageSummary",
+    "build_llm",
+    "get_llm",
+    "open_llm",
+    "render",
+]

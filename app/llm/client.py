@@ -1,0 +1,226 @@
+"""HTTP client for any OpenAI-compatible server (vLLM, llama.cpp, Ollama, OpenAI, Gemini).
+
+Only the wire protocol lives here: POST a JSON body, get a JSON object back, within a time
+budget. One call never takes longer than `timeout_s` in total, retries and back-off included:
+each attempt gets the budget that is left, the body is read in chunks against the same
+deadline (a server that trickles bytes is cut off too), and waiting for a concurrency slot
+counts against it. Connection errors, 429 and 5xx are retried with exponential back-off and
+jitter; a timeout is not (the budget is spent). Every failure is an `app.llm.errors` type.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import threading
+import time
+from typing import Any
+
+import httpx
+
+from app.llm.errors import (
+    LLMBadResponse,
+    LLMError,
+    LLMRateLimited,
+    LLMRequestRejected,
+    LLMTimeout,
+    LLMUnavailable,
+)
+
+_RETRY_AFTER_CAP_S = 10.0
+
+
+class OpenAICompatClient:
+    """POSTs to `{base_url}/completions` and `{base_url}/chat/completions`.
+
+    `base_url` includes the API version path, as OpenAI's SDKs spell it:
+    `http://127.0.0.1:8080/v1`, `https://api.openai.com/v1`, `http://localhost:11434/v1`,
+    `https://generativelanguage.googleapis.com/v1beta/openai`.
+
+    >>> client = OpenAICompatClient("http://127.0.0.1:8080/v1", timeout_s=30)
+    >>> body = client.completions({"model": "m", "prompt": "1 + 1 =", "max_tokens": 3})
+    >>> body["choices"][0]["text"]                                   # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        base_url: str,
+        *,
+        api_key: str | None = None,
+        timeout_s: float = 120.0,
+        max_concurrency: int = 4,
+        retries: int = 2,
+        backoff_s: float = 0.5,
+        transport: httpx.BaseTransport | None = None,
+    ):
+        if timeout_s <= 0:
+            raise ValueError("timeout_s must be > 0")
+        if max_concurrency < 1:
+            raise ValueError("max_concurrency must be >= 1")
+        self.base_url = base_url.rstrip("/")
+        self.timeout_s = float(timeout_s)
+        self.retries = max(0, int(retries))
+        self.backoff_s = max(0.0, float(backoff_s))
+        self._slots = threading.BoundedSemaphore(max_concurrency)
+        headers = {"Accept": "application/json"}
+        if api_key:
+            headers["Authorization"] = f"Bearer {api_key}"
+        self._http = httpx.Client(
+            headers=headers,
+            transport=transport,
+            limits=httpx.Limits(max_connections=max_concurrency, max_keepalive_connections=max_concurrency),
+            follow_redirects=False,
+        )
+
+    def completions(self, body: dict[str, Any], *, timeout_s: float | None = None) -> dict[str, Any]:
+        data = self.post("/completions", body, timeout_s=timeout_s)
+        _require_choices(data, "text", self.base_url)
+        return data
+
+    def chat_completions(self, body: dict[str, Any], *, timeout_s: float | None = None) -> dict[str, Any]:
+        data = self.post("/chat/completions", body, timeout_s=timeout_s)
+        _require_choices(data, "message", self.base_url)
+        return data
+
+    def models(self, *, timeout_s: float | None = None) -> list[str]:
+        data = self.request("GET", "/models", None, timeout_s=timeout_s)
+        items = data.get("data")
+        if not isinstance(items, list):
+            raise LLMBadResponse(f"{self.base_url}/models: no 'data' list in the answer", endpoint=self.base_url)
+        return [str(item.get("id")) for item in items if isinstance(item, dict)]
+
+    def post(self, path: str, body: dict[str, Any], *, timeout_s: float | None = None) -> dict[str, Any]:
+        return self.request("POST", path, body, timeout_s=timeout_s)
+
+    def request(
+        self, method: str, path: str, body: dict[str, Any] | None, *, timeout_s: float | None = None
+    ) -> dict[str, Any]:
+        """One logical call: retries inside, a typed `LLMError` out, never past the budget."""
+        budget = self.timeout_s if timeout_s is None else float(timeout_s)
+        deadline = time.monotonic() + budget
+        url = self.base_url + path
+        if not self._slots.acquire(timeout=budget):
+            raise LLMTimeout(f"{url}: no free connection slot within {budget:.1f}s", endpoint=url)
+        try:
+            return self._with_retries(method, url, body, deadline, budget)
+        finally:
+            self._slots.release()
+
+    def close(self) -> None:
+        self._http.close()
+
+    def __enter__(self) -> OpenAICompatClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _with_retries(
+        self, method: str, url: str, body: dict[str, Any] | None, deadline: float, budget: float
+    ) -> dict[str, Any]:
+        last: LLMError | None = None
+        for attempt in range(1, self.retries + 2):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            retry_after = None
+            try:
+                return self._attempt(method, url, body, deadline, remaining)
+            except _Retryable as retryable:
+                last = retryable.error
+                last.attempts = attempt
+                retry_after = retryable.retry_after
+            if attempt > self.retries:
+                break
+            pause = self.backoff_s * (2 ** (attempt - 1)) * random.uniform(0.75, 1.25)
+            if retry_after is not None:
+                pause = max(pause, min(retry_after, _RETRY_AFTER_CAP_S))
+            if time.monotonic() + pause >= deadline:
+                break
+            time.sleep(pause)
+        if last is None:
+            raise LLMTimeout(f"{url}: no answer within {budget:.1f}s", endpoint=url)
+        raise last
+
+    def _attempt(
+        self, method: str, url: str, body: dict[str, Any] | None, deadline: float, remaining: float
+    ) -> dict[str, Any]:
+        try:
+            with self._http.stream(method, url, json=body, timeout=httpx.Timeout(remaining)) as response:
+                raw = bytearray()
+                for chunk in response.iter_bytes():
+                    raw.extend(chunk)
+                    if time.monotonic() > deadline:
+                        raise LLMTimeout(f"{url}: answer still arriving when the budget ran out", endpoint=url)
+                status = response.status_code
+                headers = response.headers
+        except httpx.ConnectTimeout as exc:
+            raise LLMUnavailable(f"{url}: could not connect in time ({exc})", endpoint=url) from exc
+        except httpx.TimeoutException as exc:
+            raise LLMTimeout(f"{url}: no answer within the time budget ({type(exc).__name__})", endpoint=url) from exc
+        except httpx.ConnectError as exc:
+            raise _Retryable(LLMUnavailable(f"{url}: cannot connect ({exc})", endpoint=url)) from exc
+        except httpx.RemoteProtocolError as exc:
+            # A dropped keep-alive connection is transient; bytes that are not HTTP are garbage.
+            kind = LLMUnavailable if "disconnect" in str(exc).lower() else LLMBadResponse
+            raise _Retryable(kind(f"{url}: broken HTTP answer ({exc})", endpoint=url)) from exc
+        except (httpx.ReadError, httpx.WriteError, httpx.CloseError) as exc:
+            raise _Retryable(LLMUnavailable(f"{url}: connection failed ({exc})", endpoint=url)) from exc
+        except httpx.HTTPError as exc:
+            raise LLMUnavailable(f"{url}: {type(exc).__name__}: {exc}", endpoint=url) from exc
+
+        text = raw.decode("utf-8", errors="replace")
+        if status == 429:
+            raise _Retryable(
+                LLMRateLimited(f"{url}: rate limited (429): {_snippet(text)}", endpoint=url),
+                retry_after=_retry_after_s(headers.get("retry-after")),
+            )
+        if status >= 500:
+            raise _Retryable(LLMUnavailable(f"{url}: server error {status}: {_snippet(text)}", endpoint=url))
+        if status >= 400:
+            raise LLMRequestRejected(
+                f"{url}: request rejected ({status}): {_snippet(text)}", status_code=status, endpoint=url
+            )
+        if status >= 300:
+            raise LLMBadResponse(f"{url}: unexpected redirect {status}", endpoint=url)
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise LLMBadResponse(f"{url}: answer is not JSON: {_snippet(text)}", endpoint=url) from exc
+        if not isinstance(data, dict):
+            raise LLMBadResponse(f"{url}: answer is JSON but not an object: {_snippet(text)}", endpoint=url)
+        return data
+
+
+class _Retryable(Exception):
+    def __init__(self, error: LLMError, retry_after: float | None = None):
+        super().__init__(str(error))
+        self.error = error
+        self.retry_after = retry_after
+
+
+def _require_choices(data: dict[str, Any], field: str, endpoint: str) -> None:
+    choices = data.get("choices")
+    if not isinstance(choices, list) or not choices or not isinstance(choices[0], dict):
+        raise LLMBadResponse(f"{endpoint}: answer has no 'choices': {_snippet(json.dumps(data))}", endpoint=endpoint)
+    if field not in choices[0]:
+        raise LLMBadResponse(f"{endpoint}: first choice has no '{field}'", endpoint=endpoint)
+    if field == "message" and not isinstance(choices[0]["message"], dict):
+        raise LLMBadResponse(f"{endpoint}: first choice's 'message' is not an object", endpoint=endpoint)
+    usage = data.get("usage")
+    if usage is not None and not isinstance(usage, dict):
+        raise LLMBadResponse(f"{endpoint}: 'usage' is not an object", endpoint=endpoint)
+
+
+def _retry_after_s(value: str | None) -> float | None:
+    if not value:
+        return None
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        return None
+
+
+def _snippet(text: str, limit: int = 200) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit] + "…"
