@@ -15,6 +15,9 @@ Calling it (any package; `role` is what token accounting groups by):
                        query={"question": "..."})
         llm.usage().as_dict()        # tokens, latency, cache hits/misses by role
 
+A long-lived process that may not need it (the worker) holds an `LLMProvider`, which starts
+the LLM on first `provider.get()` and stops it on `provider.close()`.
+
 In a route, take the app's shared instance (started in the lifespan):
 
     from app.llm import LLM, get_llm
@@ -45,18 +48,19 @@ from app.llm.errors import (
     LLMTimeout,
     LLMUnavailable,
 )
-from app.llm.factory import build_llm, open_llm
+from app.llm.factory import LLMProvider, build_llm, open_llm
 from app.llm.prompts import Prompt, PromptTemplate, render
 from app.llm.service import LLM, Completion, Usage
 from app.llm.store import CallRecord, LLMStore, MemoryLLMStore, UsageSummary
 
 
 def get_llm(request: Request) -> LLM:
-    """FastAPI dependency: the app's shared `LLM` (set on `app.state.llm` by the lifespan)."""
-    llm = getattr(request.app.state, "llm", None)
-    if llm is None:
-        raise LLMUnavailable("the LLM is not started in this app (app.state.llm is unset)")
-    return llm
+    """FastAPI dependency: the app's shared `LLM` (`app.state.llm_provider`, made by the
+    lifespan; the embedded model starts there, or on first use with EXEMPLAR_LLM_START=lazy)."""
+    provider = getattr(request.app.state, "llm_provider", None)
+    if provider is None:
+        raise LLMUnavailable("this app has no LLM (app.state.llm_provider is unset)")
+    return provider.get()
 
 
 __all__ = [
@@ -66,6 +70,7 @@ __all__ = [
     "EmbeddedServer",
     "LLMBadResponse",
     "LLMError",
+    "LLMProvider",
     "LLMRateLimited",
     "LLMRequestRejected",
     "LLMStore",

@@ -179,7 +179,7 @@ class OpenAICompatClient:
             raise _Retryable(LLMUnavailable(f"{url}: server error {status}: {_snippet(text)}", endpoint=url))
         if status >= 400:
             raise LLMRequestRejected(
-                f"{url}: request rejected ({status}): {_snippet(text)}", status_code=status, endpoint=url
+                f"{url}: request rejected ({status}): {_snippet(text)}", upstream_status=status, endpoint=url
             )
         if status >= 300:
             raise LLMBadResponse(f"{url}: unexpected redirect {status}", endpoint=url)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import json
 import logging
-from contextlib import contextmanager
+import threading
 from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from app.llm.client import OpenAICompatClient
@@ -44,8 +45,6 @@ def setting(settings: Any, name: str) -> Any:
 def build_llm(settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None):
     """The `LLM` the settings describe. With no `llm_base_url`, starts the embedded model
     (blocking until it answers) and stops it again on `llm.close()`."""
-    from app.llm.service import LLM
-
     if settings is None:
         from app.config import get_settings
 
@@ -75,6 +74,17 @@ def build_llm(settings: Any = None, *, store: LLMStore | None = None, session_fa
         model = server.model
         dialect = "llama_cpp"
         concurrency = 1  # one llama.cpp context: extra requests would only queue inside the server
+    try:
+        return _assemble(settings, store, base_url, model, dialect, concurrency, on_close)
+    except BaseException:
+        for close in on_close:
+            close()
+        raise
+
+
+def _assemble(settings, store, base_url, model, dialect, concurrency, on_close):
+    from app.llm.service import LLM
+
     client = OpenAICompatClient(
         base_url,
         api_key=str(setting(settings, "llm_api_key") or "") or None,
@@ -113,3 +123,49 @@ def open_llm(settings: Any = None, *, store: LLMStore | None = None, session_fac
         yield llm
     finally:
         llm.close()
+
+
+class LLMProvider:
+    """Builds the configured `LLM` once, on first `get()` (or at once with `start()`), and
+    closes it with `close()`. The app keeps one on `app.state.llm_provider`; a worker keeps one
+    so that it starts the embedded model only if a job needs the LLM.
+
+    >>> provider = LLMProvider(get_settings(), session_factory=sessions)      # doctest: +SKIP
+    >>> provider.get().complete("1 + 1 =", role="probe", max_tokens=2).text   # doctest: +SKIP
+    """
+
+    def __init__(self, settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None):
+        self._settings = settings
+        self._store = store
+        self._session_factory = session_factory
+        self._llm = None
+        self._lock = threading.Lock()
+
+    @property
+    def started(self) -> bool:
+        return self._llm is not None
+
+    def get(self):
+        if self._llm is None:
+            with self._lock:
+                if self._llm is None:
+                    self._llm = build_llm(self._settings, store=self._store, session_factory=self._session_factory)
+        return self._llm
+
+    start = get
+
+    def readiness(self) -> dict[str, Any]:
+        """For /readyz: not started yet counts as ready (it starts on first use)."""
+        if self._llm is None:
+            return {"ok": True, "started": False}
+        try:
+            models = self._llm.client.models(timeout_s=3.0)
+        except Exception as exc:  # noqa: BLE001 - report, do not raise
+            return {"ok": False, "started": True, "error": str(exc)[:200]}
+        return {"ok": True, "started": True, "model": self._llm.model, "served": models[:5]}
+
+    def close(self) -> None:
+        with self._lock:
+            llm, self._llm = self._llm, None
+        if llm is not None:
+            llm.close()

@@ -266,7 +266,8 @@ class LLM:
         self._account(CallRecord(role, self.model, kind, usage.prompt_tokens, usage.completion_tokens,
                                  latency * 1000, False, key, tag=tag))  # fmt: skip
         if key is not None:
-            self._cache_put(key, CachedCompletion(text, finish, usage.prompt_tokens, usage.completion_tokens))
+            entry = CachedCompletion(text, finish, usage.prompt_tokens, usage.completion_tokens)
+            self._cache_put(key, entry, role=role, prompt=prompt, params=params)
         return Completion(text, usage, False, self.model, role, finish, latency)
 
     def _cache_get(self, key: str) -> CachedCompletion | None:
@@ -276,9 +277,9 @@ class LLM:
             log.exception("LLM cache read failed")
             return None
 
-    def _cache_put(self, key: str, entry: CachedCompletion) -> None:
+    def _cache_put(self, key: str, entry: CachedCompletion, **details: Any) -> None:
         try:
-            self.store.cache_put(key, self.model, entry)
+            self.store.cache_put(key, self.model, entry, **details)
         except Exception:  # noqa: BLE001
             log.exception("LLM cache write failed")
 

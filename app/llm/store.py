@@ -100,7 +100,16 @@ class UsageSummary:
 class LLMStore(Protocol):
     def cache_get(self, key: str) -> CachedCompletion | None: ...
 
-    def cache_put(self, key: str, model: str, entry: CachedCompletion) -> None: ...
+    def cache_put(
+        self,
+        key: str,
+        model: str,
+        entry: CachedCompletion,
+        *,
+        role: str | None = None,
+        prompt: Any = "",
+        params: dict[str, Any] | None = None,
+    ) -> None: ...
 
     def record(self, call: CallRecord) -> None: ...
 
@@ -130,7 +139,7 @@ class MemoryLLMStore:
         with self._lock:
             return self._cache.get(key)
 
-    def cache_put(self, key: str, model: str, entry: CachedCompletion) -> None:
+    def cache_put(self, key: str, model: str, entry: CachedCompletion, **_details: Any) -> None:
         with self._lock:
             self._cache[key] = entry
 

@@ -74,7 +74,7 @@ def test_4xx_is_rejected_without_retry(fake_server):
     fake_server.default = "400"
     with pytest.raises(LLMRequestRejected) as err:
         make_llm(fake_server.base_url).complete("p", role="test", max_tokens=4)
-    assert err.value.status_code == 400
+    assert err.value.upstream_status == 400
     assert fake_server.connections == 1
 
 
