@@ -5,11 +5,13 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi.encoders import jsonable_encoder
+from fastapi.responses import JSONResponse
 
 from app.api.deps import SettingsDep
 from app.jobs import service
 from app.jobs.queue import JobQueue
-from app.jobs.schemas import JobOut
+from app.jobs.schemas import JobOut, TabletopExecuteIn
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
 
@@ -54,3 +56,13 @@ def get_job_image(job_id: str, name: str, queue: QueueDep) -> Response:
 @router.post("/{job_id}/cancel", response_model=JobOut)
 def cancel_job(job_id: str, queue: QueueDep) -> JobOut:
     return service.cancel_job(queue, job_id)
+
+
+def execute_tabletop(request: Request, body: TabletopExecuteIn, *, wait: bool = False,
+                     wait_s: float | None = None) -> JSONResponse:
+    """The tabletop branch of POST /v1/execute: enqueue a `tabletop` job; 202 with the job, or
+    200 with the finished job when `wait` and it finished within the wait."""
+    status_code, job = service.submit_tabletop(
+        get_job_queue(request), body, request.app.state.settings, wait=wait, wait_s=wait_s)
+    return JSONResponse(jsonable_encoder(job), status_code=status_code,
+                        headers={"Location": f"/v1/jobs/{job.id}"})

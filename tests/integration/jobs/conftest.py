@@ -1,4 +1,4 @@
-"""A fresh database per test, on SQLite and on PostgreSQL, and real worker processes."""
+"""Job fixtures: a queue on each backend (see tests/conftest.py) and real worker processes."""
 
 from __future__ import annotations
 
@@ -6,51 +6,22 @@ import os
 import signal
 import subprocess
 import sys
-import time
-import uuid
 from pathlib import Path
 
 import pytest
 
 from app.jobs.queue import JobQueue
 from app.store.db import make_engine
-from app.store.migrate import upgrade
 
 ROOT = Path(__file__).resolve().parents[3]
 HERE = Path(__file__).resolve().parent
-PG_ADMIN_URL = os.environ.get("EXEMPLAR_TEST_PG_ADMIN_URL", "postgresql://postgres@127.0.0.1:5432/test")
 WORKER_MAIN = "import sys; from app.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def _pg_admin(sql: str) -> None:
-    import psycopg
-
-    with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
-        conn.execute(sql)
-
-
-@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
-def db_url(request, tmp_path):
-    if request.param == "sqlite":
-        url = f"sqlite:///{tmp_path / 'jobs.db'}"
-        upgrade(url)
-        yield url
-        return
-    name = f"exemplar_jobs_{uuid.uuid4().hex[:12]}"
-    try:
-        _pg_admin(f'CREATE DATABASE "{name}"')
-    except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"PostgreSQL not reachable at {PG_ADMIN_URL}: {exc}")
-    base = PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://", 1)
-    url = f"{base}/{name}"
-    upgrade(url)
-    yield url
-    _pg_admin(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-
-
 @pytest.fixture
-def engine(db_url):
-    eng = make_engine(db_url)
+def engine(settings):
+    """An engine on the emptied database of tests/conftest.py's `settings` (both backends)."""
+    eng = make_engine(settings.database_url)
     yield eng
     eng.dispose()
 
@@ -95,17 +66,7 @@ class WorkerProcs:
 
 
 @pytest.fixture
-def workers(db_url, tmp_path):
-    procs = WorkerProcs(db_url, tmp_path)
+def workers(settings, tmp_path):
+    procs = WorkerProcs(settings.database_url, tmp_path)
     yield procs
     procs.stop_all()
-
-
-def wait_until(predicate, timeout_s: float = 30.0, interval_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(interval_s)
-    raise AssertionError(f"condition not met within {timeout_s} s")

@@ -26,7 +26,8 @@ def _claim_all(db_url: str, worker_id: str, start, out) -> None:
     engine.dispose()
 
 
-def test_racing_claimers_never_share_a_job(db_url, queue):
+def test_racing_claimers_never_share_a_job(settings, queue):
+    db_url = settings.database_url
     ids = {queue.enqueue("race", {"i": i}) for i in range(N_RACED_JOBS)}
     ctx = mp.get_context("spawn")
     start, out = ctx.Event(), ctx.Queue()
