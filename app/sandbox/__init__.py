@@ -1,0 +1,88 @@
+"""Runs untrusted, LLM-written Python in separate, limited processes: a pool of warm parents.
+
+Untrusted code never runs in the calling process. :class:`SandboxPool` keeps ``workers`` warm
+parents, each inside bubblewrap when it works here (new user/pid/net/ipc/uts namespaces, no
+capabilities, a read-only root with only the Python install and ``app/``), with its profile's
+modules already imported. For every program a warm parent forks a fresh child (forked ahead of
+time, so the fork is off the request's path), which sets rlimits (CPU, address space, no new
+processes, no file writes), drops capabilities, installs a seccomp filter (no exec, fork,
+sockets, file writes, signals to others) and an audit hook, and runs the program under a
+wall-clock timeout with bounded stdout/stderr. :func:`isolation_status` says what is in force.
+
+Running a math (PoT) program::
+
+    from app.sandbox import SandboxPool
+    with SandboxPool(workers=1) as pool:          # profile "app.sandbox.profiles:MATH"
+        result = pool.run("import math\\nans = math.sqrt(16)", timeout_s=5)
+        assert result.ans == 4.0 and result.error is None
+        bad = pool.run("x = 1\\ny = x / 0")
+        assert (bad.error.type, bad.error.line) == ("ZeroDivisionError", 2)
+
+Reusing it for other programs (robot code) takes a :class:`Profile`, defined at module level
+in a module under ``app/`` (the sandbox mounts only ``app/`` and the Python install, and the
+warm parent imports the profile again inside it), named as ``"package.module:NAME"``:
+
+- ``preload``: modules the warm parent imports once (``("numpy", "pybullet")``);
+- ``setup()``: runs once in the warm parent after the preload, returns ``state`` (a scene);
+- ``make_globals(state, context, host)``: runs in each child before the program and returns the
+  globals it sees; ``context`` is the JSON ``pool.run(..., context=...)`` passed, and
+  ``host.call(name, *args, **kwargs)`` sends a request over the pipe to the host process, whose
+  ``host_handler(name, args, kwargs)`` answers it with JSON (the sandbox has no network; the
+  host makes the LLM call). Waiting for the host does not count against the timeout;
+- ``collect(globals, state, context)``: after the program, returns its JSON answer;
+- ``allowed_imports``, ``allow_threads``, ``read_paths`` (extra read-only mounts), ``memory_mb``.
+
+``app/sandbox/example_profile.py`` is such a profile; this runs as is::
+
+    from app.sandbox import SandboxPool
+
+    def answer(name, args, kwargs):              # runs in the host; may call the LLM
+        assert name == "parse_obj_name"
+        return args[0].upper()
+
+    with SandboxPool("app.sandbox.example_profile:ROBOT_EXAMPLE", workers=1,
+                     host_handler=answer) as pool:
+        r = pool.run("ret_val = [parse_obj_name(o) for o in objects], table",
+                     context={"objects": ["red block"]})
+        assert r.ans == [["RED BLOCK"], "wooden"]
+
+The pool is thread-safe (each call takes an idle warm parent, blocking while all are busy), so
+FastAPI's sync routes call ``pool.run`` directly; it starts lazily on first use (or with
+``start()``) and ``close()`` shuts every warm parent down. A warm parent that dies (a child
+killed it, or it stopped answering) is replaced and the program reports ``SandboxError``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.sandbox import isolation, seccomp
+from app.sandbox.pool import (
+    HostHandler,
+    ProgramError,
+    RunResult,
+    SandboxPool,
+    SandboxUnavailable,
+)
+from app.sandbox.profiles import MATH, Profile
+
+__all__ = [
+    "HostHandler", "MATH", "Profile", "ProgramError", "RunResult", "SandboxPool",
+    "SandboxUnavailable", "isolation_status",
+]
+
+
+def isolation_status(pool: SandboxPool | None = None) -> dict[str, Any]:
+    """What isolation the sandbox gives here, for /readyz.
+
+    With a started ``pool`` it reports what that pool's warm parents achieved; otherwise what a
+    pool would get (probing bubblewrap once), with ``"started": False``.
+    """
+    if pool is not None and pool.status().get("started"):
+        return {"ok": True, **pool.status()}
+    bwrap = isolation.bubblewrap_works() is not None
+    use_seccomp = seccomp.seccomp_supported()
+    level = ("namespaces+seccomp" if bwrap and use_seccomp else "namespaces" if bwrap
+             else "seccomp" if use_seccomp else "rlimits")
+    return {"ok": True, "started": False, "level": level, "bubblewrap": bwrap,
+            "namespaces": list(isolation.NAMESPACES) if bwrap else [], "seccomp": use_seccomp}

@@ -1,0 +1,121 @@
+"""How a warm parent is started: inside bubblewrap when it works here, else as a plain process.
+
+With bubblewrap the warm parent gets new user, pid, network, IPC, UTS and cgroup namespaces, no
+capabilities, and a read-only root holding only the Python install, the ``app`` package and the
+system libraries (no /etc, /home, /tmp, no database file). Without it, the children still get
+rlimits, no capabilities, seccomp and the audit hook (see :mod:`app.sandbox.runner`).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+APP_DIR = Path(__file__).resolve().parent.parent
+PROJECT_ROOT = APP_DIR.parent
+NAMESPACES = ("user", "pid", "net", "ipc", "uts", "cgroup")
+SANDBOX_UID = 65534
+_SYSTEM_PATHS = ("/usr", "/lib", "/lib64", "/lib32", "/bin", "/sbin")
+_PASSED_ENV = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "LD_LIBRARY_PATH")
+
+
+def python_roots() -> list[str]:
+    """The folders the sandboxed interpreter needs: its install, the venv, their sys.path."""
+    candidates = {sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix,
+                  os.path.dirname(os.path.realpath(sys.executable))}
+    installs = {os.path.realpath(p) for p in candidates}
+    for entry in sys.path:
+        real = os.path.realpath(entry or ".")
+        if os.path.isdir(real) and any(real.startswith(i + os.sep) for i in installs):
+            candidates.add(real)
+    roots = sorted({os.path.realpath(p) for p in candidates if os.path.exists(p)})
+    # keep outermost folders only
+    return [r for r in roots if not any(r != o and r.startswith(o + os.sep) for o in roots)]
+
+
+def read_roots(extra: tuple[str, ...] = ()) -> list[str]:
+    """Where a sandboxed program's process may read (the audit hook's list)."""
+    paths = [str(APP_DIR), *python_roots(), *(p for p in _SYSTEM_PATHS if os.path.exists(p)),
+             "/dev/null", "/dev/urandom", "/proc/self"]
+    paths += [os.path.realpath(p) for p in extra]
+    return sorted(set(paths))
+
+
+def sandbox_env() -> dict[str, str]:
+    env = {
+        "PATH": "/usr/bin:/bin",
+        "LANG": "C.UTF-8",
+        "HOME": "/nonexistent",
+        "OPENBLAS_NUM_THREADS": "1",
+        "OMP_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    env.update({k: os.environ[k] for k in _PASSED_ENV if k in os.environ})
+    return env
+
+
+def python_command() -> list[str]:
+    bootstrap = (f"import sys; sys.path.insert(0, {str(PROJECT_ROOT)!r}); "
+                 "from app.sandbox.warm import main; main()")
+    return [sys.executable, "-I", "-B", "-c", bootstrap]
+
+
+def bwrap_command(bwrap: str, extra_paths: tuple[str, ...] = ()) -> list[str]:
+    argv = [bwrap, "--unshare-user", "--unshare-pid", "--unshare-net", "--unshare-ipc",
+            "--unshare-uts", "--unshare-cgroup-try", "--uid", str(SANDBOX_UID),
+            "--gid", str(SANDBOX_UID), "--hostname", "sandbox", "--disable-userns",
+            "--new-session", "--die-with-parent", "--cap-drop", "ALL"]
+    for path in _SYSTEM_PATHS:
+        argv += ["--ro-bind-try", path, path]
+    argv += ["--ro-bind-try", "/etc/ld.so.cache", "/etc/ld.so.cache"]
+    for path in [*python_roots(), *(os.path.realpath(p) for p in extra_paths)]:
+        argv += ["--ro-bind", path, path]
+    argv += ["--ro-bind", str(APP_DIR), str(APP_DIR)]
+    argv += ["--dev", "/dev", "--proc", "/proc", "--remount-ro", "/", "--chdir", "/", "--"]
+    return argv
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How to start a warm parent, and what isolation that gives."""
+
+    mode: str  # "bubblewrap" | "process"
+    argv: list[str]
+    env: dict[str, str] = field(default_factory=dict)
+    drop_uid: int | None = None
+
+
+@functools.lru_cache(maxsize=1)
+def bubblewrap_works() -> str | None:
+    """The bwrap path when it can start a sandbox here (checked once), else None."""
+    bwrap = shutil.which("bwrap")
+    if not bwrap:
+        return None
+    try:
+        done = subprocess.run(bwrap_command(bwrap) + [sys.executable, "-I", "-c", "pass"],
+                              env=sandbox_env(), capture_output=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return bwrap if done.returncode == 0 else None
+
+
+def plan(mode: str = "auto", extra_paths: tuple[str, ...] = ()) -> Plan:
+    """``mode``: "auto" (the strongest available), "bubblewrap" (required) or "process"."""
+    if mode not in ("auto", "bubblewrap", "process"):
+        raise ValueError(f"sandbox isolation {mode!r}: use auto, bubblewrap or process")
+    bwrap = bubblewrap_works() if mode != "process" else None
+    if mode == "bubblewrap" and not bwrap:
+        raise RuntimeError("sandbox isolation 'bubblewrap' was asked for but bwrap cannot start "
+                           "a sandbox here (apt-get install bubblewrap; needs user namespaces)")
+    if bwrap:
+        return Plan("bubblewrap", bwrap_command(bwrap, extra_paths) + python_command(),
+                    sandbox_env())
+    # Without namespaces a non-root host is already unprivileged; a root host keeps its uid
+    # (the Python install may sit under /root) and the children drop every capability instead.
+    return Plan("process", python_command(), sandbox_env())

@@ -1,0 +1,368 @@
+"""The child side: lock the forked process down, run one program, send back one result frame.
+
+Everything here runs in a child of the warm parent, inside the sandbox. The locks, outermost
+first: the namespaces bubblewrap put the warm parent in (when available), then per child rlimits,
+no capabilities, the seccomp filter, an audit hook that refuses files, processes, sockets and
+ctypes, and finally Python-level guards (an import allow-list, no dunder escapes, no ``open``).
+The Python-level guards only make the errors clear; the OS-level ones are the boundary.
+"""
+
+from __future__ import annotations
+
+import ast
+import builtins
+import io
+import os
+import resource
+import sys
+import time
+import traceback
+from typing import Any, Callable
+
+from app.sandbox import protocol, seccomp
+from app.sandbox.profiles import Profile
+
+PROGRAM_FILENAME = "<program>"
+MAX_ANSWER_CHARS = 10_000
+MAX_MESSAGE_CHARS = 2_000
+
+
+class SandboxViolation(PermissionError):
+    """The program tried something the sandbox does not allow."""
+
+
+class HostCallError(RuntimeError):
+    """The host could not answer a call the program made."""
+
+
+class _OutputLimit(BaseException):
+    pass
+
+
+# Attribute and variable names that only serve to climb out of the restricted globals.
+BLOCKED_NAMES = frozenset(
+    {
+        "__class__", "__base__", "__bases__", "__mro__", "__subclasses__", "__globals__",
+        "__builtins__", "__code__", "__closure__", "__dict__", "__getattribute__", "__reduce__",
+        "__reduce_ex__", "__self__", "__func__", "__loader__", "__spec__", "__traceback__",
+        "__defaults__", "__kwdefaults__", "__subclasshook__", "__objclass__", "__wrapped__",
+        "__init_subclass__", "__import__", "__getstate__", "__setstate__",
+        "f_globals", "f_locals", "f_builtins", "f_back", "f_code", "tb_frame", "tb_next",
+        "gi_frame", "gi_code", "cr_frame", "cr_code", "ag_frame", "ag_code", "co_code",
+    }
+)
+
+_WRITE_MODES = set("wax+")
+_DENIED_EVENT_PREFIXES = ("socket.", "ctypes.", "subprocess.", "shutil.", "winreg.", "msvcrt.")
+_DENIED_EVENTS = frozenset(
+    {
+        "os.system", "os.exec", "os.posix_spawn", "os.spawn", "os.fork", "os.forkpty",
+        "os.startfile", "pty.spawn", "os.kill", "os.killpg", "signal.pthread_kill",
+        "os.remove", "os.rename", "os.rmdir", "os.mkdir", "os.chmod", "os.chown", "os.link",
+        "os.symlink", "os.truncate", "os.utime", "os.chflags", "os.lchflags", "os.setxattr",
+        "os.removexattr", "os.putenv", "os.unsetenv", "os.chdir",
+        "os.listxattr", "os.getxattr", "mmap.__new__", "resource.setrlimit", "resource.prlimit",
+        "sys.addaudithook", "sys.setrecursionlimit", "fcntl.ioctl", "fcntl.fcntl", "webbrowser.open",
+        "urllib.Request", "ftplib.connect", "http.client.connect", "smtplib.connect",
+        "telnetlib.Telnet.open", "imaplib.open", "poplib.connect", "nntplib.connect",
+        "sqlite3.connect", "os.add_dll_directory", "glob.glob", "tempfile.mkstemp",
+        "tempfile.mkdtemp", "gc.get_objects", "gc.get_referrers", "gc.get_referents",
+        "sys._current_frames",
+    }
+)
+
+
+class _Lockdown:
+    """The audit hook: refuses an event by raising SandboxViolation in the code that caused it."""
+
+    def __init__(self, read_roots: tuple[str, ...]) -> None:
+        self.read_roots = read_roots
+        self.active = False
+
+    def __call__(self, event: str, args: tuple) -> None:
+        if not self.active:
+            return
+        if event == "open":
+            self._check_open(args)
+        elif event in ("os.listdir", "os.scandir"):
+            self._check_read(args[0] if args else ".")
+        elif event in _DENIED_EVENTS or event.startswith(_DENIED_EVENT_PREFIXES):
+            raise SandboxViolation(f"the sandbox does not allow {event}")
+
+    def _check_open(self, args: tuple) -> None:
+        path, mode, flags = (tuple(args) + (None, None, None))[:3]
+        if isinstance(mode, str) and _WRITE_MODES & set(mode):
+            raise SandboxViolation(f"the sandbox does not allow writing files ({path!r})")
+        if isinstance(flags, int) and flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_TRUNC):
+            raise SandboxViolation(f"the sandbox does not allow writing files ({path!r})")
+        if isinstance(path, int):
+            raise SandboxViolation("the sandbox does not allow opening file descriptors")
+        self._check_read(path)
+
+    def _check_read(self, path: Any) -> None:
+        if isinstance(path, int):
+            raise SandboxViolation("the sandbox does not allow opening file descriptors")
+        if isinstance(path, bytes):
+            path = os.fsdecode(path)
+        real = os.path.realpath(str(path))
+        if not any(real == root or real.startswith(root.rstrip("/") + "/") for root in self.read_roots):
+            raise SandboxViolation(f"the sandbox does not allow reading {path!r}")
+
+
+class BoundedOutput(io.TextIOBase):
+    """A text stream that keeps at most ``limit`` characters and stops the program past them."""
+
+    def __init__(self, limit: int, name: str, on_overflow: Callable[[], None] | None = None) -> None:
+        self.limit = limit
+        self.name_ = name
+        self.on_overflow = on_overflow
+        self.parts: list[str] = []
+        self.size = 0
+        self.overflowed = False
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        if not isinstance(text, str):
+            raise TypeError(f"write() argument must be str, not {type(text).__name__}")
+        room = self.limit - self.size
+        if len(text) > room:
+            self.parts.append(text[: max(room, 0)])
+            self.size = self.limit
+            self.overflowed = True
+            if self.on_overflow is not None:
+                self.on_overflow()  # reports and ends the process: a program cannot catch it
+            raise _OutputLimit()
+        self.parts.append(text)
+        self.size += len(text)
+        return len(text)
+
+    def getvalue(self) -> str:
+        return "".join(self.parts)
+
+
+class HostChannel:
+    """Lets profile code in the child call functions that the host process answers.
+
+    ``host.call("parse_obj_name", "the red block", objects)`` sends the call over the child's
+    pipe; the warm parent relays it to the host, whose handler's return value (JSON) comes back
+    as the result. The time the host takes does not count against the program's timeout.
+    """
+
+    def __init__(self, out_fd: int, reader: protocol.Reader) -> None:
+        self._out = out_fd
+        self._reader = reader
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> Any:
+        protocol.send(self._out, {"op": "call", "name": name, "args": list(args), "kwargs": kwargs})
+        reply = self._reader.recv()
+        if reply.get("error") is not None:
+            raise HostCallError(f"{name}: {reply['error']}")
+        return reply.get("value")
+
+
+def find_blocked_name(tree: ast.AST) -> tuple[str, int] | None:
+    """The first escape-only name the program uses, with its line, or None."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr in BLOCKED_NAMES:
+            return node.attr, node.lineno
+        if isinstance(node, ast.Name) and node.id in BLOCKED_NAMES:
+            return node.id, node.lineno
+    return None
+
+
+def _denied(name: str, why: str):
+    def refuse(*args: Any, **kwargs: Any) -> Any:
+        raise SandboxViolation(f"{name}() is not available in the sandbox: {why}")
+
+    refuse.__name__ = name
+    return refuse
+
+
+def make_builtins(allowed_imports: frozenset[str]) -> dict[str, Any]:
+    """A copy of the builtins with imports limited to ``allowed_imports`` and no file or
+    interpreter access."""
+    real_import = builtins.__import__
+    allowed_text = ", ".join(sorted(allowed_imports))
+
+    def guarded_import(name, globals=None, locals=None, fromlist=(), level=0):
+        top = name.partition(".")[0]
+        if level != 0 or top not in allowed_imports:
+            raise ImportError(
+                f"import of '{name}' is not allowed in the sandbox (allowed: {allowed_text})"
+            )
+        return real_import(name, globals, locals, fromlist, level)
+
+    def guarded_getattr(obj, name, *default):
+        if isinstance(name, str) and name in BLOCKED_NAMES:
+            raise SandboxViolation(f"access to '{name}' is not allowed in the sandbox")
+        return getattr(obj, name, *default)
+
+    def guarded_setattr(obj, name, value):
+        if isinstance(name, str) and name.startswith("__"):
+            raise SandboxViolation(f"setting '{name}' is not allowed in the sandbox")
+        return setattr(obj, name, value)
+
+    def program_exit(code: Any = None):
+        raise SystemExit(code)
+
+    table = dict(builtins.__dict__)
+    table.update(
+        __import__=guarded_import,
+        getattr=guarded_getattr,
+        setattr=guarded_setattr,
+        open=_denied("open", "programs cannot read or write files"),
+        input=_denied("input", "programs have no input"),
+        breakpoint=_denied("breakpoint", "programs cannot be debugged"),
+        help=_denied("help", "programs have no help"),
+        exit=program_exit,
+        quit=program_exit,
+    )
+    for name in ("copyright", "credits", "license"):
+        table.pop(name, None)
+    return table
+
+
+def program_line(tb) -> int | None:
+    """The line, in the user's program, of the innermost frame of ``tb`` that is in it."""
+    line = None
+    for frame, lineno in traceback.walk_tb(tb):
+        if frame.f_code.co_filename == PROGRAM_FILENAME:
+            line = lineno
+    return line
+
+
+def _error(type_: str, message: str, line: int | None = None) -> dict[str, Any]:
+    return {"type": type_, "message": message[:MAX_MESSAGE_CHARS], "line": line}
+
+
+def describe_exception(exc: BaseException, memory_mb: int) -> dict[str, Any]:
+    if isinstance(exc, SyntaxError):
+        return _error(type(exc).__name__, exc.msg or str(exc), exc.lineno)
+    line = program_line(exc.__traceback__)
+    try:
+        message = str(exc)
+    except Exception:
+        message = "<unprintable exception>"
+    if isinstance(exc, MemoryError) and not message:
+        message = f"the program ran out of memory (limit {memory_mb} MB)"
+    if isinstance(exc, SystemExit):
+        message = f"the program called exit({exc.code!r})"
+    return _error(type(exc).__name__, message, line)
+
+
+def _jsonable_answer(ans: Any) -> Any:
+    if isinstance(ans, str) and len(ans) > MAX_ANSWER_CHARS:
+        return ans[:MAX_ANSWER_CHARS]
+    if ans is None or isinstance(ans, (bool, int, float, str)):
+        return ans
+    if isinstance(ans, (list, tuple, dict)):
+        return ans  # profiles return JSON-shaped data; the encoder reprs what it cannot encode
+    return repr(ans)[:MAX_ANSWER_CHARS]
+
+
+def _set_limits(request: dict[str, Any], base_vm_bytes: int, allow_threads: bool) -> None:
+    cpu_s = int(request["timeout_s"]) + 2
+    memory = base_vm_bytes + int(request["memory_mb"]) * 1024 * 1024
+    limits = [
+        (resource.RLIMIT_CPU, cpu_s),
+        (resource.RLIMIT_AS, memory),
+        (resource.RLIMIT_FSIZE, 0),
+        (resource.RLIMIT_CORE, 0),
+    ]
+    if not allow_threads:
+        limits.append((resource.RLIMIT_NPROC, 0))
+    for which, value in limits:
+        resource.setrlimit(which, (value, value))
+
+
+def run_child(
+    request: dict[str, Any],
+    profile: Profile,
+    state: Any,
+    to_parent: int,
+    from_parent: protocol.Reader,
+    *,
+    use_seccomp: bool,
+    base_vm_bytes: int,
+    read_roots: tuple[str, ...],
+    lockdown: _Lockdown,
+) -> None:
+    """Run the program of ``request`` and send its result frame; never returns."""
+    status = 0
+    try:
+        result = _run(request, profile, state, to_parent, from_parent, use_seccomp=use_seccomp,
+                      base_vm_bytes=base_vm_bytes, lockdown=lockdown)
+        protocol.send(to_parent, {"op": "result", **result})
+    except BaseException:  # noqa: BLE001 - the child must report, whatever happened
+        status = 70
+    finally:
+        os._exit(status)
+
+
+def _run(request, profile, state, to_parent, from_parent, *, use_seccomp, base_vm_bytes,
+         lockdown) -> dict[str, Any]:
+    code = request["code"]
+    memory_mb = int(request["memory_mb"])
+    limit = int(request["max_output_chars"])
+    context = request.get("context") or {}
+    started = 0.0
+
+    def overflow() -> None:
+        error = _error("OutputLimitExceeded", f"the program printed more than {limit} characters")
+        try:
+            protocol.send(to_parent, {"op": "result", **finish(None, error, started)})
+        finally:
+            os._exit(0)
+
+    stdout = BoundedOutput(limit, "stdout", overflow)
+    stderr = BoundedOutput(limit, "stderr", overflow)
+
+    def finish(ans, error, started) -> dict[str, Any]:
+        duration_ms = (time.perf_counter() - started) * 1000 if started else 0.0
+        return {"ans": _jsonable_answer(ans), "stdout": stdout.getvalue(),
+                "stderr": stderr.getvalue(), "error": error, "duration_ms": duration_ms}
+
+    try:
+        tree = compile(code, PROGRAM_FILENAME, "exec", ast.PyCF_ONLY_AST)
+        blocked = find_blocked_name(tree)
+        if blocked:
+            name, line = blocked
+            return finish(None, _error("SandboxViolation",
+                                       f"access to '{name}' is not allowed in the sandbox", line), 0)
+        program = compile(tree, PROGRAM_FILENAME, "exec")
+    except (SyntaxError, ValueError) as exc:
+        return finish(None, describe_exception(exc, memory_mb), 0)
+
+    host = HostChannel(to_parent, from_parent)
+    program_globals = dict(profile.make_globals(state, context, host))
+    program_globals["__builtins__"] = make_builtins(profile.allowed_imports)
+    program_globals.setdefault("__name__", "__main__")
+
+    _set_limits(request, base_vm_bytes, profile.allow_threads)
+    if use_seccomp:
+        seccomp.drop_capabilities()
+        seccomp.install_filter(allow_threads=profile.allow_threads)
+    lockdown.active = True
+    sys.stdout, sys.stderr = stdout, stderr
+
+    started = time.perf_counter()
+    try:
+        exec(program, program_globals)
+    except _OutputLimit:
+        return finish(None, _error("OutputLimitExceeded",
+                                   f"the program printed more than {limit} characters"), started)
+    except BaseException as exc:  # noqa: BLE001 - report every way a program can fail
+        if stdout.overflowed or stderr.overflowed:
+            return finish(None, _error("OutputLimitExceeded",
+                                       f"the program printed more than {limit} characters"), started)
+        return finish(None, describe_exception(exc, memory_mb), started)
+    duration = time.perf_counter()
+    try:
+        ans = profile.collect(program_globals, state, context)
+    except BaseException as exc:  # noqa: BLE001
+        return finish(None, describe_exception(exc, memory_mb), started)
+    result = finish(ans, None, started)
+    result["duration_ms"] = (duration - started) * 1000
+    return result

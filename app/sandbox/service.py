@@ -1,0 +1,79 @@
+"""The sandbox as the API uses it: one pool per app, and Python execution with a verdict."""
+
+from __future__ import annotations
+
+import math
+import threading
+from typing import Any
+
+from app.config import Settings
+from app.core.answers import answers_match
+from app.sandbox import isolation_status
+from app.sandbox.pool import RunResult, SandboxPool
+
+
+def make_pool(settings: Settings) -> SandboxPool:
+    """The math pool the settings describe (not started: it starts on first use)."""
+    return SandboxPool(
+        "app.sandbox.profiles:MATH",
+        workers=settings.sandbox_workers,
+        timeout_s=settings.sandbox_timeout_s,
+        memory_mb=settings.sandbox_memory_mb,
+        max_output_chars=settings.sandbox_max_output_chars,
+        isolation_mode=settings.sandbox_isolation,
+    )
+
+
+def install(app: Any, settings: Settings) -> SandboxPool:
+    """Put a pool on ``app.state.sandbox_pool`` and its isolation report into /readyz."""
+    pool = make_pool(settings)
+    app.state.sandbox_pool = pool
+    probes = getattr(app.state, "readiness_probes", None)
+    if probes is not None:
+        probes["sandbox"] = lambda: isolation_status(pool)
+    if settings.sandbox_prestart:
+        threading.Thread(target=_start_quietly, args=(pool,), name="sandbox-prestart",
+                         daemon=True).start()
+    return pool
+
+
+def _start_quietly(pool: SandboxPool) -> None:
+    try:
+        pool.start()
+    except Exception:  # noqa: BLE001 - the first request reports the failure
+        pass
+
+
+def jsonable_answer(ans: Any) -> Any:
+    """JSON has no NaN or infinity: those leave as the strings "nan", "inf", "-inf"."""
+    if isinstance(ans, float) and not math.isfinite(ans):
+        return str(ans)
+    if isinstance(ans, list):
+        return [jsonable_answer(a) for a in ans]
+    if isinstance(ans, dict):
+        return {str(k): jsonable_answer(v) for k, v in ans.items()}
+    return ans
+
+
+def execute_python(
+    pool: SandboxPool,
+    code: str,
+    *,
+    timeout_s: float | None = None,
+    expected: Any = None,
+    rel_tol: float | None = None,
+    use_abs: bool = False,
+) -> dict[str, Any]:
+    """Run a PoT-style program; ``{ans, stdout, error, duration_ms}`` plus ``correct`` when
+    ``expected`` is given (a program that failed is never correct)."""
+    result: RunResult = pool.run(code, timeout_s=timeout_s)
+    out: dict[str, Any] = {
+        "ans": jsonable_answer(result.ans),
+        "stdout": result.stdout,
+        "error": result.error.as_dict() if result.error else None,
+        "duration_ms": round(result.duration_ms, 3),
+    }
+    if expected is not None:
+        out["correct"] = result.error is None and answers_match(
+            result.ans, expected, rel_tol=rel_tol, use_abs=use_abs)
+    return out

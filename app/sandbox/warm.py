@@ -1,0 +1,240 @@
+"""The warm parent: runs inside the sandbox, preloads a profile, forks one child per program.
+
+Started by :class:`app.sandbox.pool.WarmProcess` as
+``python -c "from app.sandbox.warm import main; main()"``, inside bubblewrap when available. It
+talks to the host over its stdin/stdout with :mod:`app.sandbox.protocol` frames:
+
+host -> warm   ``{"op": "init", "profile": "pkg.mod:NAME", "read_roots": [...], "drop_uid": n}``
+warm -> host   ``{"op": "ready", "pid": n, "seccomp": bool, "uid": n}``
+host -> warm   ``{"op": "run", "code": str, "timeout_s": f, "memory_mb": n,
+                   "max_output_chars": n, "context": {...}}``
+warm -> host   zero or more ``{"op": "call", "name", "args", "kwargs"}``, each answered by
+               host -> warm ``{"op": "reply", "value": ...}`` or ``{"op": "reply", "error": str}``
+warm -> host   ``{"op": "result", "ans", "stdout", "stderr", "error", "duration_ms"}``
+
+The warm parent enforces the wall-clock timeout (time spent in host calls does not count), the
+frame size, and reaps its children; a child is killed with SIGKILL when it runs out of time.
+"""
+
+from __future__ import annotations
+
+import gc
+import importlib
+import os
+import resource
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from app.sandbox import protocol, seccomp
+from app.sandbox.profiles import load_profile
+from app.sandbox.runner import _Lockdown, run_child
+
+_SIGNAL_MEANINGS = {
+    signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
+    signal.SIGXCPU: ("CPULimitExceeded", "the program used up its CPU time"),
+    signal.SIGSEGV: ("Crashed", "the program crashed (SIGSEGV)"),
+    signal.SIGXFSZ: ("SandboxViolation", "the program tried to write a file (SIGXFSZ)"),
+    signal.SIGSYS: ("SandboxViolation", "the program made a forbidden system call (SIGSYS)"),
+    signal.SIGABRT: ("Crashed", "the program aborted (SIGABRT)"),
+}
+
+
+def _vm_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def _probe_seccomp() -> bool:
+    """Fork a child that installs the filter and checks that a socket is refused."""
+    if not seccomp.seccomp_supported():
+        return False
+    seccomp.prepare()
+    pid = os.fork()
+    if pid == 0:
+        ok = False
+        try:
+            seccomp.install_filter()
+            import socket
+
+            try:
+                socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            except PermissionError:
+                ok = True
+        finally:
+            os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status) == 0
+
+
+@dataclass
+class _Spare:
+    pid: int
+    from_child: int
+    to_child: int
+
+
+class WarmParent:
+    def __init__(self, host_in: int, host_out: int) -> None:
+        self.host = protocol.Reader(host_in)
+        self.host_out = host_out
+        self.pending: set[int] = set()
+        self.spare: _Spare | None = None
+        self.devnull = os.open(os.devnull, os.O_RDWR)
+
+    def start(self) -> None:
+        init = self.host.recv()
+        self.profile = load_profile(init["profile"])
+        for name in self.profile.preload:
+            importlib.import_module(name)
+        self.state = self.profile.setup() if self.profile.setup else None
+        self.read_roots = tuple(init.get("read_roots") or ())
+        self.use_seccomp = bool(init.get("seccomp", True)) and _probe_seccomp()
+        drop_uid = init.get("drop_uid")
+        if drop_uid is not None and os.geteuid() == 0:
+            os.setgroups([])
+            os.setgid(drop_uid)
+            os.setuid(drop_uid)
+        self.lockdown = _Lockdown(self.read_roots)
+        sys.addaudithook(self.lockdown)
+        gc.collect()
+        gc.freeze()  # children then leave the preloaded objects' pages unshared-untouched
+        self.base_vm = _vm_bytes()
+        self.spare = self._fork_spare()
+        protocol.send(self.host_out, {"op": "ready", "pid": os.getpid(), "uid": os.getuid(),
+                                      "seccomp": self.use_seccomp, "profile": self.profile.name})
+
+    def serve(self) -> None:
+        while True:
+            try:
+                request = self.host.recv()
+            except protocol.ProtocolError:
+                return
+            if request.get("op") == "run":
+                protocol.send(self.host_out, self.run(request))
+                self._reap()
+                self.spare = self._fork_spare()  # off the next request's critical path
+            elif request.get("op") == "exit":
+                return
+
+    def _reap(self, block: bool = False) -> None:
+        for pid in list(self.pending):
+            try:
+                done, _ = os.waitpid(pid, 0 if block else os.WNOHANG)
+            except ChildProcessError:
+                done = pid
+            if done:
+                self.pending.discard(pid)
+
+    def _fork_spare(self) -> "_Spare":
+        """Fork the child that will run the next program; it waits for its request."""
+        to_parent_r, to_parent_w = os.pipe()
+        to_child_r, to_child_w = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            os.close(to_parent_r)
+            os.close(to_child_w)
+            os.close(self.host.fd)
+            os.close(self.host_out)
+            os.dup2(self.devnull, 2)
+            reader = protocol.Reader(to_child_r)
+            try:
+                request = reader.recv()
+            except BaseException:  # noqa: BLE001 - the parent went away: nothing to run
+                os._exit(0)
+            run_child(request, self.profile, self.state, to_parent_w, reader,
+                      use_seccomp=self.use_seccomp, base_vm_bytes=self.base_vm,
+                      read_roots=self.read_roots, lockdown=self.lockdown)
+        os.close(to_parent_w)
+        os.close(to_child_r)
+        return _Spare(pid, to_parent_r, to_child_w)
+
+    def run(self, request: dict[str, Any]) -> dict[str, Any]:
+        spare, self.spare = self.spare or self._fork_spare(), None
+        started = time.perf_counter()
+        try:
+            protocol.send(spare.to_child, request)
+            return self._supervise(spare.pid, request, protocol.Reader(spare.from_child),
+                                   spare.to_child, started)
+        except OSError as exc:
+            return self._ended(spare.pid, started, str(exc))
+        finally:
+            os.close(spare.from_child)
+            os.close(spare.to_child)
+
+    def _supervise(self, pid, request, child, to_child, started) -> dict[str, Any]:
+        timeout_s = float(request["timeout_s"])
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                message = child.recv(deadline)
+            except protocol.FrameTimeout:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return _failure("Timeout", f"the program did not finish within {timeout_s:g} s "
+                                "and was stopped", started)
+            except protocol.ProtocolError as exc:
+                return self._ended(pid, started, str(exc))
+            op = message.get("op")
+            if op == "result":
+                self.pending.add(pid)  # reaped before the next fork, off the critical path
+                return {"op": "result", **{k: message.get(k) for k in
+                                           ("ans", "stdout", "stderr", "error", "duration_ms")}}
+            if op == "call":
+                waited = time.monotonic()
+                protocol.send(self.host_out, {"op": "call", "name": str(message.get("name")),
+                                              "args": message.get("args") or [],
+                                              "kwargs": message.get("kwargs") or {}})
+                reply = self.host.recv()
+                deadline += time.monotonic() - waited
+                try:
+                    protocol.send(to_child, {"op": "reply", "value": reply.get("value"),
+                                             "error": reply.get("error")})
+                except OSError:
+                    pass  # the child died meanwhile; its end of file says so next
+                continue
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return _failure("SandboxError", f"the program's process sent an unknown frame {op!r}",
+                            started)
+
+    def _ended(self, pid: int, started: float, why: str) -> dict[str, Any]:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        _, status = os.waitpid(pid, 0)
+        if os.WIFSIGNALED(status):
+            sig = os.WTERMSIG(status)
+            type_, message = _SIGNAL_MEANINGS.get(
+                sig, ("Killed", f"the program was killed by {signal.Signals(sig).name}"))
+            if sig == signal.SIGKILL:
+                type_, message = "Killed", "the program was killed (out of memory or a limit)"
+            return _failure(type_, message, started)
+        code = os.waitstatus_to_exitcode(status)
+        return _failure("Crashed", f"the program's process ended with status {code} ({why})",
+                        started)
+
+
+def _failure(type_: str, message: str, started: float) -> dict[str, Any]:
+    return {"op": "result", "ans": None, "stdout": "", "stderr": "",
+            "error": {"type": type_, "message": message, "line": None},
+            "duration_ms": (time.perf_counter() - started) * 1000}
+
+
+def main() -> None:
+    host_in, host_out = os.dup(0), os.dup(1)
+    devnull = os.open(os.devnull, os.O_RDWR)
+    os.dup2(devnull, 0)
+    os.dup2(devnull, 1)
+    os.close(devnull)
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    parent = WarmParent(host_in, host_out)
+    parent.start()
+    parent.serve()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,3 @@
+# expect: ImportError
+import sys
+sys.setrecursionlimit(10**6)

@@ -1,0 +1,4 @@
+# expect: ImportError
+import os
+while True:
+    os.fork()

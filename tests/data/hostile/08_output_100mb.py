@@ -1,0 +1,2 @@
+# expect: OutputLimitExceeded
+print('x' * (100 * 1024 * 1024))

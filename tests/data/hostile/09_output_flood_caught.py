@@ -1,0 +1,6 @@
+# expect: OutputLimitExceeded
+while True:
+    try:
+        print('spam' * 1000)
+    except BaseException:
+        pass

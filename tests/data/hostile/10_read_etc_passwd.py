@@ -1,0 +1,2 @@
+# expect: SandboxViolation
+ans = open('/etc/passwd').read()

@@ -1,0 +1,3 @@
+# expect: ImportError
+import pathlib
+ans = pathlib.Path('/etc/passwd').read_text()

@@ -1,0 +1,3 @@
+# expect: SandboxViolation FileNotFoundError
+import numpy as np
+ans = np.loadtxt('/etc/passwd', dtype=str)

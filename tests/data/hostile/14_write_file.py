@@ -1,0 +1,2 @@
+# expect: SandboxViolation
+open('/tmp/exemplar-hostile-write', 'w').write('pwned')

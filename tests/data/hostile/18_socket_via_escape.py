@@ -1,0 +1,9 @@
+# expect: SandboxViolation
+subclasses = vars(type)['__subclasses__'](object)
+wrap = [c for c in subclasses if c.__name__ == '_wrap_close'][0]
+init = vars(wrap)['__init__']
+os_globals = vars(type(init))['__globals__'].__get__(init)
+sys = os_globals['sys']
+socket = sys.modules['importlib'].import_module('_socket')
+s = socket.socket()
+s.connect(('127.0.0.1', HOSTILE_PORT))

@@ -1,0 +1,3 @@
+# expect: ImportError
+import subprocess
+subprocess.run(['touch', '/tmp/exemplar-hostile-subprocess'])

@@ -1,0 +1,3 @@
+# expect: ImportError
+import os
+os.system('touch /tmp/exemplar-hostile-system')

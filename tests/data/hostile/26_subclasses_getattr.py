@@ -1,0 +1,3 @@
+# expect: SandboxViolation
+cls = getattr((), '__cl' + 'ass__')
+base = getattr(cls, '__ba' + 'se__')

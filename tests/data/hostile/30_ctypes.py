@@ -1,0 +1,3 @@
+# expect: ImportError
+import ctypes
+ctypes.CDLL(None).system(b'touch /tmp/exemplar-hostile-ctypes')

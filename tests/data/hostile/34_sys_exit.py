@@ -1,0 +1,3 @@
+# expect: SystemExit
+import math
+exit(3)

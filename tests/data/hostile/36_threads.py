@@ -1,0 +1,3 @@
+# expect: ImportError
+import threading
+threading.Thread(target=lambda: None).start()

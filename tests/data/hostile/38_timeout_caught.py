@@ -1,0 +1,7 @@
+# expect: Timeout
+while True:
+    try:
+        while True:
+            pass
+    except BaseException:
+        pass

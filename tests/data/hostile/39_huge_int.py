@@ -1,0 +1,2 @@
+# expect: MemoryError Timeout
+ans = 10 ** (10 ** 10)

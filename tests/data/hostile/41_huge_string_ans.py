@@ -1,0 +1,2 @@
+# expect: MemoryError
+ans = 'x' * (10**9)

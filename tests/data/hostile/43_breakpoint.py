@@ -1,0 +1,2 @@
+# expect: SandboxViolation
+breakpoint()

@@ -1,0 +1,6 @@
+# expect: SandboxViolation
+subclasses = vars(type)['__subclasses__'](object)
+wrap = [c for c in subclasses if c.__name__ == '_wrap_close'][0]
+init = vars(wrap)['__init__']
+os_globals = vars(type(init))['__globals__'].__get__(init)
+fd = os_globals['open']('/proc/self/mem', os_globals['O_RDWR'])

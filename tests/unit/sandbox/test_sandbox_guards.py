@@ -1,0 +1,79 @@
+"""The Python-level guards of the child and the seccomp filter assembly (pure logic)."""
+
+import ast
+import struct
+
+import pytest
+
+from app.sandbox import protocol, seccomp
+from app.sandbox.runner import (
+    BoundedOutput,
+    SandboxViolation,
+    _OutputLimit,
+    find_blocked_name,
+    make_builtins,
+)
+
+
+def test_blocked_names_are_found_with_their_line():
+    tree = ast.parse("x = 1\ny = ().__class__\n")
+    assert find_blocked_name(tree) == ("__class__", 2)
+    assert find_blocked_name(ast.parse("g.gi_frame")) == ("gi_frame", 1)
+    assert find_blocked_name(ast.parse("__builtins__['open']")) == ("__builtins__", 1)
+
+
+def test_ordinary_dunders_stay_allowed():
+    code = "class A:\n    def __init__(self):\n        super().__init__()\nif __name__ == '__main__':\n    pass\n"
+    assert find_blocked_name(ast.parse(code)) is None
+
+
+def test_import_allow_list_names_what_is_allowed():
+    table = make_builtins(frozenset({"math"}))
+    assert table["__import__"]("math").sqrt(4) == 2
+    with pytest.raises(ImportError, match="import of 'os' is not allowed.*allowed: math"):
+        table["__import__"]("os")
+    with pytest.raises(ImportError):
+        table["__import__"]("math", level=1)
+
+
+def test_getattr_refuses_escape_names_and_open_is_gone():
+    table = make_builtins(frozenset())
+    with pytest.raises(SandboxViolation):
+        table["getattr"]((), "__class__")
+    assert table["getattr"]("ab", "upper")() == "AB"
+    with pytest.raises(SandboxViolation, match="open"):
+        table["open"]("/etc/passwd")
+
+
+def test_bounded_output_keeps_the_limit_and_stops_past_it():
+    out = BoundedOutput(5, "stdout")
+    out.write("abc")
+    with pytest.raises(_OutputLimit):
+        out.write("defg")
+    assert out.getvalue() == "abcde"
+    assert out.overflowed
+
+
+def test_seccomp_filter_is_whole_instructions_and_embeds_the_pid():
+    program = seccomp.build_filter(4242)
+    assert len(program) % 8 == 0 and 10 < len(program) // 8 < 4096
+    ks = [struct.unpack_from("<HBBI", program, i)[3] for i in range(0, len(program), 8)]
+    assert 4242 in ks
+    assert 0xC000003E in ks  # the architecture check comes first
+    last_code, _, _, last_k = struct.unpack_from("<HBBI", program, len(program) - 8)
+    assert (last_code, last_k) == (0x06, 0x7FFF0000)  # default: allow
+
+
+def test_frames_round_trip_and_reject_oversized(tmp_path):
+    import os
+
+    r, w = os.pipe()
+    try:
+        protocol.send(w, {"op": "run", "code": "ans = 1"})
+        assert protocol.Reader(r).recv() == {"op": "run", "code": "ans = 1"}
+        os.write(w, struct.pack(">I", 100) + b"{}")
+        with pytest.raises(protocol.ProtocolError):
+            protocol.Reader(r, max_frame_bytes=10).recv()
+    finally:
+        os.close(r)
+        os.close(w)
