@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from typing import Annotated, Union
+
+from fastapi import APIRouter, Query, Request
+from pydantic import Discriminator, Tag
 from starlette.concurrency import run_in_threadpool
 
+from app.api.jobs import execute_tabletop
 from app.errors import InvalidInput, Unavailable
+from app.jobs.schemas import JobOut, TabletopExecuteIn
 from app.sandbox import SandboxUnavailable
 from app.sandbox.schemas import ExecuteIn, ExecuteOut
 from app.sandbox.service import execute_python
@@ -13,12 +18,39 @@ from app.sandbox.service import execute_python
 router = APIRouter(prefix="/v1", tags=["execute"])
 
 
+def _kind(body) -> str:
+    return body.get("kind", "python") if isinstance(body, dict) else getattr(body, "kind", "python")
+
+
+# "python" (the default) runs now in the sandbox; "tabletop" becomes a job (app.jobs).
+ExecuteBody = Annotated[
+    Union[Annotated[ExecuteIn, Tag("python")], Annotated[TabletopExecuteIn, Tag("tabletop")]],
+    Discriminator(_kind, custom_error_type="invalid_kind",
+                  custom_error_message='kind must be "python" or "tabletop"'),
+]
+
+
 @router.post("/execute", response_model=ExecuteOut, response_model_exclude_unset=True,
              summary="Run a Python program in the sandbox",
-             responses={503: {"description": "the sandbox could not be started"}})
-async def execute(body: ExecuteIn, request: Request) -> ExecuteOut:
+             responses={503: {"description": "the sandbox could not be started"},
+                        202: {"model": JobOut, "description": 'kind "tabletop": the job, queued '
+                              "or running; poll GET /v1/jobs/{id}"}})
+async def execute(
+    body: ExecuteBody,
+    request: Request,
+    wait: Annotated[bool, Query(description='kind "tabletop": wait for the job to finish '
+                                "(up to wait_s) and answer 200 with it")] = False,
+    wait_s: Annotated[float | None, Query(gt=0, description="longest wait (capped by "
+                                          "EXEMPLAR_JOB_WAIT_TIMEOUT_S)")] = None,
+) -> ExecuteOut:
     """Runs `code` in a fresh sandboxed process. A program that fails, times out or is stopped
-    is still a 200, with `error` set: the request was fine, the program was not."""
+    is still a 200, with `error` set: the request was fine, the program was not.
+
+    With `"kind": "tabletop"` the robot program runs in the simulator as a job: 202 with the
+    job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 200 with the
+    finished job when it finishes within the wait."""
+    if isinstance(body, TabletopExecuteIn):
+        return await run_in_threadpool(execute_tabletop, request, body, wait=wait, wait_s=wait_s)
     settings = request.app.state.settings
     if body.timeout_s is not None and body.timeout_s > settings.sandbox_timeout_max_s:
         raise InvalidInput(f"timeout_s: at most {settings.sandbox_timeout_max_s:g} s "
