@@ -281,13 +281,13 @@ class TabletopEnv:
         """Replace the scene's objects with ``objects`` ([{"name", "position": [x, y]}, ...])
         and save that as the initial state that ``reset`` returns to."""
         c = self.client
-        p.restoreState(self._empty_state, physicsClientId=c)
         if self._grip_constraint is not None:
             self._release()
         for obj in self.objects.values():
             p.removeBody(obj.body, physicsClientId=c)
         self.objects.clear()
         self._by_body.clear()
+        p.restoreState(self._empty_state, physicsClientId=c)
         if self._initial_state is not None:
             p.removeState(self._initial_state, physicsClientId=c)
             self._initial_state = None
