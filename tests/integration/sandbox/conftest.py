@@ -1,0 +1,11 @@
+"""One real sandbox pool shared by the sandbox integration tests."""
+
+import pytest
+
+from app.sandbox import SandboxPool
+
+
+@pytest.fixture(scope="session")
+def sandbox_pool():
+    with SandboxPool(workers=2, timeout_s=5.0, memory_mb=512) as pool:
+        yield pool
