@@ -1,0 +1,1 @@
+"""HTTP layer: one router per resource; routers translate HTTP into service calls."""

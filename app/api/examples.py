@@ -1,0 +1,67 @@
+"""/v1/pools/{name}/examples: add a batch, list with filters and cursor, get, delete."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Response, status
+
+from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.examples import service
+from app.examples.schemas import (
+    AddExamplesOut,
+    DuplicateOut,
+    ExampleBatchIn,
+    ExampleOut,
+    ExamplePage,
+    Origin,
+)
+
+router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut)
+def add_examples(name: str, batch: ExampleBatchIn, session: SessionDep,
+                 embedder: EmbedderDep) -> AddExamplesOut:
+    pool = service.get_pool(session, name)
+    result = service.add_examples(session, pool, batch.examples, embedder)
+    session.commit()
+    return AddExamplesOut(
+        created=[service.example_out(e, name) for e in result.created],
+        duplicates=[DuplicateOut(index=i, existing_id=x) for i, x in result.duplicates],
+    )
+
+
+@router.get("", response_model=ExamplePage)
+def list_examples(
+    name: str,
+    session: SessionDep,
+    settings: SettingsDep,
+    origin: Origin | None = None,
+    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],  # noqa: B006
+    cursor: str | None = None,
+    limit: Annotated[int | None, Query(ge=1, le=500)] = None,
+    include_embeddings: bool = False,
+) -> ExamplePage:
+    pool = service.get_pool(session, name)
+    rows, next_cursor = service.list_examples(
+        session, pool, origin=origin, metadata=service.parse_metadata_filters(metadata),
+        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max))
+    return ExamplePage(items=[service.example_out(e, name, with_vectors=include_embeddings)
+                              for e in rows], next_cursor=next_cursor)
+
+
+@router.get("/{example_id}", response_model=ExampleOut)
+def get_example(name: str, example_id: int, session: SessionDep,
+                include_embeddings: bool = False) -> ExampleOut:
+    pool = service.get_pool(session, name)
+    return service.example_out(service.get_example(session, pool, example_id), name,
+                               with_vectors=include_embeddings)
+
+
+@router.delete("/{example_id}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_example(name: str, example_id: int, session: SessionDep) -> Response:
+    pool = service.get_pool(session, name)
+    service.delete_example(session, pool, example_id)
+    session.commit()
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,93 @@
+"""/v1/pools: create, list, get, delete; import and export."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request, Response, status
+from fastapi.responses import StreamingResponse
+
+from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.errors import InvalidInput, TooLarge
+from app.examples import service
+from app.examples.importers import FORMATS
+from app.examples.schemas import ImportOut, PoolIn, PoolList, PoolOut
+from app.store.db import session_scope
+
+router = APIRouter(prefix="/v1/pools", tags=["pools"])
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut)
+def create_pool(spec: PoolIn, session: SessionDep) -> PoolOut:
+    pool = service.create_pool(session, spec)
+    session.commit()
+    return service.pool_out(session, pool)
+
+
+@router.get("", response_model=PoolList)
+def list_pools(session: SessionDep) -> PoolList:
+    return PoolList(items=service.list_pools(session))
+
+
+@router.get("/{name}", response_model=PoolOut)
+def get_pool(name: str, session: SessionDep) -> PoolOut:
+    return service.pool_out(session, service.get_pool(session, name))
+
+
+@router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_pool(name: str, session: SessionDep) -> Response:
+    service.delete_pool(session, name)
+    session.commit()
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.post(
+    "/{name}/import",
+    response_model=ImportOut,
+    openapi_extra={"requestBody": {"required": True, "content": {
+        "text/plain": {"schema": {"type": "string"}},
+        "application/x-ndjson": {"schema": {"type": "string"}},
+    }}},
+    summary="Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool",
+)
+async def import_file(
+    name: str,
+    request: Request,
+    session: SessionDep,
+    embedder: EmbedderDep,
+    settings: SettingsDep,
+    format: Annotated[str, Query(description=f"one of {', '.join(FORMATS)}")] = "auto",
+) -> ImportOut:
+    raw = await request.body()
+    if len(raw) > settings.max_import_bytes:
+        raise TooLarge(f"import file is {len(raw):,} bytes; the limit is "
+                       f"{settings.max_import_bytes:,} (EXEMPLAR_MAX_IMPORT_BYTES)")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InvalidInput(f"import file is not UTF-8 text (byte {exc.start}); re-encode it",
+                           field="file") from None
+    pool = service.get_pool(session, name)
+    from starlette.concurrency import run_in_threadpool
+
+    result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
+                                     settings.max_batch_examples)
+    session.commit()
+    return ImportOut(**result.__dict__)
+
+
+@router.get("/{name}/export", response_class=StreamingResponse,
+            responses={200: {"content": {"application/x-ndjson": {}}}},
+            summary="Export a pool as JSONL (import reads it back)")
+def export_pool(name: str, request: Request, session: SessionDep) -> StreamingResponse:
+    pool_id = service.get_pool(session, name).id
+    factory = request.app.state.sessionmaker
+
+    def lines():
+        with session_scope(factory) as s:
+            from app.store.models import Pool
+
+            yield from service.iter_export(s, s.get(Pool, pool_id))
+
+    return StreamingResponse(lines(), media_type="application/x-ndjson",
+                             headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})

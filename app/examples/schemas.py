@@ -1,0 +1,150 @@
+"""Pydantic shapes of pools and examples, shared by the HTTP layer, importers and the CLI."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from app.config import get_settings
+
+Origin = Literal["seed", "augmented"]
+Domain = Literal["math", "tabletop"]
+PromptFormat = Literal["pot", "pot_passage", "cap"]
+POOL_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$"
+
+DEFAULT_FORMAT: dict[str, str] = {"math": "pot", "tabletop": "cap"}
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None:
+    if value is None:
+        if required:
+            raise ValueError(f"{name} is required")
+        return None
+    if required and not value.strip():
+        raise ValueError(f"{name} must not be empty or only whitespace")
+    limit = get_settings().max_text_chars
+    if len(value) > limit:
+        raise ValueError(
+            f"{name} has {len(value):,} characters; the limit is {limit:,} "
+            "(EXEMPLAR_MAX_TEXT_CHARS)"
+        )
+    return value
+
+
+class ExampleIn(Strict):
+    question: str = Field(description="The question (for CaP: context line + instruction).")
+    answer: str = Field(description="The answer: code (PoT sets `ans`; CaP calls robot API).")
+    passage: str | None = Field(default=None, description="Optional passage/context (SVAMP).")
+    metadata: dict[str, Any] = Field(default_factory=dict)
+    origin: Origin = "seed"
+    parent_id: int | None = None
+    stage: int | None = Field(default=None, ge=1, le=3)
+    iteration: int | None = Field(default=None, ge=0)
+    expected_output: Any = None
+
+    @field_validator("question")
+    @classmethod
+    def _question(cls, v: str) -> str:
+        return _bounded_text(v, "question", required=True)
+
+    @field_validator("answer")
+    @classmethod
+    def _answer(cls, v: str) -> str:
+        return _bounded_text(v, "answer", required=True)
+
+    @field_validator("passage")
+    @classmethod
+    def _passage(cls, v: str | None) -> str | None:
+        return _bounded_text(v, "passage", required=False)
+
+
+class ExampleBatchIn(Strict):
+    examples: list[ExampleIn] = Field(min_length=1)
+
+    @field_validator("examples")
+    @classmethod
+    def _batch_size(cls, v: list[ExampleIn]) -> list[ExampleIn]:
+        limit = get_settings().max_batch_examples
+        if len(v) > limit:
+            raise ValueError(f"a batch holds at most {limit} examples; got {len(v)}: split it")
+        return v
+
+
+class EmbeddingInfo(BaseModel):
+    model: str
+    dim: int
+    question: list[float] | None = None
+    answer: list[float] | None = None
+
+
+class ExampleOut(BaseModel):
+    id: int
+    pool: str
+    question: str
+    answer: str
+    passage: str | None
+    metadata: dict[str, Any]
+    origin: Origin
+    parent_id: int | None
+    stage: int | None
+    iteration: int | None
+    complexity: int
+    concepts: str | None
+    expected_output: Any
+    embedding: EmbeddingInfo
+    created_at: datetime
+
+
+class DuplicateOut(BaseModel):
+    index: int = Field(description="Position of the duplicate in the submitted batch.")
+    existing_id: int | None = Field(description="The example it duplicates (None: an earlier "
+                                    "item of the same batch).")
+
+
+class AddExamplesOut(BaseModel):
+    created: list[ExampleOut]
+    duplicates: list[DuplicateOut]
+
+
+class PoolIn(Strict):
+    name: str = Field(pattern=POOL_NAME_PATTERN, description="Letters, digits, _ . - (max 100).")
+    domain: Domain
+    prompt_format: PromptFormat | None = Field(
+        default=None, description="Default: pot for math, cap for tabletop.")
+    description: str | None = Field(default=None, max_length=10_000)
+    prompt_header: str | None = Field(default=None, max_length=100_000)
+    selection_params: dict[str, Any] = Field(default_factory=dict)
+
+
+class PoolOut(BaseModel):
+    name: str
+    domain: str
+    prompt_format: str
+    description: str | None
+    prompt_header: str | None
+    selection_params: dict[str, Any]
+    example_count: int
+    created_at: datetime
+
+
+class PoolList(BaseModel):
+    items: list[PoolOut]
+
+
+class ExamplePage(BaseModel):
+    items: list[ExampleOut]
+    next_cursor: str | None
+
+
+class ImportOut(BaseModel):
+    format: str
+    records: int
+    created: int
+    duplicates: int
+    header_set: bool

@@ -1,0 +1,304 @@
+"""The example store's service layer: every write computes embeddings and complexity once;
+reads never embed."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import ValidationError
+from sqlalchemy import delete, func, select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app.embeddings import Embedder
+from app.errors import Conflict, InvalidInput, NotFound
+from app.examples import importers
+from app.examples.schemas import (
+    DEFAULT_FORMAT,
+    EmbeddingInfo,
+    ExampleIn,
+    ExampleOut,
+    PoolIn,
+    PoolOut,
+)
+from app.store.models import Example, Pool
+from app.store.vectors import from_blob, to_blob
+
+
+def content_hash(question: str, answer: str, passage: str | None) -> str:
+    parts = (question.strip(), answer.strip(), (passage or "").strip())
+    return hashlib.sha256("\x00".join(parts).encode("utf-8")).hexdigest()
+
+
+def complexity_of(answer: str) -> int:
+    """The paper's complexity: the number of line breaks in the answer."""
+    return answer.strip("\n").count("\n")
+
+
+def question_text(question: str, passage: str | None) -> str:
+    """What relevance is measured on: the passage belongs to the question (SVAMP)."""
+    return f"{passage.strip()} {question}" if passage else question
+
+
+# --- pools -----------------------------------------------------------------------------------
+
+def pool_out(session: Session, pool: Pool) -> PoolOut:
+    count = session.scalar(select(func.count()).select_from(Example).where(
+        Example.pool_id == pool.id)) or 0
+    return _pool_out(pool, count)
+
+
+def _pool_out(pool: Pool, count: int) -> PoolOut:
+    return PoolOut(name=pool.name, domain=pool.domain, prompt_format=pool.prompt_format,
+                   description=pool.description, prompt_header=pool.prompt_header,
+                   selection_params=pool.selection_params or {}, example_count=count,
+                   created_at=pool.created_at)
+
+
+def create_pool(session: Session, spec: PoolIn) -> Pool:
+    if session.scalar(select(Pool.id).where(Pool.name == spec.name)) is not None:
+        raise Conflict(f"pool {spec.name!r} already exists; pick another name or DELETE it first",
+                       field="name")
+    pool = Pool(name=spec.name, domain=spec.domain,
+                prompt_format=spec.prompt_format or DEFAULT_FORMAT[spec.domain],
+                description=spec.description, prompt_header=spec.prompt_header,
+                selection_params=spec.selection_params, version=0)
+    session.add(pool)
+    try:
+        session.flush()
+    except IntegrityError:
+        session.rollback()
+        raise Conflict(f"pool {spec.name!r} already exists", field="name") from None
+    return pool
+
+
+def list_pools(session: Session) -> list[PoolOut]:
+    counts = dict(session.execute(
+        select(Example.pool_id, func.count()).group_by(Example.pool_id)).all())
+    pools = session.scalars(select(Pool).order_by(Pool.name)).all()
+    return [_pool_out(p, counts.get(p.id, 0)) for p in pools]
+
+
+def get_pool(session: Session, name: str) -> Pool:
+    pool = session.scalar(select(Pool).where(Pool.name == name))
+    if pool is None:
+        raise NotFound(f"pool {name!r} not found; create it with POST /v1/pools or list them with "
+                       "GET /v1/pools", field="name")
+    return pool
+
+
+def delete_pool(session: Session, name: str) -> None:
+    pool = get_pool(session, name)
+    session.execute(delete(Example).where(Example.pool_id == pool.id))
+    session.delete(pool)
+
+
+def bump_version(session: Session, pool: Pool) -> None:
+    session.execute(update(Pool).where(Pool.id == pool.id).values(version=Pool.version + 1))
+
+
+# --- examples --------------------------------------------------------------------------------
+
+@dataclass
+class AddResult:
+    created: list[Example]
+    duplicates: list[tuple[int, int | None]]  # (index in batch, existing id or None)
+
+
+def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
+                 embedder: Embedder) -> AddResult:
+    """Insert a batch atomically. Same question+answer(+passage) already in the pool, or twice
+    in the batch, is reported as a duplicate and not written again."""
+    hashes = [content_hash(i.question, i.answer, i.passage) for i in items]
+    existing = dict(session.execute(
+        select(Example.content_hash, Example.id).where(
+            Example.pool_id == pool.id, Example.content_hash.in_(set(hashes)))).all())
+    parent_ids = {i.parent_id for i in items if i.parent_id is not None}
+    if parent_ids:
+        found = set(session.scalars(select(Example.id).where(
+            Example.pool_id == pool.id, Example.id.in_(parent_ids))).all())
+        missing = sorted(parent_ids - found)
+        if missing:
+            raise InvalidInput(f"parent_id {missing[0]} is not an example of pool "
+                               f"{pool.name!r}", field="parent_id")
+
+    seen: set[str] = set()
+    fresh: list[tuple[int, ExampleIn, str]] = []
+    duplicates: list[tuple[int, int | None]] = []
+    for index, (item, digest) in enumerate(zip(items, hashes)):
+        if digest in existing:
+            duplicates.append((index, existing[digest]))
+        elif digest in seen:
+            duplicates.append((index, None))
+        else:
+            seen.add(digest)
+            fresh.append((index, item, digest))
+
+    if not fresh:
+        return AddResult([], duplicates)
+
+    texts = [question_text(i.question, i.passage) for _, i, _ in fresh]
+    texts += [i.answer for _, i, _ in fresh]
+    vectors = embedder.encode(texts)
+    n = len(fresh)
+    rows = []
+    for k, (_, item, digest) in enumerate(fresh):
+        rows.append(Example(
+            pool_id=pool.id, question=item.question, answer=item.answer, passage=item.passage,
+            meta=item.metadata, expected_output=item.expected_output, origin=item.origin,
+            parent_id=item.parent_id, stage=item.stage, iteration=item.iteration,
+            complexity=complexity_of(item.answer),
+            question_embedding=to_blob(vectors[k]), answer_embedding=to_blob(vectors[n + k]),
+            embedding_model=embedder.name, content_hash=digest,
+        ))
+    session.add_all(rows)
+    try:
+        session.flush()
+    except IntegrityError as exc:
+        # A concurrent writer inserted one of these between our check and our insert.
+        session.rollback()
+        raise Conflict("a concurrent request added some of these examples; retry the batch "
+                       "(duplicates are then reported, not written)") from exc
+    bump_version(session, pool)
+    return AddResult(rows, duplicates)
+
+
+def example_out(example: Example, pool_name: str, *, with_vectors: bool = False) -> ExampleOut:
+    q = from_blob(example.question_embedding)
+    info = EmbeddingInfo(model=example.embedding_model, dim=int(q.shape[0]))
+    if with_vectors:
+        info.question = q.tolist()
+        info.answer = from_blob(example.answer_embedding).tolist()
+    return ExampleOut(
+        id=example.id, pool=pool_name, question=example.question, answer=example.answer,
+        passage=example.passage, metadata=example.meta or {}, origin=example.origin,
+        parent_id=example.parent_id, stage=example.stage, iteration=example.iteration,
+        complexity=example.complexity, concepts=example.concepts,
+        expected_output=example.expected_output, embedding=info, created_at=example.created_at,
+    )
+
+
+def encode_cursor(last_id: int) -> str:
+    return base64.urlsafe_b64encode(json.dumps({"after": last_id}).encode()).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str) -> int:
+    try:
+        padded = cursor + "=" * (-len(cursor) % 4)
+        value = json.loads(base64.urlsafe_b64decode(padded.encode()))["after"]
+        if not isinstance(value, int):
+            raise ValueError
+        return value
+    except Exception:  # noqa: BLE001 - any garbage is the client's
+        raise InvalidInput("cursor is not one this service issued; pass the next_cursor of the "
+                           "previous page, or omit it for the first page", field="cursor") from None
+
+
+def parse_metadata_filters(pairs: Sequence[str]) -> dict[str, str]:
+    filters = {}
+    for pair in pairs:
+        key, sep, value = pair.partition(":")
+        if not sep or not key:
+            raise InvalidInput(f"metadata filter {pair!r} must look like key:value",
+                               field="metadata")
+        filters[key] = value
+    return filters
+
+
+def list_examples(session: Session, pool: Pool, *, origin: str | None = None,
+                  metadata: dict[str, str] | None = None, cursor: str | None = None,
+                  limit: int = 50) -> tuple[list[Example], str | None]:
+    stmt = select(Example).where(Example.pool_id == pool.id)
+    if origin:
+        stmt = stmt.where(Example.origin == origin)
+    for key, value in (metadata or {}).items():
+        stmt = stmt.where(Example.meta[key].as_string() == value)
+    if cursor:
+        stmt = stmt.where(Example.id > decode_cursor(cursor))
+    rows = list(session.scalars(stmt.order_by(Example.id).limit(limit + 1)).all())
+    next_cursor = encode_cursor(rows[limit - 1].id) if len(rows) > limit else None
+    return rows[:limit], next_cursor
+
+
+def get_example(session: Session, pool: Pool, example_id: int) -> Example:
+    example = session.scalar(select(Example).where(
+        Example.pool_id == pool.id, Example.id == example_id))
+    if example is None:
+        raise NotFound(f"example {example_id} not found in pool {pool.name!r}", field="example_id")
+    return example
+
+
+def delete_example(session: Session, pool: Pool, example_id: int) -> None:
+    session.delete(get_example(session, pool, example_id))
+    bump_version(session, pool)
+
+
+def iter_export(session: Session, pool: Pool, batch: int = 500) -> Iterator[str]:
+    """JSONL lines that `import` reads back unchanged (embeddings are recomputed on import)."""
+    last = 0
+    while True:
+        rows = session.scalars(select(Example).where(
+            Example.pool_id == pool.id, Example.id > last).order_by(Example.id).limit(batch)).all()
+        if not rows:
+            return
+        for e in rows:
+            record: dict[str, Any] = {"question": e.question, "answer": e.answer}
+            if e.passage is not None:
+                record["passage"] = e.passage
+            record.update(metadata=e.meta or {}, origin=e.origin)
+            if e.stage is not None:
+                record.update(stage=e.stage, iteration=e.iteration)
+            if e.expected_output is not None:
+                record["expected_output"] = e.expected_output
+            record["metadata"] = {**record["metadata"], "exported_id": e.id,
+                                  **({"exported_parent_id": e.parent_id} if e.parent_id else {})}
+            yield json.dumps(record, ensure_ascii=False) + "\n"
+        last = rows[-1].id
+
+
+def drafts_from_records(records: list[dict[str, Any]]) -> list[ExampleIn]:
+    """Validate imported records with the same rules as the API; the first bad one fails the
+    whole import, naming the record and the field."""
+    drafts = []
+    for index, record in enumerate(records):
+        record = {k: v for k, v in record.items() if k != "parent_id"}
+        try:
+            drafts.append(ExampleIn.model_validate(record))
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            loc = ".".join(str(p) for p in err["loc"])
+            raise InvalidInput(f"record {index + 1}: {loc}: {err['msg']}", field=loc) from None
+    return drafts
+
+
+@dataclass
+class ImportResult:
+    format: str
+    records: int
+    created: int
+    duplicates: int
+    header_set: bool
+
+
+def import_text(session: Session, pool: Pool, text: str, fmt: str,
+                embedder: Embedder, batch_limit: int) -> ImportResult:
+    try:
+        parsed = importers.parse(text, fmt)
+    except importers.ImportFormatError as exc:
+        raise InvalidInput(f"import file: {exc}", field="file") from None
+    drafts = drafts_from_records(parsed.records)
+    created = duplicates = 0
+    for start in range(0, len(drafts), batch_limit):
+        result = add_examples(session, pool, drafts[start:start + batch_limit], embedder)
+        created += len(result.created)
+        duplicates += len(result.duplicates)
+    header_set = False
+    if parsed.header and not pool.prompt_header:
+        pool.prompt_header = parsed.header
+        header_set = True
+    return ImportResult(parsed.format, len(drafts), created, duplicates, header_set)

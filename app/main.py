@@ -1,0 +1,73 @@
+"""The application factory: ``uvicorn --factory app.main:create_app``."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+
+from app import __version__
+from app.api import examples, health, pools
+from app.api import execute as execute_api
+from app.api import jobs as jobs_api
+from app.api.errors import install_error_handlers
+from app.config import Settings, get_settings
+from app.embeddings import get_embedder
+from app.sandbox import service as sandbox_service
+from app.store.db import make_engine, make_sessionmaker
+
+log = logging.getLogger("exemplar")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        from starlette.concurrency import run_in_threadpool
+
+        app.state.embedder = await run_in_threadpool(
+            get_embedder, settings.embedding_model, batch_size=settings.embedding_batch_size,
+            device=settings.embedding_device)
+        try:
+            yield
+        finally:
+            app.state.engine.dispose()
+            app.state.sandbox_pool.close()
+
+    app = FastAPI(
+        title="exemplar",
+        version=__version__,
+        description="Stores few-shot code examples with precomputed embeddings, augments them "
+        "with an LLM, selects the few that fit each question, and executes the code an LLM "
+        "returns in a sandbox or a simulated tabletop.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.engine = make_engine(settings.database_url, echo=settings.database_echo)
+    app.state.sessionmaker = make_sessionmaker(app.state.engine)
+    app.state.embedder = None
+    # Components add {"name": callable -> {"ok": bool, ...}} here; /readyz reports each.
+    app.state.readiness_probes = {}
+    sandbox_service.install(app, settings)
+
+    @app.middleware("http")
+    async def limit_body_size(request: Request, call_next):
+        length = request.headers.get("content-length")
+        if length and length.isdigit() and int(length) > settings.max_import_bytes:
+            return JSONResponse(
+                {"detail": f"request body is {int(length):,} bytes; the limit is "
+                           f"{settings.max_import_bytes:,} (EXEMPLAR_MAX_IMPORT_BYTES)"},
+                status_code=413)
+        return await call_next(request)
+
+    install_error_handlers(app)
+    app.include_router(health.router)
+    app.include_router(pools.router)
+    app.include_router(examples.router)
+    app.include_router(execute_api.router)
+    app.include_router(jobs_api.router)
+    return app

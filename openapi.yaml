@@ -1,0 +1,1055 @@
+openapi: 3.1.0
+info:
+  title: exemplar
+  description: Stores few-shot code examples with precomputed embeddings, augments them with an LLM, selects
+    the few that fit each question, and executes the code an LLM returns in a sandbox or a simulated tabletop.
+  version: 0.1.0
+paths:
+  /healthz:
+    get:
+      tags:
+      - health
+      summary: Healthz
+      description: The process is alive (no dependency checked).
+      operationId: healthz_healthz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                additionalProperties:
+                  type: string
+                type: object
+                title: Response Healthz Healthz Get
+  /readyz:
+    get:
+      tags:
+      - health
+      summary: Readyz
+      description: Ready when the database answers and the embedder is loaded; lists each component.
+      operationId: readyz_readyz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema: {}
+        '503':
+          description: a dependency is not ready
+  /v1/pools:
+    get:
+      tags:
+      - pools
+      summary: List Pools
+      operationId: list_pools_v1_pools_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PoolList'
+    post:
+      tags:
+      - pools
+      summary: Create Pool
+      operationId: create_pool_v1_pools_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PoolIn'
+        required: true
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PoolOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/pools/{name}:
+    get:
+      tags:
+      - pools
+      summary: Get Pool
+      operationId: get_pool_v1_pools__name__get
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PoolOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+    delete:
+      tags:
+      - pools
+      summary: Delete Pool
+      operationId: delete_pool_v1_pools__name__delete
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '204':
+          description: Successful Response
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/pools/{name}/import:
+    post:
+      tags:
+      - pools
+      summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
+      operationId: import_file_v1_pools__name__import_post
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      - name: format
+        in: query
+        required: false
+        schema:
+          type: string
+          description: one of auto, jsonl, json, cap
+          default: auto
+          title: Format
+        description: one of auto, jsonl, json, cap
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ImportOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+      requestBody:
+        required: true
+        content:
+          text/plain:
+            schema:
+              type: string
+          application/x-ndjson:
+            schema:
+              type: string
+  /v1/pools/{name}/export:
+    get:
+      tags:
+      - pools
+      summary: Export a pool as JSONL (import reads it back)
+      operationId: export_pool_v1_pools__name__export_get
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/x-ndjson: {}
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/pools/{name}/examples:
+    post:
+      tags:
+      - examples
+      summary: Add Examples
+      operationId: add_examples_v1_pools__name__examples_post
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ExampleBatchIn'
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/AddExamplesOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+    get:
+      tags:
+      - examples
+      summary: List Examples
+      operationId: list_examples_v1_pools__name__examples_get
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      - name: origin
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - seed
+            - augmented
+            type: string
+          - type: 'null'
+          title: Origin
+      - name: metadata
+        in: query
+        required: false
+        schema:
+          type: array
+          items:
+            type: string
+          description: key:value, repeatable (all must match)
+          default: []
+          title: Metadata
+        description: key:value, repeatable (all must match)
+      - name: cursor
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Cursor
+      - name: limit
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: integer
+            maximum: 500
+            minimum: 1
+          - type: 'null'
+          title: Limit
+      - name: include_embeddings
+        in: query
+        required: false
+        schema:
+          type: boolean
+          default: false
+          title: Include Embeddings
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ExamplePage'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/pools/{name}/examples/{example_id}:
+    get:
+      tags:
+      - examples
+      summary: Get Example
+      operationId: get_example_v1_pools__name__examples__example_id__get
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      - name: example_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Example Id
+      - name: include_embeddings
+        in: query
+        required: false
+        schema:
+          type: boolean
+          default: false
+          title: Include Embeddings
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ExampleOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+    delete:
+      tags:
+      - examples
+      summary: Delete Example
+      operationId: delete_example_v1_pools__name__examples__example_id__delete
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      - name: example_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Example Id
+      responses:
+        '204':
+          description: Successful Response
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/execute:
+    post:
+      tags:
+      - execute
+      summary: Run a Python program in the sandbox
+      description: 'Runs `code` in a fresh sandboxed process. A program that fails, times out or is stopped
+
+        is still a 200, with `error` set: the request was fine, the program was not.'
+      operationId: execute_v1_execute_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ExecuteIn'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ExecuteOut'
+        '503':
+          description: the sandbox could not be started
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/jobs/{job_id}:
+    get:
+      tags:
+      - jobs
+      summary: Get Job
+      operationId: get_job_v1_jobs__job_id__get
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      - name: wait_s
+        in: query
+        required: false
+        schema:
+          type: number
+          minimum: 0
+          description: Wait up to this long for the job to finish (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          default: 0.0
+          title: Wait S
+        description: Wait up to this long for the job to finish (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/jobs/{job_id}/images/{name}:
+    get:
+      tags:
+      - jobs
+      summary: Get Job Image
+      operationId: get_job_image_v1_jobs__job_id__images__name__get
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '200':
+          description: The PNG
+          content:
+            image/png: {}
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/jobs/{job_id}/cancel:
+    post:
+      tags:
+      - jobs
+      summary: Cancel Job
+      operationId: cancel_job_v1_jobs__job_id__cancel_post
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+components:
+  schemas:
+    AddExamplesOut:
+      properties:
+        created:
+          items:
+            $ref: '#/components/schemas/ExampleOut'
+          type: array
+          title: Created
+        duplicates:
+          items:
+            $ref: '#/components/schemas/DuplicateOut'
+          type: array
+          title: Duplicates
+      type: object
+      required:
+      - created
+      - duplicates
+      title: AddExamplesOut
+    DuplicateOut:
+      properties:
+        index:
+          type: integer
+          title: Index
+          description: Position of the duplicate in the submitted batch.
+        existing_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Existing Id
+          description: 'The example it duplicates (None: an earlier item of the same batch).'
+      type: object
+      required:
+      - index
+      - existing_id
+      title: DuplicateOut
+    EmbeddingInfo:
+      properties:
+        model:
+          type: string
+          title: Model
+        dim:
+          type: integer
+          title: Dim
+        question:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Question
+        answer:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Answer
+      type: object
+      required:
+      - model
+      - dim
+      title: EmbeddingInfo
+    ExampleBatchIn:
+      properties:
+        examples:
+          items:
+            $ref: '#/components/schemas/ExampleIn'
+          type: array
+          minItems: 1
+          title: Examples
+      additionalProperties: false
+      type: object
+      required:
+      - examples
+      title: ExampleBatchIn
+    ExampleIn:
+      properties:
+        question:
+          type: string
+          title: Question
+          description: 'The question (for CaP: context line + instruction).'
+        answer:
+          type: string
+          title: Answer
+          description: 'The answer: code (PoT sets `ans`; CaP calls robot API).'
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+          description: Optional passage/context (SVAMP).
+        metadata:
+          additionalProperties: true
+          type: object
+          title: Metadata
+        origin:
+          type: string
+          enum:
+          - seed
+          - augmented
+          title: Origin
+          default: seed
+        parent_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Parent Id
+        stage:
+          anyOf:
+          - type: integer
+            maximum: 3.0
+            minimum: 1.0
+          - type: 'null'
+          title: Stage
+        iteration:
+          anyOf:
+          - type: integer
+            minimum: 0.0
+          - type: 'null'
+          title: Iteration
+        expected_output:
+          title: Expected Output
+      additionalProperties: false
+      type: object
+      required:
+      - question
+      - answer
+      title: ExampleIn
+    ExampleOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        pool:
+          type: string
+          title: Pool
+        question:
+          type: string
+          title: Question
+        answer:
+          type: string
+          title: Answer
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+        metadata:
+          additionalProperties: true
+          type: object
+          title: Metadata
+        origin:
+          type: string
+          enum:
+          - seed
+          - augmented
+          title: Origin
+        parent_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Parent Id
+        stage:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Stage
+        iteration:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Iteration
+        complexity:
+          type: integer
+          title: Complexity
+        concepts:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Concepts
+        expected_output:
+          title: Expected Output
+        embedding:
+          $ref: '#/components/schemas/EmbeddingInfo'
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+      type: object
+      required:
+      - id
+      - pool
+      - question
+      - answer
+      - passage
+      - metadata
+      - origin
+      - parent_id
+      - stage
+      - iteration
+      - complexity
+      - concepts
+      - expected_output
+      - embedding
+      - created_at
+      title: ExampleOut
+    ExamplePage:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/ExampleOut'
+          type: array
+          title: Items
+        next_cursor:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Next Cursor
+      type: object
+      required:
+      - items
+      - next_cursor
+      title: ExamplePage
+    ExecuteError:
+      properties:
+        type:
+          type: string
+          title: Type
+          description: the exception's name, or Timeout, OutputLimitExceeded, SandboxViolation, Killed,
+            Crashed, SandboxError
+        message:
+          type: string
+          title: Message
+        line:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Line
+          description: line in the program, when known
+      type: object
+      required:
+      - type
+      - message
+      title: ExecuteError
+    ExecuteIn:
+      properties:
+        kind:
+          type: string
+          const: python
+          title: Kind
+          description: '"python": a program that sets `ans`, run in the sandbox'
+          default: python
+        code:
+          type: string
+          maxLength: 100000
+          minLength: 1
+          title: Code
+          description: the program
+        timeout_s:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Timeout S
+          description: wall-clock limit in seconds (default 5, as PoT)
+        expected:
+          anyOf:
+          - type: number
+          - type: boolean
+          - type: string
+          - type: 'null'
+          title: Expected
+          description: the gold answer; when given, the response has `correct`
+        rel_tol:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Rel Tol
+          description: also accept answers this relatively close
+        use_abs:
+          type: boolean
+          title: Use Abs
+          description: compare abs(ans), as PoT does for SVAMP
+          default: false
+      additionalProperties: false
+      type: object
+      required:
+      - code
+      title: ExecuteIn
+    ExecuteOut:
+      properties:
+        ans:
+          title: Ans
+          description: '`ans` normalised as PoT''s floatify_ans (float, str, bool, null)'
+        stdout:
+          type: string
+          title: Stdout
+        error:
+          anyOf:
+          - $ref: '#/components/schemas/ExecuteError'
+          - type: 'null'
+          description: null when the program finished
+        duration_ms:
+          type: number
+          title: Duration Ms
+          description: the program's own run time
+        correct:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Correct
+          description: only when `expected` was sent
+      type: object
+      required:
+      - ans
+      - stdout
+      - error
+      - duration_ms
+      title: ExecuteOut
+    HTTPValidationError:
+      properties:
+        detail:
+          items:
+            $ref: '#/components/schemas/ValidationError'
+          type: array
+          title: Detail
+      type: object
+      title: HTTPValidationError
+    ImportOut:
+      properties:
+        format:
+          type: string
+          title: Format
+        records:
+          type: integer
+          title: Records
+        created:
+          type: integer
+          title: Created
+        duplicates:
+          type: integer
+          title: Duplicates
+        header_set:
+          type: boolean
+          title: Header Set
+      type: object
+      required:
+      - format
+      - records
+      - created
+      - duplicates
+      - header_set
+      title: ImportOut
+    JobImageRef:
+      properties:
+        name:
+          type: string
+          title: Name
+        url:
+          type: string
+          title: Url
+          description: GET it for the PNG
+      type: object
+      required:
+      - name
+      - url
+      title: JobImageRef
+    JobOut:
+      properties:
+        id:
+          type: string
+          title: Id
+        kind:
+          type: string
+          title: Kind
+        status:
+          type: string
+          enum:
+          - queued
+          - running
+          - succeeded
+          - failed
+          - cancelled
+          title: Status
+        progress:
+          additionalProperties: true
+          type: object
+          title: Progress
+        result:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Result
+          description: 'The handler''s result; for tabletop: success, error, actions, final_poses, … (see
+            docs of app.jobs.handlers.tabletop)'
+        error:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Error
+          description: 'Why the job failed: type, message (and traceback)'
+        attempts:
+          type: integer
+          title: Attempts
+        max_attempts:
+          type: integer
+          title: Max Attempts
+        cancel_requested:
+          type: boolean
+          title: Cancel Requested
+        images:
+          items:
+            $ref: '#/components/schemas/JobImageRef'
+          type: array
+          title: Images
+        created_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Created At
+        started_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Started At
+        finished_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Finished At
+      type: object
+      required:
+      - id
+      - kind
+      - status
+      - attempts
+      - max_attempts
+      - cancel_requested
+      title: JobOut
+    PoolIn:
+      properties:
+        name:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          title: Name
+          description: Letters, digits, _ . - (max 100).
+        domain:
+          type: string
+          enum:
+          - math
+          - tabletop
+          title: Domain
+        prompt_format:
+          anyOf:
+          - type: string
+            enum:
+            - pot
+            - pot_passage
+            - cap
+          - type: 'null'
+          title: Prompt Format
+          description: 'Default: pot for math, cap for tabletop.'
+        description:
+          anyOf:
+          - type: string
+            maxLength: 10000
+          - type: 'null'
+          title: Description
+        prompt_header:
+          anyOf:
+          - type: string
+            maxLength: 100000
+          - type: 'null'
+          title: Prompt Header
+        selection_params:
+          additionalProperties: true
+          type: object
+          title: Selection Params
+      additionalProperties: false
+      type: object
+      required:
+      - name
+      - domain
+      title: PoolIn
+    PoolList:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/PoolOut'
+          type: array
+          title: Items
+      type: object
+      required:
+      - items
+      title: PoolList
+    PoolOut:
+      properties:
+        name:
+          type: string
+          title: Name
+        domain:
+          type: string
+          title: Domain
+        prompt_format:
+          type: string
+          title: Prompt Format
+        description:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Description
+        prompt_header:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Prompt Header
+        selection_params:
+          additionalProperties: true
+          type: object
+          title: Selection Params
+        example_count:
+          type: integer
+          title: Example Count
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+      type: object
+      required:
+      - name
+      - domain
+      - prompt_format
+      - description
+      - prompt_header
+      - selection_params
+      - example_count
+      - created_at
+      title: PoolOut
+    ValidationError:
+      properties:
+        loc:
+          items:
+            anyOf:
+            - type: string
+            - type: integer
+          type: array
+          title: Location
+        msg:
+          type: string
+          title: Message
+        type:
+          type: string
+          title: Error Type
+        input:
+          title: Input
+        ctx:
+          type: object
+          title: Context
+      type: object
+      required:
+      - loc
+      - msg
+      - type
+      title: ValidationError

@@ -1,0 +1,92 @@
+"""Shared fixtures. Integration tests that take ``client`` or ``db_url`` run once against SQLite
+and once against PostgreSQL (127.0.0.1:5432, trust auth; a throw-away database per run)."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+
+import pytest
+from sqlalchemy import text
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+from app.config import Settings  # noqa: E402
+from app.store.db import make_engine  # noqa: E402
+from app.store.migrate import upgrade  # noqa: E402
+from app.store.models import Base  # noqa: E402
+
+PG_ADMIN_URL = os.environ.get("EXEMPLAR_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+REQUIRE_PG = os.environ.get("EXEMPLAR_REQUIRE_POSTGRES") == "1"
+
+
+@pytest.fixture(scope="session")
+def embedder():
+    from app.embeddings import get_embedder
+
+    return get_embedder()
+
+
+def _pg_database() -> Iterator[str]:
+    admin = make_engine(PG_ADMIN_URL)
+    try:
+        conn = admin.connect().execution_options(isolation_level="AUTOCOMMIT")
+    except Exception as exc:  # noqa: BLE001
+        admin.dispose()
+        if REQUIRE_PG:
+            pytest.fail(f"PostgreSQL is required but not reachable at {PG_ADMIN_URL}: {exc}")
+        pytest.skip(f"PostgreSQL not reachable at {PG_ADMIN_URL}")
+    name = f"exemplar_test_{uuid.uuid4().hex[:10]}"
+    conn.execute(text(f'CREATE DATABASE "{name}"'))
+    url = PG_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
+    try:
+        yield url
+    finally:
+        conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        conn.close()
+        admin.dispose()
+
+
+@pytest.fixture(scope="session", params=["sqlite", "postgresql"])
+def db_url(request, tmp_path_factory) -> Iterator[str]:
+    """A migrated, empty database of each backend."""
+    if request.param == "sqlite":
+        url = f"sqlite:///{tmp_path_factory.mktemp('db') / 'exemplar.db'}"
+        upgrade(url)
+        yield url
+    else:
+        gen = _pg_database()
+        url = next(gen)
+        upgrade(url)
+        yield url
+        next(gen, None)
+
+
+def _truncate(url: str) -> None:
+    engine = make_engine(url)
+    with engine.begin() as conn:
+        for table in reversed(Base.metadata.sorted_tables):
+            conn.execute(table.delete())
+    engine.dispose()
+
+
+@pytest.fixture
+def settings(db_url) -> Settings:
+    _truncate(db_url)
+    return Settings(database_url=db_url)
+
+
+@pytest.fixture
+def app(settings, embedder):
+    from app.main import create_app
+
+    return create_app(settings)
+
+
+@pytest.fixture
+def client(app):
+    from fastapi.testclient import TestClient
+
+    with TestClient(app) as c:
+        yield c
