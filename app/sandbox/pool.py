@@ -70,10 +70,12 @@ def _failure(type_: str, message: str, started: float) -> RunResult:
 class WarmProcess:
     """One warm parent (inside bubblewrap when the plan says so) and its two pipes."""
 
-    def __init__(self, profile: str, plan: isolation.Plan, read_roots: list[str]) -> None:
+    def __init__(self, profile: str, plan: isolation.Plan, read_roots: list[str],
+                 limits: dict[str, Any]) -> None:
         self.profile = profile
         self.plan = plan
         self.read_roots = read_roots
+        self.limits = limits
         self.proc: subprocess.Popen | None = None
         self.ready: dict[str, Any] = {}
 
@@ -84,7 +86,8 @@ class WarmProcess:
         self._out = self.proc.stdin.fileno()
         self._in = protocol.Reader(self.proc.stdout.fileno())
         protocol.send(self._out, {"op": "init", "profile": self.profile,
-                                  "read_roots": self.read_roots, "drop_uid": self.plan.drop_uid})
+                                  "read_roots": self.read_roots, "drop_uid": self.plan.drop_uid,
+                                  **self.limits})
         try:
             self.ready = self._in.recv(time.monotonic() + _START_TIMEOUT_S)
         except (protocol.ProtocolError, protocol.FrameTimeout) as exc:
@@ -171,6 +174,7 @@ class SandboxPool:
         timeout_s: float = 5.0,
         memory_mb: int = 512,
         max_output_chars: int = 65_536,
+        max_timeout_s: float = 60.0,
         isolation_mode: str = "auto",
         host_handler: HostHandler | None = None,
     ) -> None:
@@ -179,6 +183,7 @@ class SandboxPool:
         self.timeout_s = timeout_s
         self.memory_mb = memory_mb
         self.max_output_chars = max_output_chars
+        self.max_timeout_s = max(max_timeout_s, timeout_s)
         self.isolation_mode = isolation_mode
         self.host_handler = host_handler
         self._lock = threading.Lock()
@@ -211,7 +216,9 @@ class SandboxPool:
         return self
 
     def _spawn(self) -> WarmProcess:
-        proc = WarmProcess(self.profile_spec, self.plan, self._read_roots)
+        limits = {"cpu_limit_s": int(self.max_timeout_s) + 2, "memory_mb": self._memory_mb,
+                  "max_output_chars": self.max_output_chars}
+        proc = WarmProcess(self.profile_spec, self.plan, self._read_roots, limits)
         proc.start()
         return proc
 
@@ -247,9 +254,8 @@ class SandboxPool:
         """
         if not self._started:
             self.start()
-        request = {"op": "run", "code": code, "timeout_s": float(timeout_s or self.timeout_s),
-                   "memory_mb": self._memory_mb, "max_output_chars": self.max_output_chars,
-                   "context": context or {}}
+        timeout = min(float(timeout_s or self.timeout_s), self.max_timeout_s)
+        request = {"op": "run", "code": code, "timeout_s": timeout, "context": context or {}}
         proc = self._idle.get()
         try:
             if not proc.alive:

@@ -82,7 +82,7 @@ def profile_spec(profile: str | Profile) -> str:
 
 
 def _known_profiles() -> list[tuple[str, str]]:
-    return [(__name__, "MATH")]
+    return [(__name__, "MATH"), (__name__, "MATH_LITE"), (__name__, "MATH_NUMPY")]
 
 
 # --- the math profile: PoT programs that set ``ans`` ----------------------------------------
@@ -102,6 +102,20 @@ def _math_answer(program_globals: dict, state: Any, context: dict) -> Any:
 MATH = Profile(
     name="math",
     preload=tuple(sorted(MATH_ALLOWED_IMPORTS)) + ("app.core.answers",),
+    allowed_imports=MATH_ALLOWED_IMPORTS,
+    collect=_math_answer,
+)
+
+#: the math profile without the heavy modules preloaded: forks are cheaper
+MATH_LITE = Profile(
+    name="math-lite",
+    preload=tuple(m for m in MATH.preload if m not in ("numpy", "sympy")),
+    allowed_imports=MATH_ALLOWED_IMPORTS,
+    collect=_math_answer,
+)
+MATH_NUMPY = Profile(
+    name="math-numpy",
+    preload=tuple(m for m in MATH.preload if m != "sympy"),
     allowed_imports=MATH_ALLOWED_IMPORTS,
     collect=_math_answer,
 )

@@ -17,6 +17,7 @@ import resource
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 from typing import Any, Callable
 
 from app.sandbox import protocol, seccomp
@@ -262,38 +263,58 @@ def _jsonable_answer(ans: Any) -> Any:
     return repr(ans)[:MAX_ANSWER_CHARS]
 
 
-def _set_limits(request: dict[str, Any], base_vm_bytes: int, allow_threads: bool) -> None:
-    cpu_s = int(request["timeout_s"]) + 2
-    memory = base_vm_bytes + int(request["memory_mb"]) * 1024 * 1024
-    limits = [
-        (resource.RLIMIT_CPU, cpu_s),
+@dataclass(frozen=True)
+class ChildLimits:
+    """Limits every child of one warm parent gets (set before its request arrives)."""
+
+    cpu_s: int
+    memory_mb: int
+    max_output_chars: int
+    base_vm_bytes: int
+
+
+def lock_down(limits: ChildLimits, *, allow_threads: bool, use_seccomp: bool) -> None:
+    """rlimits, no capabilities, the seccomp filter: everything that needs no request."""
+    memory = limits.base_vm_bytes + limits.memory_mb * 1024 * 1024
+    rlimits = [
+        (resource.RLIMIT_CPU, limits.cpu_s),
         (resource.RLIMIT_AS, memory),
         (resource.RLIMIT_FSIZE, 0),
         (resource.RLIMIT_CORE, 0),
     ]
     if not allow_threads:
-        limits.append((resource.RLIMIT_NPROC, 0))
-    for which, value in limits:
+        rlimits.append((resource.RLIMIT_NPROC, 0))
+    for which, value in rlimits:
         resource.setrlimit(which, (value, value))
+    if use_seccomp:
+        seccomp.drop_capabilities()
+        seccomp.install_filter(allow_threads=allow_threads)
 
 
-def run_child(
-    request: dict[str, Any],
+def child_main(
+    reader: protocol.Reader,
+    to_parent: int,
     profile: Profile,
     state: Any,
-    to_parent: int,
-    from_parent: protocol.Reader,
+    limits: ChildLimits,
     *,
     use_seccomp: bool,
-    base_vm_bytes: int,
-    read_roots: tuple[str, ...],
     lockdown: _Lockdown,
 ) -> None:
-    """Run the program of ``request`` and send its result frame; never returns."""
+    """A freshly forked spare: lock down, wait for one request, run it, report; never returns.
+
+    Everything that does not depend on the program happens before the request arrives, so the
+    request pays only for compiling and running it.
+    """
     status = 0
     try:
-        result = _run(request, profile, state, to_parent, from_parent, use_seccomp=use_seccomp,
-                      base_vm_bytes=base_vm_bytes, lockdown=lockdown)
+        lock_down(limits, allow_threads=profile.allow_threads, use_seccomp=use_seccomp)
+        table = make_builtins(profile.allowed_imports)
+        try:
+            request = reader.recv()
+        except BaseException:  # noqa: BLE001 - the parent went away: nothing to run
+            os._exit(0)
+        result = _run(request, profile, state, to_parent, reader, limits, table, lockdown)
         protocol.send(to_parent, {"op": "result", **result})
     except BaseException:  # noqa: BLE001 - the child must report, whatever happened
         status = 70
@@ -301,11 +322,11 @@ def run_child(
         os._exit(status)
 
 
-def _run(request, profile, state, to_parent, from_parent, *, use_seccomp, base_vm_bytes,
+def _run(request, profile, state, to_parent, from_parent, limits, table,
          lockdown) -> dict[str, Any]:
     code = request["code"]
-    memory_mb = int(request["memory_mb"])
-    limit = int(request["max_output_chars"])
+    memory_mb = limits.memory_mb
+    limit = limits.max_output_chars
     context = request.get("context") or {}
     started = 0.0
 
@@ -332,18 +353,13 @@ def _run(request, profile, state, to_parent, from_parent, *, use_seccomp, base_v
             return finish(None, _error("SandboxViolation",
                                        f"access to '{name}' is not allowed in the sandbox", line), 0)
         program = compile(tree, PROGRAM_FILENAME, "exec")
-    except (SyntaxError, ValueError) as exc:
+    except (SyntaxError, ValueError, MemoryError, RecursionError) as exc:
         return finish(None, describe_exception(exc, memory_mb), 0)
 
     host = HostChannel(to_parent, from_parent)
     program_globals = dict(profile.make_globals(state, context, host))
-    program_globals["__builtins__"] = make_builtins(profile.allowed_imports)
+    program_globals["__builtins__"] = table
     program_globals.setdefault("__name__", "__main__")
-
-    _set_limits(request, base_vm_bytes, profile.allow_threads)
-    if use_seccomp:
-        seccomp.drop_capabilities()
-        seccomp.install_filter(allow_threads=profile.allow_threads)
     lockdown.active = True
     sys.stdout, sys.stderr = stdout, stderr
 

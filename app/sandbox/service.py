@@ -20,6 +20,7 @@ def make_pool(settings: Settings) -> SandboxPool:
         timeout_s=settings.sandbox_timeout_s,
         memory_mb=settings.sandbox_memory_mb,
         max_output_chars=settings.sandbox_max_output_chars,
+        max_timeout_s=settings.sandbox_timeout_max_s,
         isolation_mode=settings.sandbox_isolation,
     )
 

@@ -4,10 +4,10 @@ Started by :class:`app.sandbox.pool.WarmProcess` as
 ``python -c "from app.sandbox.warm import main; main()"``, inside bubblewrap when available. It
 talks to the host over its stdin/stdout with :mod:`app.sandbox.protocol` frames:
 
-host -> warm   ``{"op": "init", "profile": "pkg.mod:NAME", "read_roots": [...], "drop_uid": n}``
+host -> warm   ``{"op": "init", "profile": "pkg.mod:NAME", "read_roots": [...], "drop_uid": n,
+                   "cpu_limit_s": n, "memory_mb": n, "max_output_chars": n}``
 warm -> host   ``{"op": "ready", "pid": n, "seccomp": bool, "uid": n}``
-host -> warm   ``{"op": "run", "code": str, "timeout_s": f, "memory_mb": n,
-                   "max_output_chars": n, "context": {...}}``
+host -> warm   ``{"op": "run", "code": str, "timeout_s": f, "context": {...}}``
 warm -> host   zero or more ``{"op": "call", "name", "args", "kwargs"}``, each answered by
                host -> warm ``{"op": "reply", "value": ...}`` or ``{"op": "reply", "error": str}``
 warm -> host   ``{"op": "result", "ans", "stdout", "stderr", "error", "duration_ms"}``
@@ -30,7 +30,7 @@ from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
-from app.sandbox.runner import _Lockdown, run_child
+from app.sandbox.runner import ChildLimits, _Lockdown, child_main
 
 _SIGNAL_MEANINGS = {
     signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
@@ -101,7 +101,10 @@ class WarmParent:
         sys.addaudithook(self.lockdown)
         gc.collect()
         gc.freeze()  # children then leave the preloaded objects' pages unshared-untouched
-        self.base_vm = _vm_bytes()
+        self.limits = ChildLimits(cpu_s=int(init.get("cpu_limit_s", 62)),
+                                  memory_mb=int(init.get("memory_mb", 512)),
+                                  max_output_chars=int(init.get("max_output_chars", 65536)),
+                                  base_vm_bytes=_vm_bytes())
         self.spare = self._fork_spare()
         protocol.send(self.host_out, {"op": "ready", "pid": os.getpid(), "uid": os.getuid(),
                                       "seccomp": self.use_seccomp, "profile": self.profile.name})
@@ -139,14 +142,8 @@ class WarmParent:
             os.close(self.host.fd)
             os.close(self.host_out)
             os.dup2(self.devnull, 2)
-            reader = protocol.Reader(to_child_r)
-            try:
-                request = reader.recv()
-            except BaseException:  # noqa: BLE001 - the parent went away: nothing to run
-                os._exit(0)
-            run_child(request, self.profile, self.state, to_parent_w, reader,
-                      use_seccomp=self.use_seccomp, base_vm_bytes=self.base_vm,
-                      read_roots=self.read_roots, lockdown=self.lockdown)
+            child_main(protocol.Reader(to_child_r), to_parent_w, self.profile, self.state,
+                       self.limits, use_seccomp=self.use_seccomp, lockdown=self.lockdown)
         os.close(to_parent_w)
         os.close(to_child_r)
         return _Spare(pid, to_parent_r, to_child_w)
