@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import Any, Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -42,6 +43,23 @@ class Settings(BaseSettings):
     llm_timeout_s: float = 120.0
     llm_max_concurrency: int = 4
     llm_retries: int = 3
+    # The rest of the LLM knobs: see docs/llm.md.
+    llm_api: Literal["completions", "chat"] = Field(
+        default="completions", description="completions: few-shot prompts (base models); chat: "
+        "chat-only endpoints (the prompt goes as one user message)")
+    llm_dialect: Literal["", "openai", "llama_cpp", "vllm"] = Field(
+        default="", description="Extra request fields the server takes: llama_cpp "
+        "(repeat_penalty, cache_prompt), vllm (repetition_penalty); empty = openai (none)")
+    llm_extra_body: dict[str, Any] = Field(
+        default_factory=dict, description="JSON merged into every request body")
+    llm_backoff_s: float = Field(default=0.5, ge=0, description="First retry back-off")
+    llm_cache: bool = Field(default=True, description="Cache temperature-0 completions")
+    llm_start: Literal["eager", "lazy"] = Field(
+        default="eager", description="eager: the API starts the LLM at startup; lazy: on first use")
+    llm_embedded_model_path: str = Field(default="", description="GGUF; empty: the packaged Gemma 3 270M")
+    llm_embedded_threads: int = Field(default=2, ge=1)
+    llm_embedded_ctx: int = Field(default=4096, ge=512)
+    llm_embedded_startup_timeout_s: float = Field(default=120.0, gt=0)
 
     # --- sandbox (app/sandbox) -------------------------------------------------------------
     sandbox_workers: int = Field(default=2, ge=1, description="warm parents; programs at once")

@@ -13,9 +13,11 @@ from app import __version__
 from app.api import examples, health, pools
 from app.api import execute as execute_api
 from app.api import jobs as jobs_api
+from app.api import llm as llm_api
 from app.api.errors import install_error_handlers
 from app.config import Settings, get_settings
 from app.embeddings import get_embedder
+from app.llm import LLMProvider
 from app.sandbox import service as sandbox_service
 from app.store.db import make_engine, make_sessionmaker
 
@@ -32,9 +34,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.embedder = await run_in_threadpool(
             get_embedder, settings.embedding_model, batch_size=settings.embedding_batch_size,
             device=settings.embedding_device)
+        if settings.llm_start == "eager":
+            # On the loop's own thread, not the pool's: the embedded server's child process is
+            # tied to the thread that starts it (it dies with it). Nothing is served yet.
+            app.state.llm_provider.start()
         try:
             yield
         finally:
+            await run_in_threadpool(app.state.llm_provider.close)
             app.state.engine.dispose()
             app.state.sandbox_pool.close()
 
@@ -52,6 +59,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.embedder = None
     # Components add {"name": callable -> {"ok": bool, ...}} here; /readyz reports each.
     app.state.readiness_probes = {}
+    app.state.llm_provider = LLMProvider(settings, session_factory=app.state.sessionmaker)
+    app.state.readiness_probes["llm"] = app.state.llm_provider.readiness
     sandbox_service.install(app, settings)
 
     @app.middleware("http")
@@ -70,4 +79,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(examples.router)
     app.include_router(execute_api.router)
     app.include_router(jobs_api.router)
+    app.include_router(llm_api.router)
     return app

@@ -17,6 +17,9 @@ from app.store.db import make_engine  # noqa: E402
 from app.store.migrate import upgrade  # noqa: E402
 from app.store.models import Base  # noqa: E402
 
+# The session-wide embedded LLM (fixtures embedded_llm_server, llm, embedded_llm_env).
+pytest_plugins = ["tests.llm_fixtures"]
+
 PG_ADMIN_URL = os.environ.get("EXEMPLAR_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 REQUIRE_PG = os.environ.get("EXEMPLAR_REQUIRE_POSTGRES") == "1"
 

@@ -140,6 +140,7 @@ class LLMProvider:
         self._session_factory = session_factory
         self._llm = None
         self._lock = threading.Lock()
+        self.last_error: str | None = None
 
     @property
     def started(self) -> bool:
@@ -149,14 +150,29 @@ class LLMProvider:
         if self._llm is None:
             with self._lock:
                 if self._llm is None:
-                    self._llm = build_llm(self._settings, store=self._store, session_factory=self._session_factory)
+                    try:
+                        self._llm = build_llm(self._settings, store=self._store, session_factory=self._session_factory)
+                    except Exception as exc:
+                        self.last_error = f"{type(exc).__name__}: {exc}"
+                        raise
+                    self.last_error = None
         return self._llm
 
-    start = get
+    def start(self) -> bool:
+        """Start now (the app's eager start); logs and returns False on failure, so the service
+        comes up without its LLM and `get()` tries again on first use."""
+        try:
+            self.get()
+        except Exception:  # noqa: BLE001 - the rest of the service must still start
+            log.exception("the LLM did not start; calls will retry the start")
+            return False
+        return True
 
     def readiness(self) -> dict[str, Any]:
         """For /readyz: not started yet counts as ready (it starts on first use)."""
         if self._llm is None:
+            if self.last_error:
+                return {"ok": False, "started": False, "error": self.last_error[:300]}
             return {"ok": True, "started": False}
         try:
             models = self._llm.client.models(timeout_s=3.0)
