@@ -1,0 +1,161 @@
+"""SQLAlchemy 2 models. Alembic (migrations/) owns the schema; keep both in step."""
+
+from __future__ import annotations
+
+import uuid
+from datetime import datetime, timezone
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    DateTime,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class Pool(Base):
+    """A named, isolated set of examples with one prompt format."""
+
+    __tablename__ = "pools"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True, nullable=False)
+    domain: Mapped[str] = mapped_column(String(40), nullable=False)
+    prompt_format: Mapped[str] = mapped_column(String(40), nullable=False)
+    description: Mapped[str | None] = mapped_column(Text)
+    # Text put before the examples when a prompt is rendered (CaP imports, SVAMP header line).
+    prompt_header: Mapped[str | None] = mapped_column(Text)
+    selection_params: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
+    # Bumped on every write to the pool's examples so in-memory caches can tell they are stale.
+    version: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(
+        DateTime(timezone=True), default=utcnow, onupdate=utcnow
+    )
+
+    examples: Mapped[list[Example]] = relationship(
+        back_populates="pool", cascade="all, delete-orphan", passive_deletes=True
+    )
+
+
+class Example(Base):
+    """One few-shot example. Embeddings are float32 little-endian blobs, written once."""
+
+    __tablename__ = "examples"
+    __table_args__ = (UniqueConstraint("pool_id", "content_hash", name="uq_example_content"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    pool_id: Mapped[int] = mapped_column(
+        ForeignKey("pools.id", ondelete="CASCADE"), nullable=False, index=True
+    )
+    question: Mapped[str] = mapped_column(Text, nullable=False)
+    answer: Mapped[str] = mapped_column(Text, nullable=False)
+    passage: Mapped[str | None] = mapped_column(Text)
+    meta: Mapped[dict[str, Any]] = mapped_column("metadata", JSON, nullable=False, default=dict)
+    expected_output: Mapped[Any | None] = mapped_column(JSON)
+    origin: Mapped[str] = mapped_column(String(20), nullable=False, default="seed")
+    parent_id: Mapped[int | None] = mapped_column(
+        ForeignKey("examples.id", ondelete="SET NULL"), index=True
+    )
+    stage: Mapped[int | None] = mapped_column(Integer)
+    iteration: Mapped[int | None] = mapped_column(Integer)
+    complexity: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    concepts: Mapped[str | None] = mapped_column(Text)
+    question_embedding: Mapped[bytes] = mapped_column(LargeBinary, nullable=False)
+    answer_embedding: Mapped[bytes] = mapped_column(LargeBinary, nullable=False)
+    concepts_embedding: Mapped[bytes | None] = mapped_column(LargeBinary)
+    embedding_model: Mapped[str] = mapped_column(String(200), nullable=False)
+    content_hash: Mapped[str] = mapped_column(String(64), nullable=False)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+    pool: Mapped[Pool] = relationship(back_populates="examples")
+
+
+class Job(Base):
+    """A unit of work for `exemplar worker` (tabletop episodes, augmentation runs, …)."""
+
+    __tablename__ = "jobs"
+    __table_args__ = (Index("ix_jobs_status_created_at", "status", "created_at"),)
+
+    id: Mapped[str] = mapped_column(String(36), primary_key=True, default=lambda: str(uuid.uuid4()))
+    kind: Mapped[str] = mapped_column(String(40), nullable=False, index=True)
+    payload: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
+    status: Mapped[str] = mapped_column(String(20), nullable=False, default="queued", index=True)
+    progress: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
+    attempts: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    max_attempts: Mapped[int] = mapped_column(Integer, nullable=False, default=3)
+    lease_expires_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    worker_id: Mapped[str | None] = mapped_column(String(100))
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    error: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    cancel_requested: Mapped[bool] = mapped_column(Boolean, nullable=False, default=False)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+
+
+class JobImage(Base):
+    """A PNG a job produced (tabletop renders), written with the job's result and only then."""
+
+    __tablename__ = "job_images"
+
+    job_id: Mapped[str] = mapped_column(
+        ForeignKey("jobs.id", ondelete="CASCADE"), primary_key=True
+    )
+    name: Mapped[str] = mapped_column(String(100), primary_key=True)
+    content_type: Mapped[str] = mapped_column(String(100), nullable=False, default="image/png")
+    data: Mapped[bytes] = mapped_column(LargeBinary, nullable=False)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class LlmCacheEntry(Base):
+    """A cached completion, keyed by hash(model, prompt, parameters)."""
+
+    __tablename__ = "llm_cache"
+
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    model: Mapped[str] = mapped_column(String(200), nullable=False)
+    role: Mapped[str | None] = mapped_column(String(40))
+    prompt: Mapped[str] = mapped_column(Text, nullable=False)
+    params: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
+    response: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False)
+    hits: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class LlmCall(Base):
+    """Token accounting: one row per LLM call made (cache hits included, flagged)."""
+
+    __tablename__ = "llm_calls"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    role: Mapped[str] = mapped_column(String(40), nullable=False, index=True)
+    model: Mapped[str] = mapped_column(String(200), nullable=False)
+    prompt_tokens: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    completion_tokens: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    latency_ms: Mapped[float] = mapped_column(nullable=False, default=0.0)
+    cached: Mapped[bool] = mapped_column(Boolean, nullable=False, default=False)
+    cache_key: Mapped[str | None] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    # 0003_llm_call_details: which endpoint, whether it failed and why, and a free tag (a job or
+    # benchmark run id) so one run's tokens can be summed.
+    kind: Mapped[str] = mapped_column(String(20), nullable=False, default="completion")
+    ok: Mapped[bool] = mapped_column(Boolean, nullable=False, default=True)
+    error: Mapped[str | None] = mapped_column(Text)
+    tag: Mapped[str | None] = mapped_column(String(100), index=True)
