@@ -99,6 +99,18 @@ class Settings(BaseSettings):
     tabletop_timeout_s: float = Field(default=60.0, gt=0, description="Per robot program.")
     tabletop_max_actions: int = Field(default=200, ge=1, description="Robot actions per program.")
 
+    # --- selection (app/selection, app/core/selection.py) ------------------------------------
+    selection_weights: str | None = Field(
+        default=None, description="Default metric weights 'relevance,concept,complexity,similarity' "
+        "(a pool's tuned weights win); empty: 1.0,0.5,0.1,0.5")
+    selection_epsilon: float | None = Field(default=None, ge=0, description="Default epsilon; empty: 0.005")
+    selection_delta: float | None = Field(default=None, ge=0, description="Default delta; empty: 0.3")
+    selection_candidates: int | None = Field(default=None, ge=1, description="Default K; empty: 32")
+    selection_max_examples: int | None = Field(default=None, ge=1, description="Default |C| cap; empty: 8")
+    selection_prompt_order: Literal["best_last", "best_first"] = "best_last"
+    selection_pool_cache_pools: int = Field(default=16, ge=1, description="Pool matrices kept in memory")
+    selection_feature_cache_size: int = Field(default=4096, ge=0, description="Questions' features kept")
+
     # --- data -----------------------------------------------------------------------------
     data_dir: Path = Field(
         default=PROJECT_ROOT.parent / "shared" / "data",

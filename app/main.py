@@ -14,6 +14,7 @@ from app.api import examples, health, pools
 from app.api import execute as execute_api
 from app.api import jobs as jobs_api
 from app.api import llm as llm_api
+from app.api import select as select_api
 from app.api.errors import install_error_handlers
 from app.config import Settings, get_settings
 from app.embeddings import get_embedder
@@ -80,4 +81,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(execute_api.router)
     app.include_router(jobs_api.router)
     app.include_router(llm_api.router)
+    app.include_router(select_api.router)
     return app

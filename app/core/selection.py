@@ -25,9 +25,11 @@ leaves a choice, and what was chosen:
 3. Redundancy: R is the list of pairwise cosine similarities between the answers in C, sorted
    descending; if R0 - R1 > delta, the pair behind R0 loses the member that is on average more
    similar to the rest of C (the paper's "most similar to the others"; ties: the lower-scored,
-   then the later-chosen). With only two examples in C there is no second pair, so R1 is the
-   mean pairwise answer similarity among the candidates (what "ordinary" similarity looks like
-   in this pool). A pruned example does not return to C'.
+   then the later-chosen). R1 is floored at the mean pairwise answer similarity among the
+   candidates (what an ordinary pair looks like in this pool), which is also R1 while C holds
+   only two examples and there is no second pair. Pairwise rather than per-example averages:
+   two near-duplicates have equal averages, so R0 - R1 over averages can never single one of
+   them out. A pruned example does not return to C'.
 4. The stop test |previous best score - best score| < epsilon runs *after* the redundancy step,
    and a pick that was itself pruned does not count as a step (the previous score stays). The
    pseudocode tests before pruning; in a pool with augmented near-duplicates, whose scores are
@@ -65,8 +67,10 @@ class SelectionParams:
     """
 
     weights: tuple[float, ...] = DEFAULT_WEIGHTS
-    epsilon: float = 0.02
-    delta: float = 0.2
+    # calibrated on the PoT GSM8K pool with two augmented copies of each seed, 150 GSM8K test
+    # questions, default weights, no LLM features: 4.2 examples on average, no near-duplicates
+    epsilon: float = 0.005
+    delta: float = 0.3
     candidates: int = 32
     max_examples: int = 8
     exact_k: int | None = None
@@ -229,7 +233,9 @@ def redundancy_check(
     pair_sims = np.round(sims[iu, ju].astype(np.float64), _TIE_DECIMALS)
     order = np.lexsort((np.arange(len(pair_sims)), -pair_sims))
     r0 = float(pair_sims[order[0]])
-    r1 = float(pair_sims[order[1]]) if len(order) > 1 else float(baseline)
+    # the next pair, but never below an ordinary pair of this pool: a closest pair that only
+    # stands out against unusually dissimilar company is not redundant
+    r1 = max(float(pair_sims[order[1]]), float(baseline)) if len(order) > 1 else float(baseline)
     if r0 - r1 <= delta:
         return None, (r0, r1)
     a, b = int(iu[order[0]]), int(ju[order[0]])  # positions in `chosen`, a < b (a chosen first)

@@ -1,0 +1,120 @@
+"""Request and response bodies of POST /v1/select."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from app.core.metrics import METRIC_NAMES
+from app.core.selection import STRATEGIES
+
+StrategyName = Literal["scheme1", "top_k", "mmr", "fixed"]
+assert set(StrategyName.__args__) == set(STRATEGIES)  # type: ignore[attr-defined]
+
+
+class Weights(BaseModel):
+    """Weights of the four metrics; any left out keep the pool's (or the default) value."""
+
+    model_config = ConfigDict(extra="forbid")
+    relevance: float | None = None
+    concept: float | None = None
+    complexity: float | None = None
+    similarity: float | None = None
+
+
+class SelectIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    pool: str = Field(min_length=1, max_length=100, description="Name of the pool to select from.")
+    question: str = Field(min_length=1, max_length=100_000, description="The test question.")
+    passage: str | None = Field(default=None, max_length=100_000,
+                                description="Context of the question (SVAMP passage, CaP `objects = [...]`).")
+    strategy: StrategyName = Field(default="scheme1", description="scheme1 (the paper), top_k, mmr or fixed.")
+    max_examples: int | None = Field(default=None, ge=1, le=1000, description="Upper bound on |C|.")
+    exact_k: int | None = Field(default=None, ge=1, le=1000,
+                                description="Return exactly k examples: no epsilon stop (pruning still applies).")
+    weights: Weights | None = Field(default=None, description="Metric weights w.")
+    epsilon: float | None = Field(default=None, ge=0, le=100, description="Convergence threshold.")
+    delta: float | None = Field(default=None, ge=0, le=2, description="Acceptable redundancy difference.")
+    candidates: int | None = Field(default=None, ge=1, le=10_000,
+                                   description="K: size of the candidate set C' (top-K by relevance).")
+    token_budget: int | None = Field(default=None, ge=0, le=10_000_000,
+                                     description="Upper bound on the rendered prompt's tokens (approximate count).")
+    mmr_lambda: float | None = Field(default=None, ge=0, le=1, description="Relevance/diversity trade-off for mmr.")
+    order: Literal["best_last", "best_first"] | None = Field(
+        default=None, description="Prompt order: best_last puts the best example right before the question.")
+
+    @field_validator("question")
+    @classmethod
+    def _not_blank(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("must not be blank")
+        return v
+
+    def overrides(self) -> dict:
+        out = {k: getattr(self, k) for k in ("max_examples", "exact_k", "epsilon", "delta", "candidates",
+                                             "token_budget", "mmr_lambda")}
+        if self.weights is not None:
+            w = {k: v for k, v in self.weights.model_dump().items() if v is not None}
+            out["weights"] = w or None
+        return out
+
+
+class MetricsOut(BaseModel):
+    relevance: float
+    concept: float
+    complexity: float
+    similarity: float
+
+
+class ChosenOut(BaseModel):
+    id: int
+    position: int = Field(description="0-based position in the prompt.")
+    question: str
+    answer: str
+    passage: str | None
+    origin: str
+    score: float = Field(description="w . m")
+    metrics: MetricsOut
+
+
+class TraceStepOut(BaseModel):
+    iteration: int
+    chosen: int | None = Field(description="Example id moved into C this iteration.")
+    score: float | None
+    pruned: int | None = Field(description="Example id removed from C as redundant.")
+    redundancy: list[float] | None = Field(description="[R0, R1] when computed.")
+    skipped_over_budget: list[int]
+    stop: str | None
+
+
+class ParamsOut(BaseModel):
+    weights: dict[str, float]
+    epsilon: float
+    delta: float
+    candidates: int
+    max_examples: int
+    exact_k: int | None
+    token_budget: int | None
+    mmr_lambda: float
+
+
+class SelectOut(BaseModel):
+    pool: str
+    strategy: str
+    examples: list[ChosenOut] = Field(description="Chosen examples in prompt order.")
+    prompt: str = Field(description="The few-shot prompt in the pool's format, ending with the open question.")
+    prompt_tokens: int
+    params: ParamsOut = Field(description="The parameters in effect (defaults <- pool <- request).")
+    trace: list[TraceStepOut]
+    stop_reason: str
+    candidates: int
+    llm_calls: int = Field(description="LLM calls this request made (0 when the features were cached).")
+    concepts: str | None = Field(description="The question's LLM concept list.")
+    rough_answer: str | None = Field(description="The LLM's zero-shot rough answer.")
+    llm_errors: list[str]
+    timings_ms: dict[str, float]
+
+
+METRIC_FIELDS = METRIC_NAMES
