@@ -111,6 +111,16 @@ class Settings(BaseSettings):
     selection_pool_cache_pools: int = Field(default=16, ge=1, description="Pool matrices kept in memory")
     selection_feature_cache_size: int = Field(default=4096, ge=0, description="Questions' features kept")
 
+    # --- augmentation (app/augmentation) ---------------------------------------------------
+    augment_similarity_threshold: float = Field(
+        default=0.6, ge=-1, le=1, description="Consistency: least cosine similarity of the "
+        "answer steps' embeddings once the outputs agree.")
+    augment_temperature: float = Field(
+        default=0.8, ge=0, description="Sampling temperature of retries (the first try is greedy).")
+    augment_seed: int = Field(default=0, description="Base seed of sampling and stage-3 operands.")
+    augment_max_iterations: int = Field(default=10, ge=1, description="Largest `iterations`.")
+    augment_max_retries: int = Field(default=10, ge=0, description="Largest `retries`.")
+
     # --- data -----------------------------------------------------------------------------
     data_dir: Path = Field(
         default=PROJECT_ROOT.parent / "shared" / "data",

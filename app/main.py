@@ -13,6 +13,7 @@ from app import __version__
 from app.api import examples, health, pools
 from app.api import execute as execute_api
 from app.api import jobs as jobs_api
+from app.api import augment as augment_api
 from app.api import llm as llm_api
 from app.api import select as select_api
 from app.api.errors import install_error_handlers
@@ -80,6 +81,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(examples.router)
     app.include_router(execute_api.router)
     app.include_router(jobs_api.router)
+    app.include_router(augment_api.router)
     app.include_router(llm_api.router)
     app.include_router(select_api.router)
     return app

@@ -1,0 +1,124 @@
+"""The real implementations of the protocols `app.core.augmentation` runs over: the LLM layer
+as a `TextGenerator`, the sandbox as an `Executor` (math programs; robot programs in seeded
+tabletop scenes)."""
+
+from __future__ import annotations
+
+import ast
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from app.core.augmentation import Item
+from app.core.consistency import RunOutcome
+
+# PoT runs each program with a 5 s limit.
+MATH_TIMEOUT_S = 5.0
+ROBOT_SCENE_SEEDS = (0, 1)
+
+
+class LLMGenerator:
+    """`TextGenerator` over `app.llm.LLM`: the first try is greedy, retries sample at
+    ``temperature`` with a seed derived from the try, and every call is cached (a rerun of the
+    same augmentation costs no LLM call and gives the same examples)."""
+
+    def __init__(self, llm: Any, *, temperature: float = 0.8, seed: int = 0,
+                 tag: str | None = None):
+        self.llm = llm
+        self.temperature = temperature
+        self.seed = seed
+        self.tag = tag
+        self.calls = 0
+
+    def generate(self, template: str, examples: Sequence[Mapping[str, Any]],
+                 query: Mapping[str, Any], *, attempt: int) -> str:
+        self.calls += 1
+        sampled = attempt > 0 and self.temperature > 0
+        done = self.llm.run(
+            template, list(examples), dict(query), tag=self.tag, cache=True,
+            temperature=self.temperature if sampled else 0.0,
+            seed=self.seed * 1009 + attempt if sampled else None)
+        return done.text
+
+
+class SandboxExecutor:
+    """Math programs in the sandbox pool (profile MATH): one outcome with PoT's ``ans``."""
+
+    domain = "math"
+
+    def __init__(self, pool: Any, *, timeout_s: float = MATH_TIMEOUT_S):
+        self.pool = pool
+        self.timeout_s = timeout_s
+
+    def run(self, program: str, item: Item) -> list[RunOutcome]:
+        result = self.pool.run(program, timeout_s=self.timeout_s)
+        if result.error is not None:
+            return [RunOutcome(error=f"{result.error.type}: {result.error.message}"[:300])]
+        if result.ans is None:
+            return [RunOutcome(error="NoAnswer: the program did not set ans")]
+        return [RunOutcome(ans=result.ans)]
+
+
+_OBJECTS_LINE = re.compile(r"objects\s*=\s*(\[.*?\])", re.S)
+
+
+def scene_objects(item: Item) -> list[str]:
+    """The object names of a CaP example's ``objects = [...]`` line (passage or question)."""
+    for text in (item.passage or "", item.question):
+        match = _OBJECTS_LINE.search(text)
+        if match:
+            try:
+                names = ast.literal_eval(match.group(1))
+            except (ValueError, SyntaxError):
+                continue
+            return [str(n) for n in names]
+    return []
+
+
+class TabletopExecutor:
+    """Robot programs in the tabletop sandbox (`app.jobs.handlers.tabletop`), once per seeded
+    scene of the example's objects; the outcome holds the final object positions."""
+
+    domain = "tabletop"
+
+    def __init__(self, pool: Any, child_llm: Any, *, timeout_s: float = 60.0,
+                 max_actions: int = 200, scene_seeds: Sequence[int] = ROBOT_SCENE_SEEDS,
+                 tag: str | None = None):
+        self.pool = pool
+        self.child_llm = child_llm
+        self.timeout_s = timeout_s
+        self.max_actions = max_actions
+        self.scene_seeds = tuple(scene_seeds)
+        self.tag = tag
+
+    def _answer(self, name: str, args: list, kwargs: dict) -> str:
+        from app.jobs.handlers.tabletop import CHILD_MAX_TOKENS, CHILD_STOPS
+
+        if name != "child_llm" or len(args) != 2:
+            raise ValueError(f"unknown host call {name!r}")
+        return self.child_llm.complete(str(args[1]), role=f"tabletop.{args[0]}", stop=CHILD_STOPS,
+                                       max_tokens=CHILD_MAX_TOKENS, tag=self.tag).text
+
+    def run(self, program: str, item: Item) -> list[RunOutcome]:
+        from app.jobs.handlers.tabletop import PROGRAM, SANDBOX_MARGIN_S
+
+        objects = scene_objects(item)
+        outcomes = []
+        for seed in self.scene_seeds:
+            context = {"code": program, "scene": {"objects": objects, "seed": seed}, "task": None,
+                       "timeout_s": self.timeout_s, "max_actions": self.max_actions}
+            run = self.pool.run(PROGRAM, timeout_s=self.timeout_s + SANDBOX_MARGIN_S,
+                                context=context, host_handler=self._answer)
+            if run.error is not None or not isinstance(run.ans, dict):
+                message = run.error.message if run.error else "the episode returned nothing"
+                outcomes.append(RunOutcome(error=f"SandboxError: {message}"[:300]))
+                continue
+            episode = run.ans
+            if episode.get("error"):
+                err = episode["error"]
+                outcomes.append(RunOutcome(error=f"{err.get('type')}: {err.get('message')}"[:300]))
+                continue
+            positions = {name: pose["position"] for name, pose in
+                         (episode.get("final_poses") or {}).items()}
+            outcomes.append(RunOutcome(final_positions=positions, success=episode.get("success")))
+        return outcomes
