@@ -1,0 +1,1 @@
+"""Evaluation harnesses: accuracy runs behind `exemplar bench` and `exemplar tune`."""
