@@ -1,0 +1,175 @@
+"""POST /v1/augment end to end: a job run by a real worker loop, the real sandbox and embedder,
+and a scripted LLM (the embedded model's own run is in test_augment_embedded.py)."""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from types import SimpleNamespace
+
+import pytest
+
+from app.jobs.queue import JobQueue
+from app.jobs.worker import Worker
+from app.store.db import make_engine
+
+SEEDS = [
+    {"question": "Sam has 5 apples and buys 3 more. How many apples does he have?",
+     "answer": "apples = 5\nbought = 3\nans = apples + bought"},
+    {"question": "A box holds 6 eggs. How many eggs are in 4 boxes?",
+     "answer": "eggs_per_box = 6\nboxes = 4\nans = eggs_per_box * boxes"},
+]
+
+
+class ScriptedLLM:
+    """Stands in for app.llm.LLM: rephrases by a fixed prefix (numbers kept), infers the
+    original program back, and for stage 3 states every number of the program."""
+
+    def __init__(self, gate: threading.Event | None = None):
+        self.calls = 0
+        self.gate = gate
+        self.entered = threading.Event()
+        self.programs: dict[str, str] = {}
+
+    def run(self, template, examples, query, **kwargs):
+        self.calls += 1
+        self.entered.set()
+        if self.gate is not None:
+            self.gate.wait(30)
+        if template == "question_rephraser":
+            text = "In other words: " + query["question"]
+        elif template == "answer_inferrer":
+            text = self.programs.get(query["question"], query["original_answer"])
+        elif template == "answer_generator":
+            text = "ans = 0"     # never consistent: stage 2 is rejected with its reason
+        elif template == "question_generator":
+            numbers = re.findall(r"\d+", query["answer"])
+            text = f"Take {', '.join(numbers)} in turn (no. {len(self.programs)}). What is ans?"
+            self.programs[text] = query["answer"]
+        else:
+            raise AssertionError(template)
+        return SimpleNamespace(text=text)
+
+
+@pytest.fixture
+def scripted(monkeypatch, settings):
+    import app.augmentation.jobs as jobs
+    import app.config
+
+    monkeypatch.setattr(app.config, "get_settings", lambda: settings)
+    holder = {"llm": ScriptedLLM()}
+    monkeypatch.setattr(jobs, "_llm", lambda s: holder["llm"])
+    return holder
+
+
+def _run_worker(settings, **kw):
+    engine = make_engine(settings.database_url)
+    worker = Worker(JobQueue(engine), poll_s=0.05, **kw)
+    thread = threading.Thread(target=worker.run, kwargs={"stop_when_idle": True}, daemon=True)
+    thread.start()
+    return worker, thread, engine
+
+
+def _job(client, job_id, until=("succeeded", "failed", "cancelled"), timeout_s=120):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = client.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] in until:
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} still {job['status']}")
+
+
+@pytest.fixture
+def math_pool(client):
+    assert client.post("/v1/pools", json={"name": "m", "domain": "math"}).status_code == 201
+    r = client.post("/v1/pools/m/examples", json={"examples": SEEDS})
+    assert r.status_code == 201, r.text
+    return [e["id"] for e in r.json()["created"]]
+
+
+def _augmented(client):
+    return client.get("/v1/pools/m/examples", params={"origin": "augmented", "limit": 500}).json()["items"]
+
+
+def test_augment_job_stores_accepted_examples_with_lineage(client, settings, math_pool, scripted):
+    r = client.post("/v1/augment", json={"pool": "m", "stages": [1, 2, 3], "iterations": 2,
+                                         "retries": 1})
+    assert r.status_code == 202, r.text
+    assert r.headers["location"] == f"/v1/jobs/{r.json()['id']}"
+    assert r.json()["kind"] == "augment"
+    _, thread, engine = _run_worker(settings)
+    job = _job(client, r.json()["id"])
+    thread.join(30)
+    engine.dispose()
+    assert job["status"] == "succeeded", job["error"]
+    assert job["progress"] == {"examples_done": 2, "examples_total": 2, "accepted": 6,
+                               "rejected": 4, "skipped": 0,
+                               "llm_calls": job["result"]["counts"]["llm_calls"]}
+    result = job["result"]
+    assert {r["reason"] for r in result["rejected"]} == {"output_mismatch"}
+    assert all(r["stage"] == 2 for r in result["rejected"])
+
+    stored = {e["id"]: e for e in _augmented(client)}
+    assert sorted(stored) == sorted(a["id"] for a in result["accepted"])
+    for a in result["accepted"]:
+        e = stored[a["id"]]
+        assert e["origin"] == "augmented" and e["stage"] == a["stage"]
+        assert e["embedding"]["dim"] > 0 and e["complexity"] == e["answer"].count("\n")
+        # stage 1 hangs off its seed, stage 3 iteration 1 off stage 1, iteration 2 off 1
+        if e["stage"] == 1:
+            assert e["parent_id"] in math_pool and e["iteration"] == 0
+        else:
+            parent = stored[e["parent_id"]]
+            assert (parent["stage"], parent["iteration"]) in ((1, 0), (3, e["iteration"] - 1))
+        # what is stored re-executes to its expected output
+        run = client.post("/v1/execute", json={"code": e["answer"], "expected": e["expected_output"]})
+        assert run.json()["correct"] is True
+    # rejected candidates are not stored
+    answers = {e["answer"] for e in stored.values()}
+    assert all(r.get("answer") not in answers for r in result["rejected"])
+
+
+def test_rerun_stores_nothing_twice(client, settings, math_pool, scripted):
+    ids = []
+    for _ in range(2):
+        r = client.post("/v1/augment", json={"pool": "m", "stages": [1], "retries": 0})
+        _, thread, engine = _run_worker(settings)
+        job = _job(client, r.json()["id"])
+        thread.join(30)
+        engine.dispose()
+        assert job["status"] == "succeeded"
+        ids.append(job["result"]["counts"])
+    assert ids[0]["created"] == 2 and ids[1]["created"] == 0 and ids[1]["already_stored"] == 2
+    assert len(_augmented(client)) == 2
+
+
+def test_cancel_stops_the_job(client, settings, math_pool, scripted):
+    gate = threading.Event()
+    scripted["llm"] = ScriptedLLM(gate)
+    r = client.post("/v1/augment", json={"pool": "m"})
+    _, thread, engine = _run_worker(settings, lease_s=0.6)
+    try:
+        assert scripted["llm"].entered.wait(60)
+        assert client.post(f"/v1/jobs/{r.json()['id']}/cancel").status_code == 200
+        time.sleep(0.5)        # the heartbeat passes the cancel to the handler
+        gate.set()
+        job = _job(client, r.json()["id"])
+    finally:
+        gate.set()
+        thread.join(30)
+        engine.dispose()
+    assert job["status"] == "cancelled"
+    assert scripted["llm"].calls == 1
+
+
+def test_bad_requests_are_4xx_naming_the_field(client, math_pool):
+    r = client.post("/v1/augment", json={"pool": "nope"})
+    assert r.status_code == 404 and "nope" in r.text
+    r = client.post("/v1/augment", json={"pool": "m", "example_ids": [999999]})
+    assert r.status_code == 422 and "example_ids" in r.text
+    r = client.post("/v1/augment", json={"pool": "m", "iterations": 1000})
+    assert r.status_code == 422 and "iterations" in r.text
+    r = client.post("/v1/augment", json={"pool": "m", "stages": [4]})
+    assert r.status_code == 422 and "stages" in r.text
