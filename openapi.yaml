@@ -366,14 +366,46 @@ paths:
       summary: Run a Python program in the sandbox
       description: 'Runs `code` in a fresh sandboxed process. A program that fails, times out or is stopped
 
-        is still a 200, with `error` set: the request was fine, the program was not.'
+        is still a 200, with `error` set: the request was fine, the program was not.
+
+
+        With `"kind": "tabletop"` the robot program runs in the simulator as a job: 202 with the
+
+        job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 200 with the
+
+        finished job when it finishes within the wait.'
       operationId: execute_v1_execute_post
+      parameters:
+      - name: wait
+        in: query
+        required: false
+        schema:
+          type: boolean
+          description: 'kind "tabletop": wait for the job to finish (up to wait_s) and answer 200 with
+            it'
+          default: false
+          title: Wait
+        description: 'kind "tabletop": wait for the job to finish (up to wait_s) and answer 200 with it'
+      - name: wait_s
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0
+          - type: 'null'
+          description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          title: Wait S
+        description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
       requestBody:
+        required: true
         content:
           application/json:
             schema:
-              $ref: '#/components/schemas/ExecuteIn'
-        required: true
+              oneOf:
+              - $ref: '#/components/schemas/ExecuteIn'
+              - $ref: '#/components/schemas/TabletopExecuteIn'
+              title: Body
       responses:
         '200':
           description: Successful Response
@@ -383,6 +415,12 @@ paths:
                 $ref: '#/components/schemas/ExecuteOut'
         '503':
           description: the sandbox could not be started
+        '202':
+          description: 'kind "tabletop": the job, queued or running; poll GET /v1/jobs/{id}'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
         '422':
           description: Validation Error
           content:
@@ -481,6 +519,103 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/HTTPValidationError'
+  /v1/augment:
+    post:
+      tags:
+      - augment
+      summary: Augment a pool's examples with the LLM (a job)
+      description: 'Queues a job that runs the paper''s three stages over the pool''s seed examples (or
+
+        `example_ids`): stage 1 rephrases the question and infers its answer, stage 2 answers the
+
+        refined question from other examples, stage 3 extends the answer program by one step and
+
+        writes its question, `iterations` times. Each candidate must pass consistency checking
+
+        (same executed output, similar steps) to be stored, with origin `augmented`, its parent,
+
+        stage and iteration. Poll GET /v1/jobs/{id}: progress has examples_done / examples_total,
+
+        accepted and rejected; the result lists the accepted examples and every rejection with the
+
+        check that failed. Cancel with POST /v1/jobs/{id}/cancel. Running it again stores nothing
+
+        twice.'
+      operationId: augment_v1_augment_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/AugmentIn'
+        required: true
+      responses:
+        '202':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '404':
+          description: no such pool
+        '422':
+          description: bad stages, iterations, retries or example_ids
+  /v1/llm/stats:
+    get:
+      tags:
+      - llm
+      summary: Llm Stats
+      description: Token accounting and cache counters from the database (all replicas and workers).
+      operationId: llm_stats_v1_llm_stats_get
+      parameters:
+      - name: tag
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            maxLength: 100
+          - type: 'null'
+          description: Only calls made with this tag (a job or benchmark run id)
+          title: Tag
+        description: Only calls made with this tag (a job or benchmark run id)
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/LLMStatsOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/select:
+    post:
+      tags:
+      - select
+      summary: Select the few-shot examples for a question
+      operationId: select_examples_v1_select_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SelectIn'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SelectOut'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
 components:
   schemas:
     AddExamplesOut:
@@ -500,6 +635,110 @@ components:
       - created
       - duplicates
       title: AddExamplesOut
+    AugmentIn:
+      properties:
+        pool:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          title: Pool
+          description: The pool whose examples to augment
+        example_ids:
+          anyOf:
+          - items:
+              type: integer
+            type: array
+            minItems: 1
+          - type: 'null'
+          title: Example Ids
+          description: 'Augment these examples (default: every example of origin seed)'
+        stages:
+          items:
+            type: integer
+            enum:
+            - 1
+            - 2
+            - 3
+          type: array
+          minItems: 1
+          title: Stages
+          description: '1: rephrase; 2: answer from other examples; 3: modify the answer and write its
+            question'
+          default:
+          - 1
+          - 2
+          - 3
+        iterations:
+          type: integer
+          minimum: 1.0
+          title: Iterations
+          description: Stage 3 iterations T, each building on the last (at most EXEMPLAR_AUGMENT_MAX_ITERATIONS)
+          default: 1
+        retries:
+          type: integer
+          minimum: 0.0
+          title: Retries
+          description: Tries after the first, per stage and iteration (at most EXEMPLAR_AUGMENT_MAX_RETRIES)
+          default: 2
+      additionalProperties: false
+      type: object
+      required:
+      - pool
+      title: AugmentIn
+    CacheOut:
+      properties:
+        entries:
+          type: integer
+          title: Entries
+          description: Completions stored in llm_cache
+        hits:
+          type: integer
+          title: Hits
+          description: Times a stored completion was served instead of a call
+      type: object
+      required:
+      - entries
+      - hits
+      title: CacheOut
+    ChosenOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        position:
+          type: integer
+          title: Position
+          description: 0-based position in the prompt.
+        question:
+          type: string
+          title: Question
+        answer:
+          type: string
+          title: Answer
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+        origin:
+          type: string
+          title: Origin
+        score:
+          type: number
+          title: Score
+          description: w . m
+        metrics:
+          $ref: '#/components/schemas/MetricsOut'
+      type: object
+      required:
+      - id
+      - position
+      - question
+      - answer
+      - passage
+      - origin
+      - score
+      - metrics
+      title: ChosenOut
     DuplicateOut:
       properties:
         index:
@@ -928,6 +1167,101 @@ components:
       - max_attempts
       - cancel_requested
       title: JobOut
+    LLMStatsOut:
+      properties:
+        model:
+          type: string
+          title: Model
+        endpoint:
+          type: string
+          title: Endpoint
+          description: The configured base URL, or 'embedded' for the built-in model
+        started:
+          type: boolean
+          title: Started
+          description: Whether this process has started its LLM client yet
+        cache:
+          $ref: '#/components/schemas/CacheOut'
+        total:
+          $ref: '#/components/schemas/RoleUsageOut'
+        roles:
+          items:
+            $ref: '#/components/schemas/RoleUsageOut'
+          type: array
+          title: Roles
+      type: object
+      required:
+      - model
+      - endpoint
+      - started
+      - cache
+      - total
+      - roles
+      title: LLMStatsOut
+    MetricsOut:
+      properties:
+        relevance:
+          type: number
+          title: Relevance
+        concept:
+          type: number
+          title: Concept
+        complexity:
+          type: number
+          title: Complexity
+        similarity:
+          type: number
+          title: Similarity
+      type: object
+      required:
+      - relevance
+      - concept
+      - complexity
+      - similarity
+      title: MetricsOut
+    ParamsOut:
+      properties:
+        weights:
+          additionalProperties:
+            type: number
+          type: object
+          title: Weights
+        epsilon:
+          type: number
+          title: Epsilon
+        delta:
+          type: number
+          title: Delta
+        candidates:
+          type: integer
+          title: Candidates
+        max_examples:
+          type: integer
+          title: Max Examples
+        exact_k:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Exact K
+        token_budget:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Token Budget
+        mmr_lambda:
+          type: number
+          title: Mmr Lambda
+      type: object
+      required:
+      - weights
+      - epsilon
+      - delta
+      - candidates
+      - max_examples
+      - exact_k
+      - token_budget
+      - mmr_lambda
+      title: ParamsOut
     PoolIn:
       properties:
         name:
@@ -1027,6 +1361,330 @@ components:
       - example_count
       - created_at
       title: PoolOut
+    RoleUsageOut:
+      properties:
+        role:
+          type: string
+          title: Role
+          description: The call's role, e.g. code_generation, concept_extraction; '*' for the total
+        calls:
+          type: integer
+          title: Calls
+        cache_hits:
+          type: integer
+          title: Cache Hits
+        cache_misses:
+          type: integer
+          title: Cache Misses
+        errors:
+          type: integer
+          title: Errors
+        prompt_tokens:
+          type: integer
+          title: Prompt Tokens
+          description: Tokens the endpoint processed (cache hits count 0)
+        completion_tokens:
+          type: integer
+          title: Completion Tokens
+        latency_ms:
+          type: number
+          title: Latency Ms
+          description: Sum of call latencies
+      type: object
+      required:
+      - role
+      - calls
+      - cache_hits
+      - cache_misses
+      - errors
+      - prompt_tokens
+      - completion_tokens
+      - latency_ms
+      title: RoleUsageOut
+    SelectIn:
+      properties:
+        pool:
+          type: string
+          maxLength: 100
+          minLength: 1
+          title: Pool
+          description: Name of the pool to select from.
+        question:
+          type: string
+          maxLength: 100000
+          minLength: 1
+          title: Question
+          description: The test question.
+        passage:
+          anyOf:
+          - type: string
+            maxLength: 100000
+          - type: 'null'
+          title: Passage
+          description: Context of the question (SVAMP passage, CaP `objects = [...]`).
+        strategy:
+          type: string
+          enum:
+          - scheme1
+          - top_k
+          - mmr
+          - fixed
+          title: Strategy
+          description: scheme1 (the paper), top_k, mmr or fixed.
+          default: scheme1
+        max_examples:
+          anyOf:
+          - type: integer
+            maximum: 1000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Max Examples
+          description: Upper bound on |C|.
+        exact_k:
+          anyOf:
+          - type: integer
+            maximum: 1000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Exact K
+          description: 'Return exactly k examples: no epsilon stop (pruning still applies).'
+        weights:
+          anyOf:
+          - $ref: '#/components/schemas/Weights'
+          - type: 'null'
+          description: Metric weights w.
+        epsilon:
+          anyOf:
+          - type: number
+            maximum: 100.0
+            minimum: 0.0
+          - type: 'null'
+          title: Epsilon
+          description: Convergence threshold.
+        delta:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Delta
+          description: Acceptable redundancy difference.
+        candidates:
+          anyOf:
+          - type: integer
+            maximum: 10000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Candidates
+          description: 'K: size of the candidate set C'' (top-K by relevance).'
+        token_budget:
+          anyOf:
+          - type: integer
+            maximum: 10000000.0
+            minimum: 0.0
+          - type: 'null'
+          title: Token Budget
+          description: Upper bound on the rendered prompt's tokens (approximate count).
+        mmr_lambda:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Mmr Lambda
+          description: Relevance/diversity trade-off for mmr.
+        order:
+          anyOf:
+          - type: string
+            enum:
+            - best_last
+            - best_first
+          - type: 'null'
+          title: Order
+          description: 'Prompt order: best_last puts the best example right before the question.'
+      additionalProperties: false
+      type: object
+      required:
+      - pool
+      - question
+      title: SelectIn
+    SelectOut:
+      properties:
+        pool:
+          type: string
+          title: Pool
+        strategy:
+          type: string
+          title: Strategy
+        examples:
+          items:
+            $ref: '#/components/schemas/ChosenOut'
+          type: array
+          title: Examples
+          description: Chosen examples in prompt order.
+        prompt:
+          type: string
+          title: Prompt
+          description: The few-shot prompt in the pool's format, ending with the open question.
+        prompt_tokens:
+          type: integer
+          title: Prompt Tokens
+        params:
+          $ref: '#/components/schemas/ParamsOut'
+          description: The parameters in effect (defaults <- pool <- request).
+        trace:
+          items:
+            $ref: '#/components/schemas/TraceStepOut'
+          type: array
+          title: Trace
+        stop_reason:
+          type: string
+          title: Stop Reason
+        candidates:
+          type: integer
+          title: Candidates
+        llm_calls:
+          type: integer
+          title: Llm Calls
+          description: LLM calls this request made (0 when the features were cached).
+        concepts:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Concepts
+          description: The question's LLM concept list.
+        rough_answer:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Rough Answer
+          description: The LLM's zero-shot rough answer.
+        llm_errors:
+          items:
+            type: string
+          type: array
+          title: Llm Errors
+        timings_ms:
+          additionalProperties:
+            type: number
+          type: object
+          title: Timings Ms
+      type: object
+      required:
+      - pool
+      - strategy
+      - examples
+      - prompt
+      - prompt_tokens
+      - params
+      - trace
+      - stop_reason
+      - candidates
+      - llm_calls
+      - concepts
+      - rough_answer
+      - llm_errors
+      - timings_ms
+      title: SelectOut
+    TabletopExecuteIn:
+      properties:
+        kind:
+          type: string
+          const: tabletop
+          title: Kind
+          default: tabletop
+        code:
+          type: string
+          minLength: 1
+          title: Code
+          description: The robot program (CaP-style Python)
+        scene:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Scene
+          description: 'An explicit scene: objects and, optionally, their poses/seed'
+        task:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Task
+          description: 'A task {template, attributes, seed}: its scene is sampled and its success check
+            decides `success`'
+        timeout_s:
+          anyOf:
+          - type: number
+            maximum: 600.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Timeout S
+          description: Per program
+        max_actions:
+          anyOf:
+          - type: integer
+            maximum: 10000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Max Actions
+      additionalProperties: false
+      type: object
+      required:
+      - code
+      title: TabletopExecuteIn
+      description: '`POST /v1/execute` with kind "tabletop": run a robot program in the simulator, as
+        a job.'
+    TraceStepOut:
+      properties:
+        iteration:
+          type: integer
+          title: Iteration
+        chosen:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Chosen
+          description: Example id moved into C this iteration.
+        score:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Score
+        pruned:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Pruned
+          description: Example id removed from C as redundant.
+        redundancy:
+          anyOf:
+          - items:
+              type: number
+            type: array
+          - type: 'null'
+          title: Redundancy
+          description: '[R0, R1] when computed.'
+        skipped_over_budget:
+          items:
+            type: integer
+          type: array
+          title: Skipped Over Budget
+        stop:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Stop
+      type: object
+      required:
+      - iteration
+      - chosen
+      - score
+      - pruned
+      - redundancy
+      - skipped_over_budget
+      - stop
+      title: TraceStepOut
     ValidationError:
       properties:
         loc:
@@ -1053,3 +1711,29 @@ components:
       - msg
       - type
       title: ValidationError
+    Weights:
+      properties:
+        relevance:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Relevance
+        concept:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Concept
+        complexity:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Complexity
+        similarity:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Similarity
+      additionalProperties: false
+      type: object
+      title: Weights
+      description: Weights of the four metrics; any left out keep the pool's (or the default) value.
