@@ -89,6 +89,11 @@ TABLE_COLOR = (0.85, 0.82, 0.76, 1.0)
 
 # ---- the arm ----------------------------------------------------------------------------------
 PANDA_URDF = "franka_panda/panda.urdf"
+# On a 5 cm riser at the origin: from table height the Panda cannot point its tool straight
+# down at the top side (0, -0.25), 25 cm in front of its base, without folding into a limit.
+ROBOT_BASE_XYZ_M = (0.0, 0.0, 0.05)
+MAX_JOINT_SPEED_RAD_S = 3.0
+IK_BRANCH_JUMP_RAD = 1.0  # a fallback IK answer farther than this from the seed is refused
 ARM_JOINTS = tuple(range(7))
 FINGER_JOINTS = (9, 10)
 HAND_LINKS = (8, 9, 10)  # hand and the two fingers: what touches objects
@@ -96,7 +101,10 @@ TOOL_LINK = 11  # panda_grasptarget, between the fingertips
 FINGERTIP_BELOW_TOOL_LINK_M = 0.0113  # closed fingertips reach this far below the tool link
 ARM_LOWER = (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973)
 ARM_UPPER = (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)
-ARM_REST = (-math.pi / 2, 0.0, 0.0, -2.0, 0.0, 2.0, math.pi / 4)  # facing -y  # null-space pull for IK
+ARM_REST = (-math.pi / 2, 0.0, 0.0, -2.0, 0.0, 2.0, math.pi / 4)  # facing -y
+IK_SEEDS = (ARM_REST, (-math.pi / 2, 0.6, 0.0, -1.6, 0.0, 2.2, math.pi / 4),
+            (-math.pi / 2, 0.4, 0.0, -2.6, 0.0, 3.0, math.pi / 4))
+IK_TOLERANCE_M = 0.002
 ARM_FORCE_N = 240.0
 ARM_POSITION_GAIN = 0.35
 FINGER_FORCE_N = 40.0
@@ -172,10 +180,12 @@ class TabletopEnv:
 
     def __init__(self) -> None:
         self.client = p.connect(p.DIRECT)
+        self._ik_client: int | None = None  # a kinematic twin of the arm for IK
         self._shapes = _Shapes()
         self.objects: dict[str, SceneObject] = {}
         self._by_body: dict[int, SceneObject] = {}
         self._initial_state: int | None = None
+        self.scene_key: tuple | None = None  # which scene set_scene built last
         self._held: SceneObject | None = None
         self._grip_constraint: int | None = None
         self._held_offset_xy = np.zeros(2)
@@ -195,6 +205,7 @@ class TabletopEnv:
         self.objects.clear()
         self._by_body.clear()
         self._initial_state = None
+        self.scene_key = None
         self._held = None
         self._grip_constraint = None
 
@@ -206,19 +217,19 @@ class TabletopEnv:
         p.changeDynamics(self.table, -1, lateralFriction=0.6, physicsClientId=c)
 
         self.robot = p.loadURDF(
-            PANDA_URDF, [0, 0, 0], [0, 0, 0, 1], useFixedBase=True, flags=p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES, physicsClientId=c)
+            PANDA_URDF, ROBOT_BASE_XYZ_M, [0, 0, 0, 1], useFixedBase=True, flags=p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES, physicsClientId=c)
         for link in HAND_LINKS:
             p.changeDynamics(self.robot, link, lateralFriction=1.0, physicsClientId=c)
-        self._base_xyz = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)[0]
+        if self._ik_client is None:
+            self._ik_client = p.connect(p.DIRECT)
+            p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self._ik_client)
+            self._ik_robot = p.loadURDF(PANDA_URDF, ROBOT_BASE_XYZ_M, [0, 0, 0, 1], useFixedBase=True,
+                                        physicsClientId=self._ik_client)
         for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
             # the arm never reaches the table (the tip stops at PICK_Z_M); skipping these
             # pairs saves a third of each step
             p.setCollisionFilterPair(self.robot, self.table, link, -1, 0, physicsClientId=c)
-        q_home = np.array(ARM_REST)
-        for _ in range(6):  # nothing to disturb yet: iterate IK on the real joints
-            for j, q in zip(ARM_JOINTS, q_home):
-                p.resetJointState(self.robot, j, q, physicsClientId=c)
-            q_home = self._solve_ik(np.array(HOME_XYZ_M), seed=q_home)
+        q_home = self._solve_ik(np.array(HOME_XYZ_M), seed=np.array(ARM_REST), iterations=6)
         for j, q in zip(ARM_JOINTS, q_home):
             p.resetJointState(self.robot, j, q, physicsClientId=c)
         self._home_q = q_home
@@ -315,6 +326,7 @@ class TabletopEnv:
         self._step(6)  # let contacts form so the saved state is at rest
         self.sim_steps = 0
         self._initial_state = p.saveState(physicsClientId=c)
+        self.scene_key = scene_key(objects)
 
     def reset(self) -> None:
         """Return to the scene's initial state (``restoreState``; no reload)."""
@@ -373,23 +385,42 @@ class TabletopEnv:
 
     # ---- motion ------------------------------------------------------------------------------
     def _solve_ik(self, tip_xyz: np.ndarray, seed: np.ndarray | None = None,
-                  iterations: int = 1, max_iterations: int = 100) -> np.ndarray:
-        # pybullet reads the target in the base's inertial frame when currentPositions is given
-        # (0.05 m above the base link here); the base is not rotated, so a shift is enough.
-        target = [float(tip_xyz[0]) - self._base_xyz[0], float(tip_xyz[1]) - self._base_xyz[1],
-                  float(tip_xyz[2]) + FINGERTIP_BELOW_TOOL_LINK_M - self._base_xyz[2]]
-        # Plain damped-least-squares IK seeded with the current joints: pybullet's null-space
-        # variant (limits + rest poses) does not converge for the Panda here.
-        kwargs = dict(maxNumIterations=max_iterations, residualThreshold=1e-5, physicsClientId=self.client)
-        q = None
-        current = seed
+                  iterations: int = 2, max_iterations: int = 50) -> np.ndarray:
+        """Joint angles that put the tool tip at ``tip_xyz`` pointing down.
+
+        Solved on a kinematic twin of the arm in a second physics client, where the joints can
+        be reset freely: damped least squares from ``seed`` (continuity), and if that ends in
+        a poor branch (the Panda folds against a joint limit close to its base), from the
+        canonical seeds too; the most accurate answer wins."""
+        target = [float(tip_xyz[0]), float(tip_xyz[1]),
+                  float(tip_xyz[2]) + FINGERTIP_BELOW_TOOL_LINK_M]
+        seeds = [np.asarray(seed, dtype=float)] if seed is not None else []
+        best_q, best_err = None, float("inf")
+        for i, start in enumerate(seeds + list(IK_SEEDS)):
+            q, err = self._ik_from(start, target, iterations if i == 0 else 4, max_iterations)
+            if i > 0 and seeds and np.max(np.abs(q - seeds[0])) > IK_BRANCH_JUMP_RAD:
+                continue  # another branch: the arm would swing through the scene to get there
+            if err < best_err:
+                best_q, best_err = q, err
+            if best_err < IK_TOLERANCE_M:
+                break
+        return best_q
+
+    def _ik_from(self, start, target, iterations: int, max_iterations: int):
+        c, twin = self._ik_client, self._ik_robot
+        q = np.asarray(start, dtype=float)
         for _ in range(iterations):
-            if current is not None:
-                kwargs["currentPositions"] = [float(v) for v in current] + [0.0, 0.0]
-            q = np.array(p.calculateInverseKinematics(
-                self.robot, TOOL_LINK, target, TOOL_DOWN_QUAT, **kwargs)[:7])
-            current = q
-        return np.clip(q, ARM_LOWER, ARM_UPPER)
+            p.resetJointStatesMultiDof(twin, ARM_JOINTS, [[float(v)] for v in q],
+                                       physicsClientId=c)
+            q = np.clip(np.array(p.calculateInverseKinematics(
+                twin, TOOL_LINK, target, TOOL_DOWN_QUAT, maxNumIterations=max_iterations,
+                residualThreshold=1e-6, physicsClientId=c)[:7]), ARM_LOWER, ARM_UPPER)
+        p.resetJointStatesMultiDof(twin, ARM_JOINTS, [[float(v)] for v in q], physicsClientId=c)
+        state = p.getLinkState(twin, TOOL_LINK, computeForwardKinematics=True, physicsClientId=c)
+        tool_z_axis = np.array(p.getMatrixFromQuaternion(state[5]))[[2, 5, 8]]
+        err = float(np.linalg.norm(np.array(state[4]) - target)
+                    + 0.05 * np.linalg.norm(tool_z_axis - [0, 0, -1]))
+        return q, err
 
     def _arm_q(self) -> np.ndarray:
         states = p.getJointStates(self.robot, ARM_JOINTS, physicsClientId=self.client)
@@ -422,8 +453,10 @@ class TabletopEnv:
         step = 0
         for w in range(1, n_waypoints + 1):
             q_to = self._solve_ik(start + (target - start) * (w / n_waypoints), seed=q_from,
-                                  max_iterations=25)
+                                  iterations=1, max_iterations=25)
             w_steps = round(n_steps * w / n_waypoints) - round(n_steps * (w - 1) / n_waypoints)
+            joint_steps = float(np.max(np.abs(q_to - q_from))) / (MAX_JOINT_SPEED_RAD_S * TIME_STEP_S)
+            w_steps = max(w_steps, math.ceil(joint_steps))
             for k in range(1, w_steps + 1):
                 self._command_arm(q_from + (q_to - q_from) * (k / w_steps))
                 self._step()
@@ -432,7 +465,7 @@ class TabletopEnv:
                     self._command_arm(self._arm_q())
                     return True
             q_from = q_to
-        q_final = self._solve_ik(target, seed=q_from, iterations=2)
+        q_final = self._solve_ik(target, seed=q_from)
         self._command_arm(q_final)
         for _ in range(SETTLE_MAX_STEPS):
             self._step()
@@ -535,7 +568,6 @@ class TabletopEnv:
         # place: travel, descend from PLACE_START_Z_M until the held object touches something
         tip_xy = place_xy - (self._held_offset_xy if self._held else 0.0)
         self.move_tool([*tip_xy, HOVER_Z_M])
-        self.move_tool([*tip_xy, PLACE_START_Z_M], DESCEND_SPEED_MPS)
         if self._held is not None:
             half_width = float(np.max(np.abs(self._held_offset_xy))) + BLOCK_HALF_EXTENT_M
             surface = self._surface_z(place_xy, half_width, self._held)
@@ -547,9 +579,10 @@ class TabletopEnv:
             below = 0.0
             lowest = PICK_Z_M
             stop = lambda: self._touching() is not None  # noqa: E731
-        slow_from = max(lowest, surface + below + APPROACH_CLEARANCE_M)
-        if slow_from < PLACE_START_Z_M and not self.move_tool(
-                [*tip_xy, slow_from], DESCEND_SPEED_MPS, stop):
+        # fast down to just above the expected surface (PLACE_START_Z_M or higher when a
+        # stack is taller), then slowly until contact
+        slow_from = min(max(lowest, surface + below + APPROACH_CLEARANCE_M), HOVER_Z_M)
+        if not self.move_tool([*tip_xy, slow_from], DESCEND_SPEED_MPS, stop):
             self.move_tool([*tip_xy, lowest], CONTACT_SPEED_MPS, stop)
         self._release()
         self._step(RELEASE_SETTLE_STEPS)
@@ -578,10 +611,17 @@ class TabletopEnv:
                 return
 
     def close(self) -> None:
-        try:
-            p.disconnect(physicsClientId=self.client)
-        except p.error:
-            pass
+        for client in (self.client, self._ik_client):
+            try:
+                p.disconnect(physicsClientId=client)
+            except (p.error, TypeError):
+                pass
+
+
+def scene_key(objects: list[dict]) -> tuple:
+    """What identifies a scene: its objects and their initial poses."""
+    return tuple((o["name"], *(float(v) for v in o["position"][:2]), float(o.get("yaw", 0.0)))
+                 for o in objects)
 
 
 def _round(xy) -> list[float]:

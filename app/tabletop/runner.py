@@ -17,7 +17,7 @@ import time
 import traceback
 
 from app.tabletop import render
-from app.tabletop.env import TIME_STEP_S, TabletopEnv
+from app.tabletop.env import TIME_STEP_S, TabletopEnv, scene_key
 from app.tabletop.lmp import (
     CHILD_PROGRAMS,
     FGEN_ROLE,
@@ -31,7 +31,6 @@ from app.tabletop.scene import normalize_scene
 from app.tabletop.tasks import check_success, task_from_spec
 
 _ENV: TabletopEnv | None = None
-_SCENE_KEY: tuple | None = None
 TASK_FIELDS = ("template", "split", "seed", "attributes", "instruction", "query", "referents")
 
 
@@ -62,13 +61,10 @@ def preload() -> TabletopEnv:
 
 def _set_scene(env: TabletopEnv, objects: list[dict]) -> None:
     """Build the scene's objects, or only restore its initial state if it is the same one."""
-    global _SCENE_KEY
-    key = tuple((o["name"], *o["position"], o.get("yaw", 0.0)) for o in objects)
-    if key == _SCENE_KEY:
+    if env.scene_key == scene_key(objects):
         env.reset()
     else:
         env.set_scene(objects)
-        _SCENE_KEY = key
 
 
 def run_episode(code: str, *, scene: dict | list | None = None, task: dict | None = None,

@@ -21,7 +21,9 @@ MIN_SPACING_M = 0.15
 PLACE_CLEARANCE_M = 0.10
 CLEARANCE_MAX_OBJECTS = 7
 SAMPLE_X_M = (-0.25, 0.25)  # the named places bound what the arm is asked to reach
-SAMPLE_Y_M = (-0.75, -0.25)
+# not closer than 30 cm to the robot's base: the Panda cannot point straight down much closer
+# (a fact of our arm, not of CaP's UR5e)
+SAMPLE_Y_M = (-0.75, -0.30)
 TRIES_PER_OBJECT = 100
 SCENE_REDRAWS = 200
 
