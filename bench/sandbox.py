@@ -22,7 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.core.answers import floatify_ans  # noqa: E402
-from app.sandbox import SandboxPool  # noqa: E402
+from app.sandbox import SandboxPool, math_pool  # noqa: E402
 
 
 def make_programs(n: int) -> list[str]:
@@ -57,6 +57,33 @@ def baseline(programs: list[str]) -> list[float]:
     return times
 
 
+def _tree_cpu_s(root: int) -> float:
+    """CPU seconds used by ``root``'s descendants, counting the children they reaped."""
+    parents: dict[int, list[int]] = {}
+    stats: dict[int, list[str]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        stats[int(entry)] = fields
+        parents.setdefault(int(fields[1]), []).append(int(entry))
+    total, todo = 0, list(parents.get(root, []))
+    while todo:
+        pid = todo.pop()
+        f = stats[pid]
+        total += int(f[11]) + int(f[12]) + int(f[13]) + int(f[14])  # utime stime cutime cstime
+        todo.extend(parents.get(pid, []))
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def _self_cpu_s() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
@@ -66,17 +93,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--programs", type=int, default=2000)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
-    parser.add_argument("--profile", default="app.sandbox.profiles:MATH")
+    parser.add_argument("--profile", default="",
+                        help="one profile (module:NAME); default: the routed math sandbox that "
+                             "POST /v1/execute uses")
     parser.add_argument("--isolation", default="auto", choices=["auto", "bubblewrap", "process"])
     args = parser.parse_args()
     programs = make_programs(args.programs)
 
-    with SandboxPool(args.profile, workers=args.workers, isolation_mode=args.isolation) as pool:
+    pool = (SandboxPool(args.profile, workers=args.workers, isolation_mode=args.isolation)
+            if args.profile else math_pool(workers=args.workers, isolation_mode=args.isolation))
+    with pool:
         status = pool.status()
+        import contextlib
+        import io
+
         for code in programs[:50]:  # warm up both paths
             pool.run(code)
-        base = baseline(programs)
-        base = baseline(programs)
+        with contextlib.redirect_stdout(io.StringIO()):  # the sandbox captures stdout too
+            base = baseline(programs)
+            base = baseline(programs)
 
         latencies = []
         for code in programs:
@@ -99,12 +134,15 @@ def main() -> None:
                 pool.run(code)
 
         threads = [threading.Thread(target=feed) for _ in range(args.workers)]
+        host_cpu0, tree_cpu0 = _self_cpu_s(), _tree_cpu_s(os.getpid())
         t0 = time.perf_counter()
         for t in threads:
             t.start()
         for t in threads:
             t.join()
         elapsed = time.perf_counter() - t0
+        host_cpu = _self_cpu_s() - host_cpu0
+        tree_cpu = _tree_cpu_s(os.getpid()) - tree_cpu0
 
     base_rate = len(programs) / sum(base)
     rate = len(programs) / elapsed
@@ -118,6 +156,12 @@ def main() -> None:
           f"p99 {percentile(latencies, 99) * ms:.3f} ms")
     print(f"sandbox overhead vs exec: p50 {statistics.median(overheads) * ms:.3f} ms, "
           f"p99 {percentile(overheads, 99) * ms:.3f} ms  (goal: p50 <= 2 ms)")
+    cpu_ms = (host_cpu + tree_cpu) / len(programs) * ms
+    cores = os.cpu_count() or 1
+    print(f"cpu per program: {cpu_ms:.3f} ms (host {host_cpu / len(programs) * ms:.3f}, sandbox "
+          f"{tree_cpu / len(programs) * ms:.3f}); cpu-bound capacity on {cores} cores: "
+          f"{cores / cpu_ms * ms:,.0f} programs/s; load average now "
+          f"{os.getloadavg()[0]:.1f}")
     print(f"sandbox throughput: {rate:,.0f} programs/s with {args.workers} threads "
           f"(goal: >= 800), {rate / base_rate:.3f}x the in-process baseline")
 

@@ -48,7 +48,9 @@ warm parent imports the profile again inside it), named as ``"package.module:NAM
 
 The pool is thread-safe (each call takes an idle warm parent, blocking while all are busy), so
 FastAPI's sync routes call ``pool.run`` directly; it starts lazily on first use (or with
-``start()``) and ``close()`` shuts every warm parent down. A warm parent that dies (a child
+``start()``) and ``close()`` shuts every warm parent down. :func:`math_pool` (what
+POST /v1/execute uses) routes each program to a light stdlib-only pool, or to one with numpy or
+sympy preloaded when the program names them, since a fork costs in proportion to the parent. A warm parent that dies (a child
 killed it, or it stopped answering) is replaced and the program reports ``SandboxError``.
 """
 
@@ -60,19 +62,21 @@ from app.sandbox import isolation, seccomp
 from app.sandbox.pool import (
     HostHandler,
     ProgramError,
+    RoutedPool,
     RunResult,
     SandboxPool,
     SandboxUnavailable,
+    math_pool,
 )
 from app.sandbox.profiles import MATH, Profile
 
 __all__ = [
-    "HostHandler", "MATH", "Profile", "ProgramError", "RunResult", "SandboxPool",
-    "SandboxUnavailable", "isolation_status",
+    "HostHandler", "MATH", "Profile", "ProgramError", "RoutedPool", "RunResult", "SandboxPool",
+    "SandboxUnavailable", "isolation_status", "math_pool",
 ]
 
 
-def isolation_status(pool: SandboxPool | None = None) -> dict[str, Any]:
+def isolation_status(pool: SandboxPool | RoutedPool | None = None) -> dict[str, Any]:
     """What isolation the sandbox gives here, for /readyz.
 
     With a started ``pool`` it reports what that pool's warm parents achieved; otherwise what a

@@ -299,3 +299,76 @@ class SandboxPool:
             "workers": len(self._all),
             "workers_alive": sum(p.alive for p in self._all),
         }
+
+
+class RoutedPool:
+    """Sends each program to one of several pools, chosen from its source by ``route``.
+
+    Forks cost in proportion to the warm parent's memory, so the math sandbox keeps a light
+    pool (stdlib only) for most programs and starts heavier ones (numpy, sympy) when a program
+    names them. A program that reaches a module its pool did not preload still runs: the child
+    imports it, only slower. Same interface as :class:`SandboxPool`; pools start on first use.
+    """
+
+    def __init__(self, pools: dict[str, SandboxPool], route: Callable[[str], str]) -> None:
+        if not pools:
+            raise ValueError("RoutedPool needs at least one pool")
+        self.pools = pools
+        self.route = route
+        self.default = next(iter(pools))
+
+    @property
+    def workers(self) -> int:
+        return self.pools[self.default].workers
+
+    @property
+    def max_output_chars(self) -> int:
+        return self.pools[self.default].max_output_chars
+
+    def start(self) -> "RoutedPool":
+        self.pools[self.default].start()
+        return self
+
+    def run(self, code: str, **kwargs: Any) -> RunResult:
+        name = self.route(code)
+        return self.pools.get(name, self.pools[self.default]).run(code, **kwargs)
+
+    def close(self) -> None:
+        for pool in self.pools.values():
+            pool.close()
+
+    def __enter__(self) -> "RoutedPool":
+        return self.start()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def status(self) -> dict[str, Any]:
+        started = {name: p.status() for name, p in self.pools.items() if p.status()["started"]}
+        if not started:
+            return {"started": False}
+        first = next(iter(started.values()))
+        return {**first, "workers": sum(s["workers"] for s in started.values()),
+                "workers_alive": sum(s["workers_alive"] for s in started.values()),
+                "pools": {name: name in started for name in self.pools}}
+
+
+def route_math(code: str) -> str:
+    """The lightest math pool that has what ``code`` names preloaded."""
+    if "sympy" in code:
+        return "sympy"
+    if "numpy" in code:
+        return "numpy"
+    return "lite"
+
+
+def math_pool(**kwargs: Any) -> RoutedPool:
+    """The math sandbox: pools "lite", "numpy" and "sympy", each with ``SandboxPool(**kwargs)``.
+
+    >>> with math_pool(workers=1) as pool:
+    ...     pool.run("ans = 2 + 2").ans
+    4.0
+    """
+    profiles = {"lite": "MATH_LITE", "numpy": "MATH_NUMPY", "sympy": "MATH"}
+    return RoutedPool({name: SandboxPool(f"app.sandbox.profiles:{attr}", **kwargs)
+                       for name, attr in profiles.items()}, route_math)

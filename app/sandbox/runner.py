@@ -273,8 +273,10 @@ class ChildLimits:
     base_vm_bytes: int
 
 
-def lock_down(limits: ChildLimits, *, allow_threads: bool, use_seccomp: bool) -> None:
-    """rlimits, no capabilities, the seccomp filter: everything that needs no request."""
+def lock_down(limits: ChildLimits, *, allow_threads: bool,
+              child_filter: seccomp.ChildFilter | None) -> None:
+    """rlimits and the child's seccomp filter: everything that needs no request. (The warm
+    parent already dropped its capabilities and installed its own, wider filter.)"""
     memory = limits.base_vm_bytes + limits.memory_mb * 1024 * 1024
     rlimits = [
         (resource.RLIMIT_CPU, limits.cpu_s),
@@ -286,9 +288,8 @@ def lock_down(limits: ChildLimits, *, allow_threads: bool, use_seccomp: bool) ->
         rlimits.append((resource.RLIMIT_NPROC, 0))
     for which, value in rlimits:
         resource.setrlimit(which, (value, value))
-    if use_seccomp:
-        seccomp.drop_capabilities()
-        seccomp.install_filter(allow_threads=allow_threads)
+    if child_filter is not None:
+        child_filter.install()
 
 
 def child_main(
@@ -298,7 +299,8 @@ def child_main(
     state: Any,
     limits: ChildLimits,
     *,
-    use_seccomp: bool,
+    child_filter: seccomp.ChildFilter | None,
+    builtins_table: dict[str, Any],
     lockdown: _Lockdown,
 ) -> None:
     """A freshly forked spare: lock down, wait for one request, run it, report; never returns.
@@ -308,8 +310,8 @@ def child_main(
     """
     status = 0
     try:
-        lock_down(limits, allow_threads=profile.allow_threads, use_seccomp=use_seccomp)
-        table = make_builtins(profile.allowed_imports)
+        lock_down(limits, allow_threads=profile.allow_threads, child_filter=child_filter)
+        table = builtins_table
         try:
             request = reader.recv()
         except BaseException:  # noqa: BLE001 - the parent went away: nothing to run

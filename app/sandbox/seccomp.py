@@ -108,23 +108,29 @@ class _Asm:
         return b"".join(struct.pack("<HBBI", c, jt, jf, k) for c, jt, jf, k in self.code)
 
 
-def build_filter(pid: int, allow_threads: bool = False) -> bytes:
-    """The filter for a child whose pid is ``pid``, as packed ``struct sock_filter`` records."""
-    eperm = _RET_ERRNO | errno.EPERM
-    a = _Asm()
+_PROCESS_RULES = ("fork", "vfork")  # kept out of the warm parent's filter, which forks
+_SETRLIMIT = "setrlimit"
+
+
+def _header(a: _Asm) -> None:
     a.load(_OFF_ARCH)
     a.op(_JEQ_K, _AUDIT_ARCH_X86_64, jt=1, jf=0)
     a.ret(_RET_KILL_PROCESS)
     a.load(_OFF_NR)
     a.op(_JGE_K, _X32_SYSCALL_BIT, jt=0, jf=1)
     a.ret(_RET_KILL_PROCESS)
-    for nr in sorted(set(_DENY_EPERM.values())):
+
+
+def build_parent_filter() -> bytes:
+    """The warm parent's filter: no exec, sockets, file writes, mounts, tracing, ... but it may
+    still fork, signal and set limits, which its children need (their own filter forbids it)."""
+    eperm = _RET_ERRNO | errno.EPERM
+    a = _Asm()
+    _header(a)
+    keep = set(_PROCESS_RULES) | {_SETRLIMIT}
+    for nr in sorted({n for name, n in _DENY_EPERM.items() if name not in keep}):
         a.op(_JEQ_K, nr, jt=0, jf=1)
         a.ret(eperm)
-    # clone3 cannot be inspected (its flags live in memory): ENOSYS makes libc fall back to clone
-    a.op(_JEQ_K, _NR_CLONE3, jt=0, jf=1)
-    a.ret(_RET_ERRNO | errno.ENOSYS)
-
     # open(path, flags) / openat(dirfd, path, flags): refuse any write intent
     for nr, flags_arg in ((_NR_OPEN, 1), (_NR_OPENAT, 2)):
         a.load(_OFF_NR)
@@ -132,6 +138,22 @@ def build_filter(pid: int, allow_threads: bool = False) -> bytes:
         a.load(_arg_lo(flags_arg))
         a.op(_JSET_K, _OPEN_WRITE_FLAGS, jt=0, jf=1)
         a.ret(_RET_ERRNO | errno.EROFS)
+    a.ret(_RET_ALLOW)
+    return a.pack()
+
+
+def build_child_filter(pid: int, allow_threads: bool = False) -> tuple[bytes, list[int]]:
+    """The filter a child adds on top of its parent's: no new processes, no limit changes,
+    signals only to itself. Returns the program and the byte offsets where ``pid`` sits."""
+    eperm = _RET_ERRNO | errno.EPERM
+    a = _Asm()
+    _header(a)
+    for name in (*_PROCESS_RULES, _SETRLIMIT):
+        a.op(_JEQ_K, _DENY_EPERM[name], jt=0, jf=1)
+        a.ret(eperm)
+    # clone3 cannot be inspected (its flags live in memory): ENOSYS makes libc fall back to clone
+    a.op(_JEQ_K, _NR_CLONE3, jt=0, jf=1)
+    a.ret(_RET_ERRNO | errno.ENOSYS)
 
     # clone: threads only (and only when allowed), never a new process
     a.load(_OFF_NR)
@@ -151,14 +173,23 @@ def build_filter(pid: int, allow_threads: bool = False) -> bytes:
     a.ret(eperm)
 
     # signals: only to itself
+    pid_offsets = []
     for nr in (_NR_KILL, _NR_TKILL, _NR_TGKILL, _NR_RT_SIGQUEUEINFO, _NR_RT_TGSIGQUEUEINFO):
         a.load(_OFF_NR)
         a.op(_JEQ_K, nr, jt=0, jf=3)
         a.load(_arg_lo(0))
+        pid_offsets.append(len(a.code) * 8 + 4)  # the k field of the next instruction
         a.op(_JEQ_K, pid, jt=1, jf=0)
         a.ret(eperm)
     a.ret(_RET_ALLOW)
-    return a.pack()
+    return a.pack(), pid_offsets
+
+
+def build_filter(pid: int, allow_threads: bool = False) -> bytes:
+    """Both filters as one program (what a child ends up with), for inspection and tests."""
+    reload_nr = struct.pack("<HBBI", _LD_W_ABS, 0, 0, _OFF_NR)
+    child = build_child_filter(pid, allow_threads)[0]
+    return build_parent_filter()[:-8] + reload_nr + child[6 * 8:]
 
 
 class _SockFprog(ctypes.Structure):
@@ -183,16 +214,51 @@ def prepare() -> None:
     _get_libc()
 
 
-def install_filter(allow_threads: bool = False) -> None:
-    """Install :func:`build_filter` for the calling process; raises OSError when refused."""
-    libc = _get_libc()
-    program = build_filter(os.getpid(), allow_threads)
-    buf = ctypes.create_string_buffer(program, len(program))
-    prog = _SockFprog(len(program) // 8, ctypes.cast(buf, ctypes.c_void_p))
-    if libc.prctl(_PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0:
+def set_no_new_privs() -> None:
+    if _get_libc().prctl(_PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_NO_NEW_PRIVS) failed")
-    if libc.prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER, ctypes.byref(prog), 0, 0) != 0:
+
+
+def _install(program: bytes | ctypes.Array) -> None:
+    buf = program if isinstance(program, ctypes.Array) else ctypes.create_string_buffer(
+        bytes(program), len(program))
+    prog = _SockFprog(len(buf) // 8, ctypes.cast(buf, ctypes.c_void_p))
+    if _get_libc().prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER, ctypes.byref(prog), 0, 0) != 0:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_SECCOMP) failed")
+
+
+def install_parent_filter() -> None:
+    """Sets no_new_privs and installs :func:`build_parent_filter` for the calling process."""
+    set_no_new_privs()
+    _install(build_parent_filter())
+
+
+class ChildFilter:
+    """The child filter, assembled once in the warm parent; a child only writes its pid in.
+
+    Building the program in Python costs about half a millisecond, so each child would pay it;
+    patching five words of a ready buffer costs microseconds.
+    """
+
+    def __init__(self, allow_threads: bool = False) -> None:
+        program, self._offsets = build_child_filter(0, allow_threads)
+        self._buf = ctypes.create_string_buffer(program, len(program))
+        self._prog = _SockFprog(len(program) // 8, ctypes.cast(self._buf, ctypes.c_void_p))
+        self._prctl = _get_libc().prctl
+
+    def install(self) -> None:
+        """Install for the calling process (which must already have no_new_privs)."""
+        pid = os.getpid()
+        for offset in self._offsets:
+            struct.pack_into("<I", self._buf, offset, pid)
+        if self._prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER, ctypes.byref(self._prog), 0, 0):
+            raise OSError(ctypes.get_errno(), "prctl(PR_SET_SECCOMP) failed")
+
+
+def install_filter(allow_threads: bool = False) -> None:
+    """Both filters for the calling process, as a child of a warm parent ends up with."""
+    install_parent_filter()
+    ChildFilter(allow_threads).install()
 
 
 def drop_capabilities() -> None:

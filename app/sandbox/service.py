@@ -9,13 +9,12 @@ from typing import Any
 from app.config import Settings
 from app.core.answers import answers_match
 from app.sandbox import isolation_status
-from app.sandbox.pool import RunResult, SandboxPool
+from app.sandbox.pool import RoutedPool, RunResult, SandboxPool, math_pool
 
 
-def make_pool(settings: Settings) -> SandboxPool:
-    """The math pool the settings describe (not started: it starts on first use)."""
-    return SandboxPool(
-        "app.sandbox.profiles:MATH",
+def make_pool(settings: Settings) -> RoutedPool:
+    """The math sandbox the settings describe (not started: it starts on first use)."""
+    return math_pool(
         workers=settings.sandbox_workers,
         timeout_s=settings.sandbox_timeout_s,
         memory_mb=settings.sandbox_memory_mb,
@@ -25,7 +24,7 @@ def make_pool(settings: Settings) -> SandboxPool:
     )
 
 
-def install(app: Any, settings: Settings) -> SandboxPool:
+def install(app: Any, settings: Settings) -> RoutedPool:
     """Put a pool on ``app.state.sandbox_pool`` and its isolation report into /readyz."""
     pool = make_pool(settings)
     app.state.sandbox_pool = pool
@@ -57,7 +56,7 @@ def jsonable_answer(ans: Any) -> Any:
 
 
 def execute_python(
-    pool: SandboxPool,
+    pool: SandboxPool | RoutedPool,
     code: str,
     *,
     timeout_s: float | None = None,

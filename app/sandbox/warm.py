@@ -30,7 +30,7 @@ from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
-from app.sandbox.runner import ChildLimits, _Lockdown, child_main
+from app.sandbox.runner import ChildLimits, _Lockdown, child_main, make_builtins
 
 _SIGNAL_MEANINGS = {
     signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
@@ -97,6 +97,12 @@ class WarmParent:
             os.setgroups([])
             os.setgid(drop_uid)
             os.setuid(drop_uid)
+        self.builtins_table = make_builtins(self.profile.allowed_imports)
+        self.child_filter = None
+        if self.use_seccomp:
+            seccomp.drop_capabilities()
+            seccomp.install_parent_filter()
+            self.child_filter = seccomp.ChildFilter(self.profile.allow_threads)
         self.lockdown = _Lockdown(self.read_roots)
         sys.addaudithook(self.lockdown)
         gc.collect()
@@ -143,7 +149,8 @@ class WarmParent:
             os.close(self.host_out)
             os.dup2(self.devnull, 2)
             child_main(protocol.Reader(to_child_r), to_parent_w, self.profile, self.state,
-                       self.limits, use_seccomp=self.use_seccomp, lockdown=self.lockdown)
+                       self.limits, child_filter=self.child_filter,
+                       builtins_table=self.builtins_table, lockdown=self.lockdown)
         os.close(to_parent_w)
         os.close(to_child_r)
         return _Spare(pid, to_parent_r, to_child_w)
