@@ -155,7 +155,8 @@ class Rejection:
     reason: str
     detail: str = ""
     question: str | None = None
-    answer: str | None = None
+    answer: str | None = None         # the rejected candidate's program
+    inferred: str | None = None       # stage 3: what the Answer Inferrer re-derived
 
     def as_dict(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items() if v is not None and v != ""}
@@ -346,7 +347,8 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
             verdict, _ = env.judge(target, inferred, current)
             if not verdict.consistent:
                 report.rejected.append(Rejection(3, iteration, attempt, verdict.reason,
-                                                 verdict.detail, question=text, answer=inferred))
+                                                 verdict.detail, question=text, answer=program,
+                                                 inferred=inferred))
                 continue
             found = Candidate(3, iteration, _with_problem(target, text), current_source, attempt,
                               verdict.similarity, operation)
@@ -486,10 +488,10 @@ class ScriptedGenerator:
 
     def __init__(self, script: Mapping[str, Sequence[str]]):
         self.script = {k: list(v) for k, v in script.items()}
-        self.calls: list[tuple[str, dict]] = []
+        self.calls: list[tuple[str, list[dict], dict]] = []
 
     def generate(self, template, examples, query, *, attempt):
-        self.calls.append((template, dict(query)))
+        self.calls.append((template, [dict(e) for e in examples], dict(query)))
         texts = self.script.get(template) or [""]
         return texts.pop(0) if len(texts) > 1 else texts[0]
 

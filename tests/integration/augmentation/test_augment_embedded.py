@@ -1,0 +1,112 @@
+"""Issue 7's done-when: the embedded Gemma 3 270M augments the built-in math pool and the PoT
+SVAMP prompts; every stage yields at least one accepted example, every stored example
+re-executes to its expected output, and no rejected candidate is stored.
+
+The model is tiny, so retries sample (temperature, seeded) and the run is bounded: the number of
+LLM calls is asserted below. One run serves every test of this module (SQLite only: the
+backends are covered by test_augment_api.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from sqlalchemy import select
+
+from app.augmentation.adapters import LLMGenerator, SandboxExecutor
+from app.augmentation.service import AugmentRequest, augment_pool
+from app.config import PROJECT_ROOT, get_settings
+from app.core.answers import answers_match
+from app.core.augmentation import Item, problem_text
+from app.examples.schemas import ExampleIn, PoolIn
+from app.examples.service import add_examples, create_pool
+from app.llm import LLM, MemoryLLMStore, OpenAICompatClient
+from app.sandbox import SandboxPool
+from app.store.db import make_engine, make_sessionmaker
+from app.store.migrate import upgrade
+from app.store.models import Example
+
+RETRIES = 2
+ITERATIONS = 2
+MAX_LLM_CALLS = 400     # the worst case of these settings is ~15 calls a seed, 15 seeds
+
+
+def _records(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+@pytest.fixture(scope="module")
+def run(embedded_llm_server, embedder, tmp_path_factory):
+    url = f"sqlite:///{tmp_path_factory.mktemp('augment') / 'exemplar.db'}"
+    upgrade(url)
+    engine = make_engine(url)
+    sessions = make_sessionmaker(engine)
+    data_dir = Path(get_settings().data_dir)
+    pools = {
+        "math": [ExampleIn(question=r["question"], answer=r["answer"],
+                           expected_output=r.get("expected_output"))
+                 for r in _records(PROJECT_ROOT / "app" / "seeds" / "math.jsonl")],
+        "svamp": [ExampleIn(question=r["question"], answer=r["answer"], passage=r["passage"])
+                  for r in _records(data_dir / "pot" / "svamp_prompts.jsonl")],
+    }
+    with sessions() as session:
+        for name, items in pools.items():
+            pool = create_pool(session, PoolIn(name=name, domain="math",
+                                               prompt_format="pot" if name == "math" else "pot_passage"))
+            add_examples(session, pool, items, embedder)
+        session.commit()
+    client = OpenAICompatClient(embedded_llm_server.base_url, timeout_s=120, max_concurrency=1,
+                                retries=1)
+    llm = LLM(client, model=embedded_llm_server.model, store=MemoryLLMStore(),
+              dialect=embedded_llm_server.dialect)
+    results = {}
+    with SandboxPool(workers=1) as sandbox:
+        for name in pools:
+            generator = LLMGenerator(llm, temperature=0.8, seed=0, tag=f"test:{name}")
+            results[name] = augment_pool(
+                sessions, AugmentRequest(pool=name, stages=(1, 2, 3), iterations=ITERATIONS,
+                                         retries=RETRIES, threshold=0.6),
+                generator=generator, executor=SandboxExecutor(sandbox), embedder=embedder)
+        with sessions() as session:
+            stored = list(session.scalars(select(Example).where(Example.origin == "augmented")))
+            session.expunge_all()
+        reruns = [sandbox.run(e.answer, timeout_s=5) for e in stored]
+    llm.close()
+    engine.dispose()
+    return {"results": results, "stored": stored, "reruns": reruns, "llm_calls": llm.counters}
+
+
+def _item(e: Example) -> Item:
+    return Item(e.question, e.answer, e.passage)
+
+
+def test_every_stage_accepts_at_least_one_example(run):
+    accepted = [a for r in run["results"].values() for a in r["accepted"]]
+    stages = {a["stage"] for a in accepted}
+    assert stages == {1, 2, 3}, {n: r["counts"] for n, r in run["results"].items()}
+
+
+def test_every_stored_example_reexecutes_to_its_expected_output(run):
+    assert run["stored"]
+    for example, rerun in zip(run["stored"], run["reruns"]):
+        assert rerun.error is None, (example.answer, rerun.error)
+        assert answers_match(rerun.ans, example.expected_output), (example.answer, rerun.ans)
+        assert example.parent_id is not None and example.stage in (1, 2, 3)
+
+
+def test_no_rejected_candidate_is_stored(run):
+    stored = {(problem_text(_item(e)), e.answer) for e in run["stored"]}
+    for result in run["results"].values():
+        for r in result["rejected"]:
+            if r.get("question") and r.get("answer") and r["reason"] != "same_as_source":
+                assert (r["question"], r["answer"]) not in stored, r
+    accepted_ids = {a["id"] for r in run["results"].values() for a in r["accepted"]}
+    assert {e.id for e in run["stored"]} == accepted_ids
+
+
+def test_llm_calls_stay_bounded(run):
+    calls = sum(r["counts"]["llm_calls"] for r in run["results"].values())
+    assert 0 < calls <= MAX_LLM_CALLS
+    for result in run["results"].values():
+        print(result["pool"], result["counts"], "yield", result["yield"])
