@@ -40,3 +40,9 @@ class ScriptedChild:
 @pytest.fixture
 def cap_ui_child():
     return ScriptedChild(json.loads((PROGRAMS / "cap_ui_child_answers.json").read_text()))
+
+
+@pytest.fixture
+def scripted_child():
+    """The ScriptedChild class, to build a child LLM from an answer table."""
+    return ScriptedChild
