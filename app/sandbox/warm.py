@@ -162,8 +162,9 @@ class WarmParent:
             protocol.send(spare.to_child, request)
             return self._supervise(spare.pid, request, protocol.Reader(spare.from_child),
                                    spare.to_child, started)
-        except OSError as exc:
-            return self._ended(spare.pid, started, str(exc))
+        except OSError:
+            return self._ended(spare.pid, started, "pipe closed",
+                               time.monotonic() + float(request["timeout_s"]))
         finally:
             os.close(spare.from_child)
             os.close(spare.to_child)
@@ -180,7 +181,7 @@ class WarmParent:
                 return _failure("Timeout", f"the program did not finish within {timeout_s:g} s "
                                 "and was stopped", started)
             except protocol.ProtocolError as exc:
-                return self._ended(pid, started, str(exc))
+                return self._ended(pid, started, str(exc), deadline)
             op = message.get("op")
             if op == "result":
                 self.pending.add(pid)  # reaped before the next fork, off the critical path
@@ -204,12 +205,24 @@ class WarmParent:
             return _failure("SandboxError", f"the program's process sent an unknown frame {op!r}",
                             started)
 
-    def _ended(self, pid: int, started: float, why: str) -> dict[str, Any]:
-        try:
+    def _ended(self, pid: int, started: float, why: str,
+               deadline: float | None = None) -> dict[str, Any]:
+        if why != "pipe closed":  # alive, but it sent something that is not a frame
             os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        _, status = os.waitpid(pid, 0)
+            os.waitpid(pid, 0)
+            return _failure("SandboxError", f"the program's process sent a bad result ({why})",
+                            started)
+        # It closed its pipe: it is exiting, or (hostile) it closed the pipe and runs on.
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if deadline is not None and time.monotonic() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return _failure("Timeout", "the program did not finish in time and was stopped",
+                                started)
+            time.sleep(0.001)
         if os.WIFSIGNALED(status):
             sig = os.WTERMSIG(status)
             type_, message = _SIGNAL_MEANINGS.get(
