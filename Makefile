@@ -25,9 +25,12 @@ seed: $(STAMP)
 openapi: $(STAMP)
 	$(BIN)/exemplar openapi
 
+# One worker runs beside the API (tabletop and augmentation jobs); it stops with the API.
 run: $(STAMP)
 	$(BIN)/exemplar migrate
 	$(BIN)/exemplar seed
+	$(BIN)/exemplar worker & worker=$$!; \
+	trap 'kill -TERM $$worker 2>/dev/null; wait $$worker' EXIT; \
 	$(BIN)/exemplar serve
 
 # The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432).

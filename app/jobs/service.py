@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.errors import Conflict, NotFound
+from app.errors import Conflict, InvalidInput, NotFound
 from app.jobs.queue import TERMINAL_STATUSES, JobQueue
 from app.jobs.schemas import JobOut, TabletopExecuteIn, job_out
 
@@ -40,6 +40,24 @@ def cancel_job(queue: JobQueue, job_id: str) -> JobOut:
     return job_out(queue.request_cancel(job_id))
 
 
+def check_scene_or_task(spec: TabletopExecuteIn) -> None:
+    """Refuse a scene or task the simulator cannot build, before it becomes a job (422)."""
+    from app.tabletop.scene import normalize_scene
+    from app.tabletop.tasks import task_from_spec
+
+    field = "task" if spec.task is not None else "scene"
+    if spec.task is None and spec.scene is None:
+        raise InvalidInput('give a scene {"objects": ["red block", "blue bowl"]} or a task '
+                           '{"template": "UI1", "seed": 0}', field="scene")
+    try:
+        if spec.task is not None:
+            task_from_spec(spec.task)
+        else:
+            normalize_scene(spec.scene)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InvalidInput(f"{field}: {exc}", field=field) from None
+
+
 def tabletop_payload(spec: TabletopExecuteIn, settings: Any) -> dict[str, Any]:
     return {
         "code": spec.code,
@@ -62,6 +80,7 @@ def submit_tabletop(
 
     Returns (HTTP status, job): 200 when the job finished within the wait, 202 otherwise.
     """
+    check_scene_or_task(spec)
     job_id = queue.enqueue(
         TABLETOP_KIND, tabletop_payload(spec, settings), max_attempts=settings.job_max_attempts
     )

@@ -1,0 +1,1 @@
+"""Job handlers by kind (see app.jobs.registry.BUILTIN_HANDLERS)."""
