@@ -50,6 +50,8 @@ def embedded_llm_server():
     try:
         import llama_cpp  # noqa: F401
     except ImportError:
+        if os.environ.get("CI"):
+            pytest.fail("llama-cpp-python[server] is not installed, and CI must test the embedded LLM")
         pytest.skip("llama-cpp-python[server] is not installed: no embedded LLM")
     server = EmbeddedServer(startup_timeout_s=180)
     server.start()
