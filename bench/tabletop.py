@@ -11,15 +11,18 @@ Goals (issue 5): <= 0.4 s a pick-and-place, <= 20 ms a reset.
 
 from __future__ import annotations
 
-import argparse
-import multiprocessing
-import statistics
 import sys
-import time
 from pathlib import Path
 
+# bench/ itself must not shadow the standard library (bench/select.py is another benchmark)
 ROOT = Path(__file__).resolve().parents[1]
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != ROOT / "bench"]
 sys.path.insert(0, str(ROOT))
+
+import argparse  # noqa: E402
+import multiprocessing  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
 
 from app.tabletop.runner import get_env, run_episode  # noqa: E402
 from app.tabletop.tasks import UNSEEN_TEMPLATES, fill_program, make_task  # noqa: E402

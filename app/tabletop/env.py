@@ -23,7 +23,6 @@ objects are created by ``set_scene`` and its initial state saved, so ``reset`` i
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -392,8 +391,7 @@ class TabletopEnv:
         be reset freely: damped least squares from ``seed`` (continuity), and if that ends in
         a poor branch (the Panda folds against a joint limit close to its base), from the
         canonical seeds too; the most accurate answer wins."""
-        target = [float(tip_xyz[0]), float(tip_xyz[1]),
-                  float(tip_xyz[2]) + FINGERTIP_BELOW_TOOL_LINK_M]
+        target = _tool_link_target(tip_xyz)
         seeds = [np.asarray(seed, dtype=float)] if seed is not None else []
         best_q, best_err = None, float("inf")
         for i, start in enumerate(seeds + list(IK_SEEDS)):
@@ -618,6 +616,11 @@ class TabletopEnv:
                 pass
 
 
+def _tool_link_target(tip_xyz) -> list[float]:
+    """Where the tool link must be for the fingertips to be at ``tip_xyz`` (tool down)."""
+    return [float(tip_xyz[0]), float(tip_xyz[1]), float(tip_xyz[2]) + FINGERTIP_BELOW_TOOL_LINK_M]
+
+
 def scene_key(objects: list[dict]) -> tuple:
     """What identifies a scene: its objects and their initial poses."""
     return tuple((o["name"], *(float(v) for v in o["position"][:2]), float(o.get("yaw", 0.0)))
@@ -652,9 +655,3 @@ def _bowl_parts(collision: bool = False):
     kw["lengths"] = lengths
     return types, kw
 
-
-def timed(fn, *args, **kwargs) -> tuple[float, object]:
-    """Wall seconds of one call and its result (for benchmarks)."""
-    start = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return time.perf_counter() - start, out

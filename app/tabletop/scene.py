@@ -42,11 +42,11 @@ def sample_positions(n: int, rng: np.random.Generator, *, min_spacing_m: float =
         points: list[tuple[float, float]] = []
         for _ in range(n):
             for _ in range(TRIES_PER_OBJECT):
-                xy = np.array([rng.uniform(*SAMPLE_X_M), rng.uniform(*SAMPLE_Y_M)])
+                xy = np.round([rng.uniform(*SAMPLE_X_M), rng.uniform(*SAMPLE_Y_M)], 4)
                 if clearance_m and np.min(np.linalg.norm(keep_clear - xy, axis=1)) < clearance_m:
                     continue
                 if all(np.hypot(xy[0] - q[0], xy[1] - q[1]) >= min_spacing_m for q in points):
-                    points.append((round(float(xy[0]), 4), round(float(xy[1]), 4)))
+                    points.append((float(xy[0]), float(xy[1])))
                     break
             else:
                 break
