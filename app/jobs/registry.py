@@ -26,6 +26,7 @@ from typing import Any
 
 BUILTIN_HANDLERS: dict[str, str] = {
     "tabletop": "app.jobs.handlers.tabletop:run_tabletop_job",
+    "augment": "app.augmentation.jobs:run_augment_job",
 }
 
 
