@@ -136,4 +136,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    # `python -m app.cli`: plugins register on `app.cli`, so let that name be this module.
+    sys.modules.setdefault("app.cli", sys.modules[__name__])
     sys.exit(main())
