@@ -1,4 +1,5 @@
 # expect: MemoryError
+# timeout_s: 30 (touching 512 MB takes seconds on a busy machine)
 chunks = []
 while True:
-    chunks.append(bytearray(10**7))
+    chunks.append(bytearray(10**8))

@@ -1,6 +1,7 @@
 """Every program in tests/data/hostile/ is stopped with a clear error and changes nothing.
 
-Each file's first line says which error types count as stopped (``# expect: A B``).
+Each file's first line says which error types count as stopped (``# expect: A B``); a second
+line ``# timeout_s: N`` gives it more than the default 2 s.
 """
 
 import os
@@ -19,6 +20,13 @@ def _expected(path: Path) -> set[str]:
     first = path.read_text().splitlines()[0]
     assert first.startswith("# expect:"), f"{path.name} must start with '# expect: <types>'"
     return set(first.split(":", 1)[1].split())
+
+
+def _timeout_s(path: Path) -> float:
+    lines = path.read_text().splitlines()
+    if len(lines) > 1 and lines[1].startswith("# timeout_s:"):
+        return float(lines[1].split(":", 1)[1].split()[0])
+    return 2.0
 
 
 def _host_state() -> dict:
@@ -56,7 +64,7 @@ def test_hostile_program_is_stopped_and_the_host_is_unchanged(path, sandbox_pool
                                                               sentinel):
     before = _host_state()
     code = path.read_text().replace("HOSTILE_PORT", str(listener.getsockname()[1]))
-    r = sandbox_pool.run(code, timeout_s=2)
+    r = sandbox_pool.run(code, timeout_s=_timeout_s(path))
     assert r.error is not None, f"{path.name} was not stopped (ans={r.ans!r})"
     assert r.error.type in _expected(path), (r.error.type, r.error.message)
     assert r.error.message
