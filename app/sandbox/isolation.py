@@ -41,7 +41,7 @@ def python_roots() -> list[str]:
 def read_roots(extra: tuple[str, ...] = ()) -> list[str]:
     """Where a sandboxed program's process may read (the audit hook's list)."""
     paths = [str(APP_DIR), *python_roots(), *(p for p in _SYSTEM_PATHS if os.path.exists(p)),
-             "/dev/null", "/dev/urandom", "/proc/self"]
+             "/dev/null", "/dev/urandom"]
     paths += [os.path.realpath(p) for p in extra]
     return sorted(set(paths))
 

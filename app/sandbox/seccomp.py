@@ -266,5 +266,5 @@ def drop_capabilities() -> None:
     libc = _get_libc()
     header = (ctypes.c_uint32 * 2)(0x20080522, 0)  # _LINUX_CAPABILITY_VERSION_3, this process
     data = (ctypes.c_uint32 * 6)()
-    if libc.syscall(126, header, data) != 0:  # SYS_capset
+    if libc.capset(header, data) != 0:
         raise OSError(ctypes.get_errno(), "capset failed")

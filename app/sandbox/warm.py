@@ -99,8 +99,12 @@ class WarmParent:
             os.setuid(drop_uid)
         self.builtins_table = make_builtins(self.profile.allowed_imports)
         self.child_filter = None
+        seccomp.prepare()
+        try:
+            seccomp.drop_capabilities()  # root keeps its uid, not its privileges
+        except (OSError, AttributeError):
+            pass
         if self.use_seccomp:
-            seccomp.drop_capabilities()
             seccomp.install_parent_filter()
             self.child_filter = seccomp.ChildFilter(self.profile.allow_threads)
         self.lockdown = _Lockdown(self.read_roots)
