@@ -3,11 +3,14 @@
 Untrusted code never runs in the calling process. :class:`SandboxPool` keeps ``workers`` warm
 parents, each inside bubblewrap when it works here (new user/pid/net/ipc/uts namespaces, no
 capabilities, a read-only root with only the Python install and ``app/``), with its profile's
-modules already imported. For every program a warm parent forks a fresh child (forked ahead of
-time, so the fork is off the request's path), which sets rlimits (CPU, address space, no new
-processes, no file writes), drops capabilities, installs a seccomp filter (no exec, fork,
-sockets, file writes, signals to others) and an audit hook, and runs the program under a
-wall-clock timeout with bounded stdout/stderr. :func:`isolation_status` says what is in force.
+modules already imported; after its profile's ``setup()`` it drops every capability and
+installs a seccomp filter (no exec, sockets, file writes, mounts, tracing, ...). For every
+program it forks a fresh child (ahead of time, so the fork is off the request's path), which
+sets rlimits (CPU, address space, no new processes or threads, no file writes), adds its own
+filter (no fork, no limit changes, signals only to itself), turns on an audit hook (files
+outside the Python install, os.system/exec/kill, sockets, ctypes), and runs the program with
+restricted builtins (an import allow-list, no ``open``, no dunder escapes) under a wall-clock
+timeout, with bounded stdout/stderr. :func:`isolation_status` says what is in force.
 
 Running a math (PoT) program::
 
@@ -24,8 +27,9 @@ warm parent imports the profile again inside it), named as ``"package.module:NAM
 
 - ``preload``: modules the warm parent imports once (``("numpy", "pybullet")``);
 - ``setup()``: runs once in the warm parent after the preload, returns ``state`` (a scene);
-- ``make_globals(state, context, host)``: runs in each child before the program and returns the
-  globals it sees; ``context`` is the JSON ``pool.run(..., context=...)`` passed, and
+- ``make_globals(state, context, host)``: runs in each child before the program (already
+  under the rlimits and seccomp filter: no file writes, no forks) and returns the globals it
+  sees; ``context`` is the JSON ``pool.run(..., context=...)`` passed, and
   ``host.call(name, *args, **kwargs)`` sends a request over the pipe to the host process, whose
   ``host_handler(name, args, kwargs)`` answers it with JSON (the sandbox has no network; the
   host makes the LLM call). Waiting for the host does not count against the timeout;
