@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import threading
 from typing import Any
 
@@ -10,6 +11,8 @@ from app.config import Settings
 from app.core.answers import answers_match
 from app.sandbox import isolation_status
 from app.sandbox.pool import RoutedPool, RunResult, SandboxPool, math_pool
+
+_SURROGATE = re.compile("[\ud800-\udfff]")
 
 
 def make_pool(settings: Settings) -> RoutedPool:
@@ -44,10 +47,17 @@ def _start_quietly(pool: SandboxPool) -> None:
         pass
 
 
+def clean_text(text: str) -> str:
+    """Lone surrogates (``"\\udcff"``) cannot be sent as UTF-8: they become U+FFFD."""
+    return _SURROGATE.sub("\ufffd", text)
+
+
 def jsonable_answer(ans: Any) -> Any:
     """JSON has no NaN or infinity: those leave as the strings "nan", "inf", "-inf"."""
     if isinstance(ans, float) and not math.isfinite(ans):
         return str(ans)
+    if isinstance(ans, str):
+        return clean_text(ans)
     if isinstance(ans, list):
         return [jsonable_answer(a) for a in ans]
     if isinstance(ans, dict):
@@ -69,8 +79,9 @@ def execute_python(
     result: RunResult = pool.run(code, timeout_s=timeout_s)
     out: dict[str, Any] = {
         "ans": jsonable_answer(result.ans),
-        "stdout": result.stdout,
-        "error": result.error.as_dict() if result.error else None,
+        "stdout": clean_text(result.stdout),
+        "error": ({**result.error.as_dict(), "message": clean_text(result.error.message)}
+                  if result.error else None),
         "duration_ms": round(result.duration_ms, 3),
     }
     if expected is not None:

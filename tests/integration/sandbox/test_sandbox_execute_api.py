@@ -56,6 +56,13 @@ def test_non_finite_answers_are_valid_json(client):
     assert out["ans"] == "inf"
 
 
+def test_unencodable_output_is_still_a_200(client):
+    resp = client.post("/v1/execute", json={"code": "s = chr(0xDCFF)\nprint(s)\nans = s\nraise ValueError(s)"})
+    assert resp.status_code == 200
+    assert resp.json()["stdout"] == "\ufffd\n"
+    assert resp.json()["error"]["message"] == "\ufffd"
+
+
 @pytest.mark.parametrize(
     ("body", "field"),
     [({"code": "ans = 1", "kind": "ruby"}, "kind"), ({"code": ""}, "code"),
