@@ -56,6 +56,18 @@ def test_crashing_program_reports_error_and_line(client, workers):
     assert job["result"]["error"]["line"] is not None
 
 
+def test_endless_program_times_out_with_its_line(client, workers):
+    workers.start(lease_s=10)
+    response = client.post("/v1/execute", params={"wait": "true", "wait_s": 120}, json={
+        "kind": "tabletop", "code": "say('start')\nwhile True:\n    x = 1\n",
+        "scene": {"objects": ["red block"]}, "timeout_s": 1,
+    })
+    job = client.get(f"/v1/jobs/{response.json()['id']}", params={"wait_s": 120}).json()
+    assert job["status"] == "succeeded"
+    error = job["result"]["error"]
+    assert error["type"] == "ProgramTimeout" and error["line"] in (2, 3)
+
+
 def test_escape_attempt_is_stopped_by_the_sandbox(client, workers):
     workers.start(lease_s=10)
     job_id = client.post("/v1/execute", json={
