@@ -60,24 +60,30 @@ killed it, or it stopped answering) is replaced and the program reports ``Sandbo
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from app.sandbox import isolation, seccomp
-from app.sandbox.pool import (
-    HostHandler,
-    ProgramError,
-    RoutedPool,
-    RunResult,
-    SandboxPool,
-    SandboxUnavailable,
-    math_pool,
-)
 from app.sandbox.profiles import MATH, Profile
+
+if TYPE_CHECKING:
+    from app.sandbox.pool import RoutedPool, SandboxPool
 
 __all__ = [
     "HostHandler", "MATH", "Profile", "ProgramError", "RoutedPool", "RunResult", "SandboxPool",
     "SandboxUnavailable", "isolation_status", "math_pool",
 ]
+_FROM_POOL = {"HostHandler", "ProgramError", "RoutedPool", "RunResult", "SandboxPool",
+              "SandboxUnavailable", "math_pool"}
+
+
+def __getattr__(name: str) -> Any:
+    # The pool (threads, subprocess) is imported on first use: the warm parent, which imports
+    # this package too, must not, since every import with an at-fork hook (threading's) makes
+    # each fork touch more memory.
+    if name in _FROM_POOL:
+        from app.sandbox import pool
+
+        return getattr(pool, name)
+    raise AttributeError(f"module 'app.sandbox' has no attribute {name!r}")
 
 
 def isolation_status(pool: SandboxPool | RoutedPool | None = None) -> dict[str, Any]:
@@ -86,6 +92,8 @@ def isolation_status(pool: SandboxPool | RoutedPool | None = None) -> dict[str, 
     With a started ``pool`` it reports what that pool's warm parents achieved; otherwise what a
     pool would get (probing bubblewrap once), with ``"started": False``.
     """
+    from app.sandbox import isolation, seccomp
+
     if pool is not None and pool.status().get("started"):
         return {"ok": True, **pool.status()}
     bwrap = isolation.bubblewrap_works() is not None
