@@ -5,7 +5,8 @@ returns once `/v1/models` answers, `stop()` ends it (also when this process dies
 gets SIGTERM through PR_SET_PDEATHSIG when started from the main thread, so a crashed test run
 leaves no server behind; otherwise an atexit hook stops it).
 
-The flags are the measured fast ones for this machine: two threads for generation and for
+The server is llama-cpp-python's, started through `app.llm.serve_embedded` (which keeps
+llama.cpp off AMX kernels a VM may not allow). The flags are the measured fast ones: two threads for generation and for
 prompt batches, no logits kept for every position (`--logits_all false`), which took prompt
 processing from ~65 to ~147 tokens/s and memory from 2.4 GB to 490 MB. llama-cpp-python keeps
 the tokens of the previous prompt evaluated, so consecutive prompts that share a few-shot
@@ -94,7 +95,7 @@ class EmbeddedServer:
     def command(self) -> list[str]:
         threads = str(self.n_threads)
         return [
-            sys.executable, "-m", "llama_cpp.server",
+            sys.executable, "-m", "app.llm.serve_embedded",  # llama_cpp.server, AMX-safe
             "--model", self.model_path or default_model_path(),
             "--model_alias", self.model,
             "--host", "127.0.0.1",
@@ -126,7 +127,15 @@ class EmbeddedServer:
             stderr=subprocess.STDOUT,
             # PDEATHSIG follows the forking *thread*: only the main thread lives as long as us.
             preexec_fn=_die_with_parent if threading.current_thread() is threading.main_thread() else None,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            env={
+                **os.environ,
+                "PYTHONUNBUFFERED": "1",
+                "PYTHONPATH": _pythonpath(),
+                # llama.cpp's OpenMP threads spin while they wait for each other; on two shared
+                # cores (API, worker, sandbox, tests) a descheduled peer made generation ~10x
+                # slower. Sleeping waits cost little when the machine is quiet.
+                "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY", "PASSIVE"),
+            },
         )
         atexit.register(self.stop)
         try:
@@ -187,6 +196,13 @@ class EmbeddedServer:
                         endpoint=self.base_url,
                     )
                 time.sleep(0.2)
+
+
+def _pythonpath() -> str:
+    """The child imports app.llm.serve_embedded, wherever this process was started from."""
+    root = str(Path(__file__).resolve().parents[2])
+    current = os.environ.get("PYTHONPATH")
+    return root if not current else f"{root}{os.pathsep}{current}"
 
 
 def _die_with_parent() -> None:

@@ -143,7 +143,8 @@ class LLM:
         if self.api == "chat":
             messages = [{"role": "system", "content": CHAT_CONTINUE_SYSTEM}, {"role": "user", "content": prompt}]
             return self.chat(messages, role=role, stop=stop, max_tokens=max_tokens, temperature=temperature,
-                             top_p=top_p, seed=seed, cache=cache, tag=tag, timeout_s=timeout_s)  # fmt: skip
+                             top_p=top_p, seed=seed, repeat_penalty=repeat_penalty, cache=cache, tag=tag,
+                             timeout_s=timeout_s)  # fmt: skip
         params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty)
         return self._call("completion", prompt, params, role=role, cache=cache, temperature=temperature,
                           tag=tag, timeout_s=timeout_s)  # fmt: skip
