@@ -292,6 +292,23 @@ def lock_down(limits: ChildLimits, *, allow_threads: bool,
         child_filter.install()
 
 
+_WARM_UP_PROGRAM = "x = [i * 1.5 for i in range(3)]\nans = round(sum(x) / len(x), 2)\n"
+
+
+def _warm_up(table: dict[str, Any]) -> None:
+    """Run a tiny program of ours while the spare waits: the pages that compiling, running
+    and reporting a program write to are copied now (fork shares them copy-on-write) rather
+    than while a request waits."""
+    tree = compile(_WARM_UP_PROGRAM, PROGRAM_FILENAME, "exec", ast.PyCF_ONLY_AST)
+    find_blocked_name(tree)
+    scope: dict[str, Any] = {"__builtins__": table}
+    exec(compile(tree, PROGRAM_FILENAME, "exec"), scope)
+    import json
+
+    json.loads(protocol.encode({"op": "result", "ans": scope["ans"], "stdout": "",
+                                "error": None, "duration_ms": 0.0})[4:])
+
+
 def child_main(
     reader: protocol.Reader,
     to_parent: int,
@@ -312,6 +329,7 @@ def child_main(
     try:
         lock_down(limits, allow_threads=profile.allow_threads, child_filter=child_filter)
         table = builtins_table
+        _warm_up(table)
         try:
             request = reader.recv()
         except BaseException:  # noqa: BLE001 - the parent went away: nothing to run
