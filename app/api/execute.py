@@ -50,7 +50,7 @@ async def execute(
     job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 200 with the
     finished job when it finishes within the wait."""
     if isinstance(body, TabletopExecuteIn):
-        return await run_in_threadpool(execute_tabletop, request, body, wait=wait, wait_s=wait_s)
+        return await execute_tabletop(request, body, wait=wait, wait_s=wait_s)
     settings = request.app.state.settings
     if body.timeout_s is not None and body.timeout_s > settings.sandbox_timeout_max_s:
         raise InvalidInput(f"timeout_s: at most {settings.sandbox_timeout_max_s:g} s "

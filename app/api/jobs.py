@@ -30,7 +30,7 @@ QueueDep = Annotated[JobQueue, Depends(get_job_queue)]
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get_job(
+async def get_job(
     job_id: str,
     queue: QueueDep,
     settings: SettingsDep,
@@ -39,7 +39,7 @@ def get_job(
                      "(capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)")
     ] = 0.0,
 ) -> JobOut:
-    return service.get_job(queue, job_id, wait_s=min(wait_s, settings.job_wait_timeout_s))
+    return await service.wait_for_job(queue, job_id, min(wait_s, settings.job_wait_timeout_s))
 
 
 @router.get(
@@ -58,11 +58,11 @@ def cancel_job(job_id: str, queue: QueueDep) -> JobOut:
     return service.cancel_job(queue, job_id)
 
 
-def execute_tabletop(request: Request, body: TabletopExecuteIn, *, wait: bool = False,
-                     wait_s: float | None = None) -> JSONResponse:
+async def execute_tabletop(request: Request, body: TabletopExecuteIn, *, wait: bool = False,
+                           wait_s: float | None = None) -> JSONResponse:
     """The tabletop branch of POST /v1/execute: enqueue a `tabletop` job; 202 with the job, or
     200 with the finished job when `wait` and it finished within the wait."""
-    status_code, job = service.submit_tabletop(
+    status_code, job = await service.submit_tabletop(
         get_job_queue(request), body, request.app.state.settings, wait=wait, wait_s=wait_s)
     return JSONResponse(jsonable_encoder(job), status_code=status_code,
                         headers={"Location": f"/v1/jobs/{job.id}"})

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
+import time
 from typing import Any
+
+from starlette.concurrency import run_in_threadpool
 
 from app.errors import Conflict, InvalidInput, NotFound
 from app.jobs.queue import TERMINAL_STATUSES, JobQueue
@@ -17,6 +21,19 @@ def get_job(queue: JobQueue, job_id: str, *, wait_s: float = 0.0) -> JobOut:
         raise NotFound(f"no job {job_id!r}; use the id that POST /v1/execute or /v1/augment returned",
                        field="job_id")
     return job_out(job)
+
+
+async def wait_for_job(queue: JobQueue, job_id: str, wait_s: float, *,
+                       poll_s: float = 0.1) -> JobOut:
+    """`get_job` that waits up to `wait_s` for the job to finish, off the server's threads
+    (each poll is one short query; the waiting itself holds no thread)."""
+    deadline = time.monotonic() + max(0.0, wait_s)
+    while True:
+        job = await run_in_threadpool(get_job, queue, job_id)
+        left = deadline - time.monotonic()
+        if job.status in TERMINAL_STATUSES or left <= 0:
+            return job
+        await asyncio.sleep(min(poll_s, left))
 
 
 def get_job_image(queue: JobQueue, job_id: str, name: str) -> tuple[bytes, str]:
@@ -68,7 +85,15 @@ def tabletop_payload(spec: TabletopExecuteIn, settings: Any) -> dict[str, Any]:
     }
 
 
-def submit_tabletop(
+def enqueue_tabletop(queue: JobQueue, spec: TabletopExecuteIn, settings: Any) -> str:
+    """Check the scene or task and enqueue the robot program as a `tabletop` job; its id."""
+    check_scene_or_task(spec)
+    return queue.enqueue(
+        TABLETOP_KIND, tabletop_payload(spec, settings), max_attempts=settings.job_max_attempts
+    )
+
+
+async def submit_tabletop(
     queue: JobQueue,
     spec: TabletopExecuteIn,
     settings: Any,
@@ -80,12 +105,9 @@ def submit_tabletop(
 
     Returns (HTTP status, job): 200 when the job finished within the wait, 202 otherwise.
     """
-    check_scene_or_task(spec)
-    job_id = queue.enqueue(
-        TABLETOP_KIND, tabletop_payload(spec, settings), max_attempts=settings.job_max_attempts
-    )
+    job_id = await run_in_threadpool(enqueue_tabletop, queue, spec, settings)
     if not wait:
-        return 202, get_job(queue, job_id)
+        return 202, await run_in_threadpool(get_job, queue, job_id)
     limit = settings.job_wait_timeout_s if wait_s is None else min(wait_s, settings.job_wait_timeout_s)
-    job = get_job(queue, job_id, wait_s=limit)
+    job = await wait_for_job(queue, job_id, limit)
     return (200 if job.status in TERMINAL_STATUSES else 202), job
