@@ -60,6 +60,9 @@ class Settings(BaseSettings):
     llm_embedded_threads: int = Field(default=2, ge=1)
     llm_embedded_ctx: int = Field(default=4096, ge=512)
     llm_embedded_startup_timeout_s: float = Field(default=120.0, gt=0)
+    llm_embedded_extra_buffers: Literal["auto", "on", "off"] = Field(
+        default="auto", description="llama.cpp weight repacking / AMX buffers; auto: off on CPUs "
+        "that advertise AMX (its kernels die with SIGILL where the VM does not enable it)")
 
     # --- sandbox (app/sandbox) -------------------------------------------------------------
     sandbox_workers: int = Field(default=2, ge=1, description="warm parents; programs at once")

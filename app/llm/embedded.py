@@ -73,6 +73,7 @@ class EmbeddedServer:
         startup_timeout_s: float = 120.0,
         alias: str = EMBEDDED_MODEL_ALIAS,
         log_path: str | None = None,
+        extra_buffers: str | None = None,
     ):
         self.model_path = model_path
         self.n_threads = n_threads
@@ -81,6 +82,7 @@ class EmbeddedServer:
         self.startup_timeout_s = startup_timeout_s
         self.model = alias
         self.log_path = log_path
+        self.extra_buffers = extra_buffers
         self._proc: subprocess.Popen | None = None
         self._log_file = None
 
@@ -131,6 +133,8 @@ class EmbeddedServer:
                 **os.environ,
                 "PYTHONUNBUFFERED": "1",
                 "PYTHONPATH": _pythonpath(),
+                "EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS": self.extra_buffers
+                or os.environ.get("EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS", "auto"),
                 # llama.cpp's OpenMP threads spin while they wait for each other; on two shared
                 # cores (API, worker, sandbox, tests) a descheduled peer made generation ~10x
                 # slower. Sleeping waits cost little when the machine is quiet.

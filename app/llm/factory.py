@@ -32,6 +32,7 @@ DEFAULTS: dict[str, Any] = {
     "llm_embedded_threads": 2,
     "llm_embedded_ctx": 4096,
     "llm_embedded_startup_timeout_s": 120.0,
+    "llm_embedded_extra_buffers": "auto",
 }
 
 
@@ -68,6 +69,7 @@ def build_llm(settings: Any = None, *, store: LLMStore | None = None, session_fa
             n_threads=int(setting(settings, "llm_embedded_threads")),
             n_ctx=int(setting(settings, "llm_embedded_ctx")),
             startup_timeout_s=float(setting(settings, "llm_embedded_startup_timeout_s")),
+            extra_buffers=str(setting(settings, "llm_embedded_extra_buffers")),
         )
         base_url = server.start()
         on_close.append(server.stop)

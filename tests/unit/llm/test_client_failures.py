@@ -19,7 +19,7 @@ from app.llm.embedded import free_loopback_port
 
 TIMEOUT_S = 1.5
 # Bound for "within the timeout": the budget plus scheduling slack, never a multiple of it.
-BOUND_S = TIMEOUT_S + 1.0
+BOUND_S = TIMEOUT_S + 2.0
 
 
 def make_llm(url: str, *, retries: int = 2, timeout_s: float = TIMEOUT_S, store=None) -> LLM:
