@@ -260,12 +260,12 @@ class JobQueue:
         with self._write() as conn:
             cancelled = conn.execute(
                 update(_jobs)
-                .where(expired, _jobs.c.cancel_requested == true())
+                .where(self._unlocked(expired, _jobs.c.cancel_requested == true()))
                 .values(status="cancelled", finished_at=now, lease_expires_at=None)
             ).rowcount
             failed = conn.execute(
                 update(_jobs)
-                .where(expired, _jobs.c.attempts >= _jobs.c.max_attempts)
+                .where(self._unlocked(expired, _jobs.c.attempts >= _jobs.c.max_attempts))
                 .values(
                     status="failed",
                     finished_at=now,
@@ -278,6 +278,15 @@ class JobQueue:
                 )
             ).rowcount
         return cancelled + failed
+
+    def _unlocked(self, *conditions):
+        """Rows matching `conditions` that no other transaction holds: on PostgreSQL, workers
+        sweeping at once split the rows (SKIP LOCKED) instead of waiting on, or deadlocking
+        with, each other."""
+        if not self._postgres:
+            return and_(*conditions)
+        ids = select(_jobs.c.id).where(*conditions).with_for_update(skip_locked=True)
+        return _jobs.c.id.in_(ids.scalar_subquery())
 
     def heartbeat(
         self, lease: Lease, *, lease_s: float, progress: Mapping[str, Any] | None = None
