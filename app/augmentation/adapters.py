@@ -12,6 +12,16 @@ from typing import Any
 from app.core.augmentation import Item
 from app.core.consistency import RunOutcome
 
+# Templates with built-in demos of each step: a small model (the embedded Gemma 3 270M) follows
+# a shown rewording far better than an instruction (see app/llm/prompts/augment_*.toml).
+AUGMENT_TEMPLATES = {
+    "rephrase": "augment_rephrase",
+    "infer": "answer_inferrer",
+    "generate": "answer_generator",
+    "question": "augment_question_from_program",
+    "extend": "augment_answer_extend",
+}
+
 # PoT runs each program with a 5 s limit.
 MATH_TIMEOUT_S = 5.0
 ROBOT_SCENE_SEEDS = (0, 1)
@@ -20,7 +30,8 @@ ROBOT_SCENE_SEEDS = (0, 1)
 class LLMGenerator:
     """`TextGenerator` over `app.llm.LLM`: the first try is greedy, retries sample at
     ``temperature`` with a seed derived from the try, and every call is cached (a rerun of the
-    same augmentation costs no LLM call and gives the same examples)."""
+    same augmentation costs no LLM call and gives the same examples). A template with built-in
+    demos is shown its demos rather than the caller's examples."""
 
     def __init__(self, llm: Any, *, temperature: float = 0.8, seed: int = 0,
                  tag: str | None = None):
@@ -32,7 +43,11 @@ class LLMGenerator:
 
     def generate(self, template: str, examples: Sequence[Mapping[str, Any]],
                  query: Mapping[str, Any], *, attempt: int) -> str:
+        from app.llm import prompts
+
         self.calls += 1
+        if prompts.load(template).demos:
+            examples = []
         sampled = attempt > 0 and self.temperature > 0
         done = self.llm.run(
             template, list(examples), dict(query), tag=self.tag, cache=True,

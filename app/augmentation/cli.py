@@ -106,7 +106,7 @@ def _bench_augment_args(p: argparse.ArgumentParser) -> None:
 
 
 def bench_augment(args: argparse.Namespace) -> int:
-    from app.augmentation.adapters import LLMGenerator, SandboxExecutor
+    from app.augmentation.adapters import AUGMENT_TEMPLATES, LLMGenerator, SandboxExecutor
     from app.config import get_settings
     from app.embeddings import get_embedder
     from app.evaluation.augment import format_table, run_augment_bench
@@ -127,7 +127,8 @@ def bench_augment(args: argparse.Namespace) -> int:
                                        seed=settings.augment_seed, tag="bench:augment"),
                 executor=SandboxExecutor(pool), limit=args.limit, iterations=args.iterations,
                 retries=args.retries, threshold=settings.augment_similarity_threshold,
-                seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True))
+                seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True),
+                templates=AUGMENT_TEMPLATES)
     finally:
         pool.close()
         engine.dispose()

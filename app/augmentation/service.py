@@ -15,6 +15,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.augmentation.adapters import AUGMENT_TEMPLATES
 from app.core.augmentation import AugmentEnv, Candidate, Item, augment_seed
 from app.errors import InvalidInput
 from app.examples.schemas import ExampleIn
@@ -97,6 +98,7 @@ def augment_pool(
     embedder: Any,
     progress: Callable[[Mapping[str, Any]], None] = lambda p: None,
     checkpoint: Callable[[], None] = lambda: None,
+    templates: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """Run the requested stages over the pool's seeds and store what passes; the job result."""
     with sessions() as session:
@@ -105,7 +107,7 @@ def augment_pool(
     env = AugmentEnv(generator=generator, executor=executor, embed=embedder.encode,
                      references=references, retries=request.retries,
                      threshold=request.threshold, seed=request.seed, checkpoint=checkpoint,
-                     use_abs=False)
+                     use_abs=False, templates=templates or AUGMENT_TEMPLATES)
     counts = Progress(total=len(seeds))
     out = AugmentResult()
     progress(counts.as_dict())

@@ -55,8 +55,14 @@ SAME_AS_SOURCE = "same_as_source"
 NOT_MODIFIABLE = "not_modifiable"
 NO_OTHER_EXAMPLES = "no_other_examples"
 
-STAGE_ROLES = {1: ("question_rephraser", "answer_inferrer"), 2: ("answer_generator",),
-               3: ("question_generator", "answer_inferrer")}
+# The prompt template of each step (names of app/llm/prompts; callers may swap in others).
+DEFAULT_TEMPLATES = {
+    "rephrase": "question_rephraser",     # stage 1: Question Rephraser
+    "infer": "answer_inferrer",           # stage 1: Answer Inferrer
+    "generate": "answer_generator",       # stage 2: Answer Generator
+    "question": "question_generator",     # stage 3: Question Generator
+    "extend": "answer_inferrer",          # stage 3: Answer Inferrer on the modified pair
+}
 
 
 @dataclass(frozen=True)
@@ -104,6 +110,7 @@ class AugmentEnv:
     max_references: int = 3
     seed: int = 0
     checkpoint: Callable[[], None] = lambda: None   # raises to stop (cancellation)
+    templates: Mapping[str, str] = field(default_factory=lambda: dict(DEFAULT_TEMPLATES))
     llm_calls: int = 0
     _runs: dict[tuple[str, str | None, str], list[RunOutcome]] = field(default_factory=dict)
 
@@ -249,7 +256,7 @@ def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
     shots = _shots(env, seed, domain)
     for attempt in range(env.retries + 1):
         report.attempts += 1
-        text = clean_question(env.ask("question_rephraser", shots,
+        text = clean_question(env.ask(env.templates["rephrase"], shots,
                                       {"question": original, "answer": seed.answer}, attempt))
         if not text:
             report.rejected.append(Rejection(1, 0, attempt, EMPTY_OUTPUT, "no question"))
@@ -263,7 +270,7 @@ def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
                 1, 0, attempt, QUESTION_LOST_NUMBERS,
                 f"missing {sorted(_fmt(n) for n in lost)}", question=text))
             continue
-        answer = clean_program(env.ask("answer_inferrer", shots, {
+        answer = clean_program(env.ask(env.templates["infer"], shots, {
             "original_question": original, "original_answer": seed.answer, "question": text},
             attempt))
         candidate = _accept_or_reject(env, report, 1, 0, attempt, seed, seed,
@@ -286,7 +293,7 @@ def stage2(env: AugmentEnv, refined: Item, origin: Item, report: SeedReport,
     for attempt in range(env.retries + 1):
         report.attempts += 1
         shots = _shots(env, origin, domain, start=attempt)
-        answer = clean_program(env.ask("answer_generator", shots, {"question": question}, attempt))
+        answer = clean_program(env.ask(env.templates["generate"], shots, {"question": question}, attempt))
         if answer.strip() == refined.answer.strip():
             report.rejected.append(Rejection(2, 0, attempt, SAME_AS_SOURCE,
                                              "the answer repeats the refined one", answer=answer))
@@ -329,7 +336,7 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
                 continue
             target = replace(current, answer=program, output=runs[0].ans)
             shots = _shots(env, None, domain, start=attempt)
-            text = clean_question(env.ask("question_generator", shots, {"answer": program},
+            text = clean_question(env.ask(env.templates["question"], shots, {"answer": program},
                                           attempt))
             if not text:
                 report.rejected.append(Rejection(3, iteration, attempt, EMPTY_OUTPUT,
@@ -341,7 +348,7 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
                     f"the question does not state {operation['operand']}", question=text,
                     answer=program))
                 continue
-            inferred = clean_program(env.ask("answer_inferrer", shots, {
+            inferred = clean_program(env.ask(env.templates["extend"], shots, {
                 "original_question": problem_text(current, domain),
                 "original_answer": current.answer, "question": text}, attempt))
             verdict, _ = env.judge(target, inferred, current)

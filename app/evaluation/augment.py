@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from app.core.answers import answers_match
-from app.core.augmentation import AugmentEnv, Item, SeedReport, augment_seed
+from app.core.augmentation import DEFAULT_TEMPLATES, AugmentEnv, Item, SeedReport, augment_seed
 
 ROWS = ["baseline", "stage1", "stage2"] + [f"stage3_t{t}" for t in range(1, 6)]
 ROW_LABELS = {
@@ -104,7 +104,7 @@ def two_shot_accuracy(pair: Sequence[Item], questions: Sequence[Question], *, ll
 def run_augment_bench(
     *, data_dir: Path, llm: Any, generator: Any, executor: Any, pool: Any, embed: Any,
     limit: int | None = None, iterations: int = 5, retries: int = 2, threshold: float = 0.6,
-    seed: int = 0, log: Callable[[str], None] = print,
+    seed: int = 0, log: Callable[[str], None] = print, templates: dict | None = None,
 ) -> BenchResult:
     started = time.monotonic()
     seeds, header, questions = load_svamp(data_dir, limit)
@@ -113,7 +113,8 @@ def run_augment_bench(
     aug_calls = 0
     for seed_id, item in seeds:
         env = AugmentEnv(generator=generator, executor=executor, embed=embed,
-                         references=references, retries=retries, threshold=threshold, seed=seed)
+                         references=references, retries=retries, threshold=threshold, seed=seed,
+                         templates=templates or dict(DEFAULT_TEMPLATES))
         report = augment_seed(env, item, stages=(1, 2, 3), iterations=iterations)
         reports[seed_id] = report
         aug_calls += report.llm_calls

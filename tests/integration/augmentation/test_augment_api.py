@@ -37,13 +37,13 @@ class ScriptedLLM:
         self.entered.set()
         if self.gate is not None:
             self.gate.wait(30)
-        if template == "question_rephraser":
+        if template in ("question_rephraser", "augment_rephrase"):
             text = "In other words: " + query["question"]
-        elif template == "answer_inferrer":
+        elif template in ("answer_inferrer", "augment_answer_extend"):
             text = self.programs.get(query["question"], query["original_answer"])
         elif template == "answer_generator":
             text = "ans = 0"     # never consistent: stage 2 is rejected with its reason
-        elif template == "question_generator":
+        elif template in ("question_generator", "augment_question_from_program"):
             numbers = re.findall(r"\d+", query["answer"])
             text = f"Take {', '.join(numbers)} in turn (no. {len(self.programs)}). What is ans?"
             self.programs[text] = query["answer"]
