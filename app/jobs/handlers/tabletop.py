@@ -11,8 +11,10 @@ calls), minus the PNG renders, which are stored with the job (`GET /v1/jobs/{id}
 When the sandbox itself stops the episode (wall clock, memory, a crash of the simulator) the
 result has ``success: false`` and that error.
 
-Cancellation is checked before the episode, at every child LLM call and after the episode; an
-episode without child calls runs to its end (at most its timeout).
+Progress: ``{stage, child_calls, actions_started}``, updated at every child call and robot
+action. Cancellation is checked before the episode, at every child call and robot action (the
+host answers the sandbox with an error, which ends the program) and after the episode; a
+program that computes for long without acting runs on until its timeout.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import logging
 import threading
 from typing import Any
 
-from app.jobs.handlers.tabletop_profile import IMAGES_KEY, PROGRAM, SPEC
+from app.jobs.handlers.tabletop_profile import ACTION_CALL, IMAGES_KEY, PROGRAM, SPEC
 from app.jobs.registry import JobContext, JobOutput, RetryableJobError
 
 log = logging.getLogger("exemplar.jobs.tabletop")
@@ -81,12 +83,16 @@ def child_llm() -> Any:
     return _llm.get()
 
 
-def _answer_child_calls(ctx: JobContext, counts: dict[str, int]):
-    def handle(name: str, args: list, kwargs: dict) -> str:
-        if name != "child_llm" or len(args) != 2:
-            raise ValueError(f"unknown host call {name!r}")
+def _answer_host_calls(ctx: JobContext, counts: dict[str, int]):
+    def handle(name: str, args: list, kwargs: dict) -> str | None:
         if ctx.cancelled:
             raise RuntimeError("the job was cancelled")
+        if name == ACTION_CALL:
+            counts["actions_started"] = int(args[0]) + 1 if args else counts["actions_started"] + 1
+            ctx.report_progress({"stage": "running", **counts})
+            return None
+        if name != "child_llm" or len(args) != 2:
+            raise ValueError(f"unknown host call {name!r}")
         role, prompt = str(args[0]), str(args[1])
         completion = child_llm().complete(
             prompt, role=f"tabletop.{role}", stop=CHILD_STOPS, max_tokens=CHILD_MAX_TOKENS,
@@ -101,7 +107,7 @@ def _answer_child_calls(ctx: JobContext, counts: dict[str, int]):
 def run_tabletop_job(ctx: JobContext) -> JobOutput:
     payload = ctx.payload
     ctx.raise_if_cancelled()
-    counts = {"child_calls": 0}
+    counts = {"child_calls": 0, "actions_started": 0}
     ctx.report_progress({"stage": "running", **counts})
     context = {
         "code": payload.get("code", ""),
@@ -109,12 +115,13 @@ def run_tabletop_job(ctx: JobContext) -> JobOutput:
         "task": payload.get("task"),
         "timeout_s": float(payload.get("timeout_s") or _settings().tabletop_timeout_s),
         "max_actions": int(payload.get("max_actions") or _settings().tabletop_max_actions),
+        "report_actions": True,
     }
     from app.sandbox import SandboxUnavailable
 
     try:
         run = sandbox_pool().run(PROGRAM, timeout_s=context["timeout_s"] + SANDBOX_MARGIN_S,
-                                 context=context, host_handler=_answer_child_calls(ctx, counts))
+                                 context=context, host_handler=_answer_host_calls(ctx, counts))
     except SandboxUnavailable as exc:
         raise RetryableJobError(f"the tabletop sandbox could not start: {exc}") from exc
     ctx.raise_if_cancelled()

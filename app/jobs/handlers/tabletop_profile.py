@@ -4,6 +4,7 @@ episode runs in a forked, locked-down child, and child LLM calls go over the pip
 The program the sandbox runs is the fixed line `PROGRAM`; the robot code travels as data in the
 run's context and is executed by `app.tabletop.runner.run_episode` inside the child, under the
 child's rlimits, seccomp filter and audit hook. PNG renders cross the JSON pipe base64-encoded.
+With ``context["report_actions"]`` the child also calls the host before every robot action.
 """
 
 from __future__ import annotations
@@ -16,13 +17,17 @@ from app.sandbox.profiles import Profile
 PROGRAM = "ret_val = run_tabletop_episode()"
 SPEC = "app.jobs.handlers.tabletop_profile:TABLETOP"
 IMAGES_KEY = "images_png_base64"
+ACTION_CALL = "robot_action"  # host call made before each action when context["report_actions"]
 
 
 def _setup() -> dict[str, Any]:
     from app.tabletop import runner
 
+    from app.tabletop.primitives import TabletopAPI
+
     runner.preload()  # builds the scene, reads the prompts, renders once: children inherit it
-    return {"run_episode": runner.run_episode}
+    return {"run_episode": runner.run_episode,
+            "count_action": getattr(TabletopAPI, "_count_action", None)}
 
 
 def _globals(state: dict[str, Any], context: dict[str, Any], host: Any) -> dict[str, Any]:
@@ -35,6 +40,8 @@ def _globals(state: dict[str, Any], context: dict[str, Any], host: Any) -> dict[
         "child_llm": lambda role, prompt: host.call("child_llm", role, prompt),
     }
     code = str(context.get("code", ""))
+    if context.get("report_actions") and state.get("count_action") is not None:
+        _report_actions(state["count_action"], host)
 
     def run_tabletop_episode() -> dict[str, Any]:
         episode = dict(run_episode(code, **kwargs))
@@ -44,6 +51,19 @@ def _globals(state: dict[str, Any], context: dict[str, Any], host: Any) -> dict[
         return episode
 
     return {"run_tabletop_episode": run_tabletop_episode}
+
+
+def _report_actions(count_action: Any, host: Any) -> None:
+    """Before each robot action, tell the host how many were done (its progress, and the point
+    where a cancelled job stops: the host answers with an error). Patches this forked child's
+    copy of the class only."""
+    from app.tabletop.primitives import TabletopAPI
+
+    def count_and_report(api: Any) -> None:
+        count_action(api)
+        host.call(ACTION_CALL, len(api.actions))
+
+    TabletopAPI._count_action = count_and_report
 
 
 def _collect(program_globals: dict[str, Any], state: Any, context: dict[str, Any]) -> Any:

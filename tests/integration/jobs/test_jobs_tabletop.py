@@ -68,6 +68,23 @@ def test_endless_program_times_out_with_its_line(client, workers):
     assert error["type"] == "ProgramTimeout" and error["line"] in (2, 3)
 
 
+def test_cancel_stops_an_episode_at_its_next_robot_action(client, workers):
+    workers.start(lease_s=10)
+    job_id = client.post("/v1/execute", json={
+        "kind": "tabletop",
+        "code": "for i in range(100):\n"
+                "    put_first_on_second('red block', 'top left corner' if i % 2 else 'middle')",
+        "scene": {"objects": ["red block", "blue bowl"]}, "max_actions": 100,
+    }).json()["id"]
+    wait_until(lambda: client.get(f"/v1/jobs/{job_id}").json()["progress"].get("actions_started", 0) >= 2,
+               timeout_s=120)
+    assert client.post(f"/v1/jobs/{job_id}/cancel").status_code == 200
+    job = wait_until(lambda: (j := client.get(f"/v1/jobs/{job_id}").json())["status"]
+                     in ("cancelled", "succeeded", "failed") and j, timeout_s=60)
+    assert job["status"] == "cancelled"
+    assert job["progress"]["actions_started"] < 100
+
+
 def test_escape_attempt_is_stopped_by_the_sandbox(client, workers):
     workers.start(lease_s=10)
     job_id = client.post("/v1/execute", json={
