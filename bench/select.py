@@ -1,0 +1,312 @@
+"""POST /v1/select latency against its floor and against LangChain's example selectors.
+
+    .venv/bin/python bench/select.py                      # pools of 1k and 10k examples
+    .venv/bin/python bench/select.py --sizes 1000,10000,100000 --requests 200
+
+For each pool size, in one run and interleaved question by question (so background load hits
+every contender alike), it measures:
+
+  floor 1 pass      one query encode + one matrix-vector pass over the pool's question matrix
+  floor 3 texts     one batched encode of the question's three texts (question, its LLM
+                    concepts, its LLM rough answer) + one pass over the pool per metric: the
+                    floor of a Scheme 1 request whose LLM features come from the LLM cache
+  /select scheme1   the full request over HTTP (uvicorn on loopback, SQLite), fresh question,
+                    LLM texts served at once (as cache hits; no LLM runs in this benchmark)
+  /select top_k     the same with the relevance-only strategy (one text to encode)
+  /select seen      scheme1 for a question already seen (all its features cached)
+  LangChain semantic / MMR   SemanticSimilarityExampleSelector / MaxMarginalRelevanceExampleSelector
+                    (k=4, fetch_k=20) over langchain_core's InMemoryVectorStore, same embedder,
+                    called in-process (no HTTP: in their favour)
+
+Goals (issue 6): /select scheme1 p50 <= 1.3x its floor, and >= 2x faster than LangChain's MMR at
+10k. Needs the `bench` extra (langchain-core). Pool texts are GSM8K train questions and answers;
+pools larger than the file reuse them with perturbed embeddings.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+# This file is named like the stdlib module `select`; run as a script, its folder leads
+# sys.path and would shadow it for everything imported below (socket, asyncio, uvicorn).
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+
+import argparse  # noqa: E402
+import hashlib  # noqa: E402
+import json  # noqa: E402
+import socket  # noqa: E402
+import tempfile  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+CONCEPT_TEXTS = ["multiplication, addition, money", "division, equal groups", "percentage, discount, money",
+                 "rates, time, distance", "fractions, subtraction", "ratios, proportion, counting"]
+
+
+def percentile(xs: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(xs), q)) if xs else float("nan")
+
+
+def load_gsm8k(data_dir: Path) -> tuple[list[str], list[str], list[str]]:
+    train = [json.loads(l) for l in (data_dir / "gsm8k" / "train.jsonl").read_text().splitlines() if l.strip()]
+    test = [json.loads(l) for l in (data_dir / "gsm8k" / "test.jsonl").read_text().splitlines() if l.strip()]
+    return [r["question"] for r in train], [r["answer"] for r in train], [r["question"] for r in test]
+
+
+def cached_encode(embedder, texts: list[str], cache_dir: Path, label: str) -> np.ndarray:
+    digest = hashlib.sha256(("\x1f".join(texts) + embedder.name).encode()).hexdigest()[:16]
+    path = cache_dir / f"{label}-{digest}.npy"
+    if path.exists():
+        return np.load(path)
+    t = time.perf_counter()
+    vecs = embedder.encode(texts)
+    print(f"  encoded {len(texts)} {label} in {time.perf_counter() - t:.0f}s (cached in {path})", flush=True)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    np.save(path, vecs)
+    return vecs
+
+
+def pool_rows(n: int, questions, answers, qv, av, cv, rng) -> tuple[list[dict], np.ndarray, list[str]]:
+    """n example rows (texts + blobs); beyond the file, perturbed copies of its embeddings."""
+    from app.store.vectors import to_blob
+
+    base = len(questions)
+    rows, qmat, qtexts = [], np.empty((n, qv.shape[1]), dtype=np.float32), []
+    for i in range(n):
+        j, variant = i % base, i // base
+        q, a = questions[j], answers[j]
+        vq, va, vc = qv[j], av[j], cv[j % len(cv)]
+        if variant:
+            q = f"{q} (variant {variant})"
+            noise = rng.normal(scale=0.02, size=(3, qv.shape[1])).astype(np.float32)
+            vq, va, vc = [(v + e) / np.linalg.norm(v + e) for v, e in zip((vq, va, vc), noise)]
+        qmat[i] = vq
+        qtexts.append(q)
+        rows.append({
+            "question": q, "answer": a, "complexity": a.count("\n"), "origin": "seed", "meta": {},
+            "question_embedding": to_blob(vq), "answer_embedding": to_blob(va), "concepts_embedding": to_blob(vc),
+            "concepts": CONCEPT_TEXTS[i % len(CONCEPT_TEXTS)], "embedding_model": "all-MiniLM-L6-v2",
+            "content_hash": hashlib.sha256(f"{n}:{i}".encode()).hexdigest(),
+        })
+    return rows, qmat, qtexts
+
+
+def create_pool(sessions, name: str, rows: list[dict]) -> None:
+    from sqlalchemy import insert
+
+    from app.store.models import Example, Pool
+
+    with sessions() as s:
+        pool = Pool(name=name, domain="math", prompt_format="pot", selection_params={}, version=1)
+        s.add(pool)
+        s.flush()
+        for start in range(0, len(rows), 5000):
+            s.execute(insert(Example), [{**r, "pool_id": pool.id} for r in rows[start:start + 5000]])
+        s.commit()
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def start_server(app, port: int):
+    import uvicorn
+
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+                                           access_log=False, lifespan="on"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 180
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            raise RuntimeError("uvicorn did not start")
+        time.sleep(0.05)
+    return server, thread
+
+
+class LangChainEmbedder:
+    """The same sentence-transformers model behind LangChain's Embeddings interface; documents
+    already embedded for the pool are looked up rather than re-encoded (building the store is
+    not what is timed)."""
+
+    def __init__(self, embedder, known: dict[str, np.ndarray]):
+        from langchain_core.embeddings import Embeddings
+
+        class _E(Embeddings):
+            def embed_documents(_self, texts):
+                return [known[t].tolist() if t in known else embedder.encode([t])[0].tolist() for t in texts]
+
+            def embed_query(_self, text):
+                return embedder.encode([text])[0].tolist()
+
+        self.lc = _E()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", default="1000,10000", help="pool sizes, comma-separated")
+    ap.add_argument("--requests", type=int, default=150, help="measured questions per size")
+    ap.add_argument("--warmup", type=int, default=10)
+    ap.add_argument("--base", type=int, default=2000,
+                    help="distinct GSM8K train texts embedded; larger pools reuse them, perturbed")
+    ap.add_argument("--no-langchain", action="store_true")
+    ap.add_argument("--cache-dir", default=str(Path(tempfile.gettempdir()) / "exemplar-bench-select"))
+    args = ap.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",") if s]
+
+    import httpx
+
+    from app.config import Settings
+    from app.embeddings import get_embedder
+    from app.main import create_app
+    from app.selection import SelectionService, StaticFeatures
+    from app.store.db import make_engine, make_sessionmaker
+    from app.store.migrate import upgrade
+
+    settings0 = Settings()
+    questions, answers, test_questions = load_gsm8k(Path(settings0.data_dir))
+    questions, answers = questions[:args.base], answers[:args.base]
+    embedder = get_embedder()
+    cache_dir = Path(args.cache_dir)
+    print(f"embedding {len(questions)} GSM8K train questions and answers once...", flush=True)
+    qv = cached_encode(embedder, questions, cache_dir, "questions")
+    av = cached_encode(embedder, answers, cache_dir, "answers")
+    cv = cached_encode(embedder, CONCEPT_TEXTS, cache_dir, "concepts")
+
+    # stand-in LLM texts for each test question: a concept list and a rough program, served as
+    # cache hits would be (instantly), so only their embedding is paid for
+    def concepts_for(q: str) -> str:
+        return CONCEPT_TEXTS[int(hashlib.md5(q.encode()).hexdigest(), 16) % len(CONCEPT_TEXTS)]
+
+    def rough_for(q: str) -> str:
+        j = int(hashlib.md5(q.encode()).hexdigest(), 16) % len(answers)
+        return "\n".join(f"step_{k} = {line[:60]!r}" for k, line in enumerate(answers[j].split("\n")[:-1])) + "\nans = 0"
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-select-"))
+    url = f"sqlite:///{tmp / 'bench.db'}"
+    upgrade(url)
+    engine = make_engine(url)
+    sessions = make_sessionmaker(engine)
+    rng = np.random.default_rng(0)
+    settings = Settings(database_url=url, llm_start="lazy", sandbox_prestart=False)
+    app = create_app(settings)
+    port = free_port()
+    server, thread = start_server(app, port)
+    app.state.selection_service = SelectionService(
+        app.state.sessionmaker, app.state.embedder,
+        StaticFeatures(default_concepts=concepts_for, default_rough_answer=rough_for, name="cached-llm"))
+    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=120)
+
+    results: dict[int, dict[str, list[float]]] = {}
+    try:
+        for n in sizes:
+            print(f"\npool of {n:,}: writing examples...", flush=True)
+            rows, qmat, qtexts = pool_rows(n, questions, answers, qv, av, cv, rng)
+            name = f"bench-{n}"
+            create_pool(sessions, name, rows)
+            amat = np.frombuffer(b"".join(r["answer_embedding"] for r in rows), dtype="<f4").reshape(n, -1)
+            cmat = np.frombuffer(b"".join(r["concepts_embedding"] for r in rows), dtype="<f4").reshape(n, -1)
+            del rows
+            modes: dict[str, callable] = {}
+
+            def floor_one(q, qmat=qmat):
+                v = embedder.encode([q])[0]
+                return int(np.argmax(qmat @ v))
+
+            def floor_three(q, qmat=qmat, amat=amat, cmat=cmat):
+                v = embedder.encode([q, concepts_for(q), rough_for(q)])
+                return int(np.argmax(qmat @ v[0] + cmat @ v[1] + amat @ v[2]))
+
+            def select(q, strategy="scheme1", name=name):
+                r = client.post("/v1/select", json={"pool": name, "question": q, "strategy": strategy})
+                if r.status_code != 200:
+                    raise RuntimeError(r.text)
+                return len(r.json()["examples"])
+
+            seen_q = test_questions[-1]
+            modes["floor 1 pass"] = floor_one
+            modes["floor 3 texts"] = floor_three
+            modes["/select scheme1"] = select
+            modes["/select top_k"] = lambda q, select=select: select(q, "top_k")
+            modes["/select seen"] = lambda q, select=select: select(seen_q)
+            if not args.no_langchain:
+                from langchain_core.example_selectors import (
+                    MaxMarginalRelevanceExampleSelector,
+                    SemanticSimilarityExampleSelector,
+                )
+                from langchain_core.vectorstores import InMemoryVectorStore
+
+                t = time.perf_counter()
+                lc_emb = LangChainEmbedder(embedder, dict(zip(qtexts, qmat))).lc
+                store = InMemoryVectorStore(lc_emb)
+                store.add_texts(qtexts, metadatas=[{"question": q} for q in qtexts])
+                print(f"  LangChain InMemoryVectorStore built in {time.perf_counter() - t:.1f}s", flush=True)
+                sem = SemanticSimilarityExampleSelector(vectorstore=store, k=4, input_keys=["question"])
+                mmr = MaxMarginalRelevanceExampleSelector(vectorstore=store, k=4, fetch_k=20, input_keys=["question"])
+                modes["LangChain semantic"] = lambda q, sem=sem: len(sem.select_examples({"question": q}))
+                modes["LangChain MMR"] = lambda q, mmr=mmr: len(mmr.select_examples({"question": q}))
+
+            # first request loads the pool matrix; warm every path before measuring
+            t = time.perf_counter()
+            select(test_questions[0])
+            print(f"  first /select (loads the pool matrix): {1000 * (time.perf_counter() - t):.0f} ms", flush=True)
+            for q in test_questions[1:1 + args.warmup]:
+                for fn in modes.values():
+                    fn(q)
+            timings: dict[str, list[float]] = {m: [] for m in modes}
+            names = list(modes)
+            pool_qs = test_questions[1 + args.warmup:1 + args.warmup + args.requests]
+            for i, q in enumerate(pool_qs):
+                order = names[i % len(names):] + names[:i % len(names)]  # rotate who goes first
+                for m in order:
+                    t0 = time.perf_counter()
+                    modes[m](q)
+                    timings[m].append(1000 * (time.perf_counter() - t0))
+            results[n] = timings
+            report_size(n, timings)
+    finally:
+        client.close()
+        server.should_exit = True
+        thread.join(timeout=30)
+        engine.dispose()
+    summary(results)
+    return 0
+
+
+def report_size(n: int, timings: dict[str, list[float]]) -> None:
+    f1 = percentile(timings["floor 1 pass"], 50)
+    f3 = percentile(timings["floor 3 texts"], 50)
+    print(f"  {'':22} {'p50 ms':>8} {'p99 ms':>8} {'p50/floor1':>10} {'p50/floor3':>10}")
+    for m, xs in timings.items():
+        p50, p99 = percentile(xs, 50), percentile(xs, 99)
+        print(f"  {m:22} {p50:8.1f} {p99:8.1f} {p50 / f1:10.2f} {p50 / f3:10.2f}")
+
+
+def summary(results: dict[int, dict[str, list[float]]]) -> None:
+    print("\nsummary (p50 ratios, same run):")
+    for n, t in results.items():
+        s1 = percentile(t["/select scheme1"], 50)
+        tk = percentile(t["/select top_k"], 50)
+        f1 = percentile(t["floor 1 pass"], 50)
+        f3 = percentile(t["floor 3 texts"], 50)
+        line = (f"  {n:>7,}: scheme1 / its floor (3 texts) {s1 / f3:.2f}x (goal <= 1.3), "
+                f"top_k / floor (1 pass) {tk / f1:.2f}x")
+        if "LangChain MMR" in t:
+            line += (f", LangChain MMR / scheme1 {percentile(t['LangChain MMR'], 50) / s1:.2f}x (goal >= 2 at 10k)"
+                     f", LangChain semantic / top_k {percentile(t['LangChain semantic'], 50) / tk:.2f}x")
+        print(line)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
