@@ -250,33 +250,37 @@ def _with_problem(item: Item, text: str, **changes: Any) -> Item:
 # --- stages ----------------------------------------------------------------------------------
 
 def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
-    """Question Rephraser, then Answer Inferrer, then consistency with the seed."""
+    """Question Rephraser, then Answer Inferrer, then consistency with the seed. With a
+    passage (SVAMP) the question sentence is reworded and the passage kept as it is."""
     domain = env.executor.domain
     original = problem_text(seed, domain)
+    keep_passage = bool(seed.passage) and domain == "math"
+    asked = seed.question.strip() if keep_passage else original
     shots = _shots(env, seed, domain)
     for attempt in range(env.retries + 1):
         report.attempts += 1
         text = clean_question(env.ask(env.templates["rephrase"], shots,
-                                      {"question": original, "answer": seed.answer}, attempt))
+                                      {"question": asked, "answer": seed.answer}, attempt))
         if not text:
             report.rejected.append(Rejection(1, 0, attempt, EMPTY_OUTPUT, "no question"))
             continue
-        if _norm(text) == _norm(original):
+        if _norm(text) == _norm(asked):
             report.rejected.append(Rejection(1, 0, attempt, QUESTION_UNCHANGED, question=text))
             continue
-        lost = numbers_in(original) - numbers_in(text)
+        lost = numbers_in(asked) - numbers_in(text)
         if lost:
             report.rejected.append(Rejection(
                 1, 0, attempt, QUESTION_LOST_NUMBERS,
                 f"missing {sorted(_fmt(n) for n in lost)}", question=text))
             continue
+        candidate = replace(seed, question=text) if keep_passage else _with_problem(seed, text)
         answer = clean_program(env.ask(env.templates["infer"], shots, {
-            "original_question": original, "original_answer": seed.answer, "question": text},
-            attempt))
-        candidate = _accept_or_reject(env, report, 1, 0, attempt, seed, seed,
-                                      _with_problem(seed, text, answer=answer))
-        if candidate is not None:
-            return candidate
+            "original_question": original, "original_answer": seed.answer,
+            "question": problem_text(candidate, domain)}, attempt))
+        found = _accept_or_reject(env, report, 1, 0, attempt, seed, seed,
+                                  replace(candidate, answer=answer))
+        if found is not None:
+            return found
     return None
 
 
@@ -371,14 +375,15 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
 def _accept_or_reject(env: AugmentEnv, report: SeedReport, stage: int, iteration: int,
                       attempt: int, reference: Item, scene_item: Item, candidate: Item,
                       source: int | None = None) -> Candidate | None:
+    question = problem_text(candidate, env.executor.domain)
     if not candidate.answer.strip():
         report.rejected.append(Rejection(stage, iteration, attempt, EMPTY_OUTPUT, "no program",
-                                         question=candidate.question))
+                                         question=question))
         return None
     verdict, output = env.judge(reference, candidate.answer, scene_item)
     if not verdict.consistent:
         report.rejected.append(Rejection(stage, iteration, attempt, verdict.reason,
-                                         verdict.detail, question=candidate.question,
+                                         verdict.detail, question=question,
                                          answer=candidate.answer))
         return None
     return Candidate(stage, iteration, replace(candidate, output=output), source, attempt,

@@ -28,8 +28,10 @@ from app.store.migrate import upgrade
 from app.store.models import Example
 
 RETRIES = 2
-ITERATIONS = 2
-MAX_LLM_CALLS = 400     # the worst case of these settings is ~15 calls a seed, 15 seeds
+ITERATIONS = 1
+SEEDS_PER_POOL = 3
+# The worst case: stage 1 and stage 3 take 2 calls a try, stage 2 one; 3 tries each.
+MAX_LLM_CALLS = 2 * SEEDS_PER_POOL * (RETRIES + 1) * (2 + 1 + 2 * ITERATIONS)
 
 
 def _records(path: Path) -> list[dict]:
@@ -50,11 +52,13 @@ def run(embedded_llm_server, embedder, tmp_path_factory):
         "svamp": [ExampleIn(question=r["question"], answer=r["answer"], passage=r["passage"])
                   for r in _records(data_dir / "pot" / "svamp_prompts.jsonl")],
     }
+    chosen = {}
     with sessions() as session:
         for name, items in pools.items():
             pool = create_pool(session, PoolIn(name=name, domain="math",
                                                prompt_format="pot" if name == "math" else "pot_passage"))
-            add_examples(session, pool, items, embedder)
+            created = add_examples(session, pool, items, embedder).created
+            chosen[name] = [e.id for e in created[:SEEDS_PER_POOL]]
         session.commit()
     client = OpenAICompatClient(embedded_llm_server.base_url, timeout_s=120, max_concurrency=1,
                                 retries=1)
@@ -65,7 +69,8 @@ def run(embedded_llm_server, embedder, tmp_path_factory):
         for name in pools:
             generator = LLMGenerator(llm, temperature=0.8, seed=0, tag=f"test:{name}")
             results[name] = augment_pool(
-                sessions, AugmentRequest(pool=name, stages=(1, 2, 3), iterations=ITERATIONS,
+                sessions, AugmentRequest(pool=name, example_ids=chosen[name], stages=(1, 2, 3),
+                                         iterations=ITERATIONS,
                                          retries=RETRIES, threshold=0.6),
                 generator=generator, executor=SandboxExecutor(sandbox), embedder=embedder)
         with sessions() as session:

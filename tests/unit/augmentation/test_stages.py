@@ -129,17 +129,18 @@ def test_seed_whose_program_fails_is_skipped_not_raised(sandbox):
     assert gen.calls == [] and report.accepted == []
 
 
-def test_passage_problems_are_rephrased_whole_and_split_back(sandbox):
+def test_passage_problems_reword_the_question_and_keep_the_passage(sandbox):
     seed = Item("How many red stickers does James have?",
                 "red = 93\nused = 31\nans = red - used",
                 passage="James bought 93 red stickers and used 31 of them.")
     gen = ScriptedGenerator({
-        "question_rephraser": ["James got 93 red stickers. He put 31 on his fridge. "
-                               "How many red stickers are left?"],
+        "question_rephraser": ["How many red stickers are left?"],
         "answer_inferrer": ["red = 93\nused = 31\nans = red - used"]})
-    env = env_for(gen, sandbox)
-    report = augment_seed(env, seed, stages=(1,))
-    assert gen.calls[0][2]["question"].startswith("James bought 93")
+    report = augment_seed(env_for(gen, sandbox), seed, stages=(1,))
+    assert gen.calls[0][2]["question"] == seed.question
+    inferrer_query = gen.calls[1][2]
+    assert inferrer_query["original_question"].startswith("James bought 93")
+    assert inferrer_query["question"] == ("James bought 93 red stickers and used 31 of them. "
+                                          "How many red stickers are left?")
     item = report.accepted[0].item
-    assert item.passage == "James got 93 red stickers. He put 31 on his fridge."
-    assert item.question == "How many red stickers are left?"
+    assert (item.passage, item.question) == (seed.passage, "How many red stickers are left?")
