@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -65,6 +66,9 @@ def measure(llm: LLM, shots: list[dict], questions: list[str], max_tokens: int) 
             g_rates.append(full.usage.completion_tokens / t_gen)
         cold, t_cold = timed(llm, f"# {uuid.uuid4().hex}\n" + body.text, max_tokens, body.stop)
         latencies.append(t_cold)
+        print(f"  {len(shots)} examples: prompt {one.usage.prompt_tokens} tok in {t_prompt:.1f}s, "
+              f"{full.usage.completion_tokens} generated in {t_gen:.1f}s, cold call {t_cold:.1f}s",
+              file=sys.stderr, flush=True)  # fmt: skip
         p_tokens.append(cold.usage.prompt_tokens)
         c_tokens.append(cold.usage.completion_tokens)
     return {
@@ -92,13 +96,19 @@ def main() -> int:
     parser.add_argument("--questions", type=int, default=4, help="GSM8K test questions per prompt size")
     parser.add_argument("--max-tokens", type=int, default=256)
     parser.add_argument("--data", type=Path, default=DATA, help="the shared data folder")
+    parser.add_argument("--timeout-s", type=float, default=900.0, help="budget of one call")
     args = parser.parse_args()
     examples, questions = load(args.data, args.questions)
     nine = examples[:9]
     three = [examples[i] for i in THREE_OF_NINE]
 
+    from app.config import get_settings
+
+    # A cold 9-example call on a loaded 2-core machine can take minutes: give calls room.
+    settings = get_settings().model_copy(update={"llm_timeout_s": args.timeout_s})
     started = time.perf_counter()
-    with open_llm(store=MemoryLLMStore()) as llm:
+    load_before = os.getloadavg()[0]
+    with open_llm(settings, store=MemoryLLMStore()) as llm:
         print(f"LLM: {llm.model} at {llm.client.base_url} (ready in {time.perf_counter() - started:.1f}s)")
         print(f"{len(questions)} GSM8K test questions, code_pot template, greedy, max_tokens {args.max_tokens}\n")
         timed(llm, "Question: 1 + 1?\n# Python code, return ans\n", 8, ["\n\n"])  # warm-up
@@ -106,6 +116,8 @@ def main() -> int:
         r3 = measure(llm, three, questions, args.max_tokens)
         w9 = warm_latency(llm, nine, questions, args.max_tokens)
 
+    print(f"machine load average (1 min): {load_before:.1f} at start, {os.getloadavg()[0]:.1f} at end "
+          f"on {os.cpu_count()} cores\n")
     print(f"{'prompt':<12}{'prompt tok':>11}{'gen tok':>9}{'prompt tok/s':>14}{'gen tok/s':>11}{'latency s':>11}")
     for name, r in (("9 examples", r9), ("3 examples", r3)):
         print(f"{name:<12}{r['prompt_tokens']:>11.0f}{r['completion_tokens']:>9.1f}{r['prompt_tok_s']:>14.1f}"
