@@ -40,6 +40,7 @@ class LLMGenerator:
         self.seed = seed
         self.tag = tag
         self.calls = 0
+        self.failures = 0
 
     def generate(self, template: str, examples: Sequence[Mapping[str, Any]],
                  query: Mapping[str, Any], *, attempt: int) -> str:
@@ -49,10 +50,18 @@ class LLMGenerator:
         if prompts.load(template).demos:
             examples = []
         sampled = attempt > 0 and self.temperature > 0
-        done = self.llm.run(
-            template, list(examples), dict(query), tag=self.tag, cache=True,
-            temperature=self.temperature if sampled else 0.0,
-            seed=self.seed * 1009 + attempt if sampled else None)
+        from app.llm.errors import LLMBadResponse, LLMTimeout
+
+        try:
+            done = self.llm.run(
+                template, list(examples), dict(query), tag=self.tag, cache=True,
+                temperature=self.temperature if sampled else 0.0,
+                seed=self.seed * 1009 + attempt if sampled else None)
+        except (LLMTimeout, LLMBadResponse):
+            # One slow or garbled completion is one failed try (recorded as empty output), not
+            # the end of the run; an LLM that is down (LLMUnavailable) still stops it.
+            self.failures += 1
+            return ""
         return done.text
 
 

@@ -50,6 +50,8 @@ from app.core.consistency import (
 EMPTY_OUTPUT = "empty_output"
 QUESTION_UNCHANGED = "question_unchanged"
 QUESTION_LOST_NUMBERS = "question_lost_numbers"
+QUESTION_ADDED_NUMBERS = "question_added_numbers"
+NOT_A_QUESTION = "not_a_question"
 QUESTION_MISSING_OPERAND = "question_missing_operand"
 SAME_AS_SOURCE = "same_as_source"
 NOT_MODIFIABLE = "not_modifiable"
@@ -272,6 +274,16 @@ def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
             report.rejected.append(Rejection(
                 1, 0, attempt, QUESTION_LOST_NUMBERS,
                 f"missing {sorted(_fmt(n) for n in lost)}", question=text))
+            continue
+        added = numbers_in(text) - numbers_in(original)
+        if added:
+            report.rejected.append(Rejection(
+                1, 0, attempt, QUESTION_ADDED_NUMBERS,
+                f"new numbers {sorted(_fmt(n) for n in added)}", question=text))
+            continue
+        if "?" in asked and "?" not in text:
+            report.rejected.append(Rejection(1, 0, attempt, NOT_A_QUESTION,
+                                             "the rewording asks nothing", question=text))
             continue
         candidate = replace(seed, question=text) if keep_passage else _with_problem(seed, text)
         answer = clean_program(env.ask(env.templates["infer"], shots, {

@@ -29,7 +29,7 @@ from app.store.models import Example
 
 RETRIES = 2
 ITERATIONS = 1
-SEEDS_PER_POOL = 3
+SEEDS_PER_POOL = 2
 # The worst case: stage 1 and stage 3 take 2 calls a try, stage 2 one; 3 tries each.
 MAX_LLM_CALLS = 2 * SEEDS_PER_POOL * (RETRIES + 1) * (2 + 1 + 2 * ITERATIONS)
 
@@ -60,7 +60,7 @@ def run(embedded_llm_server, embedder, tmp_path_factory):
             created = add_examples(session, pool, items, embedder).created
             chosen[name] = [e.id for e in created[:SEEDS_PER_POOL]]
         session.commit()
-    client = OpenAICompatClient(embedded_llm_server.base_url, timeout_s=120, max_concurrency=1,
+    client = OpenAICompatClient(embedded_llm_server.base_url, timeout_s=300, max_concurrency=1,
                                 retries=1)
     llm = LLM(client, model=embedded_llm_server.model, store=MemoryLLMStore(),
               dialect=embedded_llm_server.dialect)

@@ -6,6 +6,8 @@ import pytest
 
 from app.augmentation.adapters import SandboxExecutor
 from app.core.augmentation import (
+    NOT_A_QUESTION,
+    QUESTION_ADDED_NUMBERS,
     QUESTION_LOST_NUMBERS,
     QUESTION_MISSING_OPERAND,
     QUESTION_UNCHANGED,
@@ -46,13 +48,15 @@ def test_stage1_accepts_a_rephrased_question_with_a_consistent_answer(sandbox):
 
 def test_stage1_retries_until_consistent_and_records_each_reason(sandbox):
     gen = ScriptedGenerator({
-        "question_rephraser": [SEED.question, "Sam has apples and buys 3. How many?", REPHRASED,
-                               REPHRASED],
+        "question_rephraser": [SEED.question, "Sam has apples and buys 3. How many?",
+                               "Sam has 5 apples and buys 3 more, then 2 more. How many?",
+                               "Sam has 5 apples and buys 3 more.", REPHRASED, REPHRASED],
         "answer_inferrer": ["ans = 5 - 3", "apples = 5\nbought = 3\nans = apples + bought"]})
-    report = augment_seed(env_for(gen, sandbox, retries=3), SEED, stages=(1,))
+    report = augment_seed(env_for(gen, sandbox, retries=5), SEED, stages=(1,))
     reasons = [r.reason for r in report.rejected]
-    assert reasons == [QUESTION_UNCHANGED, QUESTION_LOST_NUMBERS, OUTPUT_MISMATCH]
-    assert report.accepted[0].attempt == 3 and report.attempts == 4
+    assert reasons == [QUESTION_UNCHANGED, QUESTION_LOST_NUMBERS, QUESTION_ADDED_NUMBERS,
+                       NOT_A_QUESTION, OUTPUT_MISMATCH]
+    assert report.accepted[0].attempt == 5 and report.attempts == 6
 
 
 def test_stage1_gives_up_after_retries(sandbox):
