@@ -19,8 +19,9 @@ every contender alike), it measures:
                     called in-process (no HTTP: in their favour)
 
 Goals (issue 6): /select scheme1 p50 <= 1.3x its floor, and >= 2x faster than LangChain's MMR at
-10k. Needs the `bench` extra (langchain-core). Pool texts are GSM8K train questions and answers;
-pools larger than the file reuse them with perturbed embeddings.
+10k. Needs the `bench` extra (langchain-core). Pool texts are GSM8K train questions and answers
+(--base of them embedded; larger pools reuse them with perturbed embeddings, and answer vectors
+are perturbed question vectors: only their shape matters for the timing).
 """
 
 from __future__ import annotations
@@ -179,9 +180,12 @@ def main(argv: list[str] | None = None) -> int:
     questions, answers = questions[:args.base], answers[:args.base]
     embedder = get_embedder()
     cache_dir = Path(args.cache_dir)
-    print(f"embedding {len(questions)} GSM8K train questions and answers once...", flush=True)
+    print(f"embedding {len(questions)} GSM8K train questions once...", flush=True)
     qv = cached_encode(embedder, questions, cache_dir, "questions")
-    av = cached_encode(embedder, answers, cache_dir, "answers")
+    # Answer vectors only enter the timing through their shape (one pass per metric), so they
+    # are the question vectors perturbed rather than a second long encode of the GSM8K answers.
+    noise = np.random.default_rng(1).normal(scale=0.05, size=qv.shape).astype(np.float32)
+    av = (qv + noise) / np.linalg.norm(qv + noise, axis=1, keepdims=True)
     cv = cached_encode(embedder, CONCEPT_TEXTS, cache_dir, "concepts")
 
     # stand-in LLM texts for each test question: a concept list and a rough program, served as
