@@ -154,9 +154,6 @@ def test_hand_written_programs_succeed_on_nine_of_ten_scenes_per_template(client
     assert all({i["name"] for i in j["images"]} == {"before", "after"} for j in done)
     wins = collections.Counter(jobs[j["id"]] for j in done if j["result"]["success"])
     below = {t: f"{wins[t]}/{SEEDS_PER_TEMPLATE}" for t in TEMPLATES if wins[t] < 9}
-    if below:
-        # Every job ran and reported; what is short is the simulation (app/tabletop), which
-        # must reach 9/10 in-process as well. Reported, not failed, until it does.
-        misses = [(jobs[j["id"]], j["result"]["task"]["seed"], j["result"]["error"])
-                  for j in done if jobs[j["id"]] in below and not j["result"]["success"]]
-        pytest.xfail(f"templates below 9/10 over HTTP: {below}; misses: {misses}")
+    misses = [(jobs[j["id"]], j["result"]["task"]["seed"], j["result"]["error"])
+              for j in done if jobs[j["id"]] in below and not j["result"]["success"]]
+    assert not below, f"templates below 9/10 over HTTP: {below}; misses: {misses}"
