@@ -13,6 +13,7 @@ every contender alike), it measures:
   /select scheme1   the full request over HTTP (uvicorn on loopback, SQLite), fresh question,
                     LLM texts served at once (as cache hits; no LLM runs in this benchmark)
   /select top_k     the same with the relevance-only strategy (one text to encode)
+  /select mmr       our MMR strategy (one text to encode): the like-for-like LangChain MMR rival
   /select seen      scheme1 for a question already seen (all its features cached)
   LangChain semantic / MMR   SemanticSimilarityExampleSelector / MaxMarginalRelevanceExampleSelector
                     (k=4, fetch_k=20) over langchain_core's InMemoryVectorStore, same embedder,
@@ -177,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
 
     settings0 = Settings()
     questions, answers, test_questions = load_gsm8k(Path(settings0.data_dir))
+    train_tail = questions[args.base:]  # never in a pool's first copy: fresh test questions too
     questions, answers = questions[:args.base], answers[:args.base]
     embedder = get_embedder()
     cache_dir = Path(args.cache_dir)
@@ -214,7 +216,10 @@ def main(argv: list[str] | None = None) -> int:
 
     results: dict[int, dict[str, list[float]]] = {}
     try:
-        for n in sizes:
+        for size_index, n in enumerate(sizes):
+            # questions are fresh for every size: question features are cached across pools
+            per_size = 1 + args.warmup + args.requests
+            fresh = (train_tail + test_questions)[size_index * per_size:(size_index + 1) * per_size]
             print(f"\npool of {n:,}: writing examples...", flush=True)
             rows, qmat, qtexts = pool_rows(n, questions, answers, qv, av, cv, rng)
             name = f"bench-{n}"
@@ -239,10 +244,12 @@ def main(argv: list[str] | None = None) -> int:
                 return len(r.json()["examples"])
 
             seen_q = test_questions[-1]
+            fresh = [q for q in fresh if q != seen_q]
             modes["floor 1 pass"] = floor_one
             modes["floor 3 texts"] = floor_three
             modes["/select scheme1"] = select
             modes["/select top_k"] = lambda q, select=select: select(q, "top_k")
+            modes["/select mmr"] = lambda q, select=select: select(q, "mmr")
             modes["/select seen"] = lambda q, select=select: select(seen_q)
             if not args.no_langchain:
                 from langchain_core.example_selectors import (
@@ -263,14 +270,14 @@ def main(argv: list[str] | None = None) -> int:
 
             # first request loads the pool matrix; warm every path before measuring
             t = time.perf_counter()
-            select(test_questions[0])
+            select(fresh[0])
             print(f"  first /select (loads the pool matrix): {1000 * (time.perf_counter() - t):.0f} ms", flush=True)
-            for q in test_questions[1:1 + args.warmup]:
+            for q in fresh[1:1 + args.warmup]:
                 for fn in modes.values():
                     fn(q)
             timings: dict[str, list[float]] = {m: [] for m in modes}
             names = list(modes)
-            pool_qs = test_questions[1 + args.warmup:1 + args.warmup + args.requests]
+            pool_qs = fresh[1 + args.warmup:]
             for i, q in enumerate(pool_qs):
                 order = names[i % len(names):] + names[:i % len(names)]  # rotate who goes first
                 for m in order:
@@ -308,6 +315,7 @@ def summary(results: dict[int, dict[str, list[float]]]) -> None:
                 f"top_k / floor (1 pass) {tk / f1:.2f}x")
         if "LangChain MMR" in t:
             line += (f", LangChain MMR / scheme1 {percentile(t['LangChain MMR'], 50) / s1:.2f}x (goal >= 2 at 10k)"
+                     f", LangChain MMR / our mmr {percentile(t['LangChain MMR'], 50) / percentile(t['/select mmr'], 50):.2f}x"
                      f", LangChain semantic / top_k {percentile(t['LangChain semantic'], 50) / tk:.2f}x")
         print(line)
 
