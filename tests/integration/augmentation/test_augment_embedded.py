@@ -27,6 +27,9 @@ from app.store.db import make_engine, make_sessionmaker
 from app.store.migrate import upgrade
 from app.store.models import Example
 
+# One module-wide run of the tiny model on 2 CPU cores takes minutes, past the suite's default.
+pytestmark = pytest.mark.timeout(2400)
+
 RETRIES = 2
 ITERATIONS = 1
 SEEDS_PER_POOL = 2
