@@ -249,7 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             modes["floor 3 texts"] = floor_three
             modes["/select scheme1"] = select
             modes["/select top_k"] = lambda q, select=select: select(q, "top_k")
-            modes["/select mmr"] = lambda q, select=select: select(q, "mmr")
+            # a trailing space: same encode, but not top_k's cached features (same key otherwise)
+            modes["/select mmr"] = lambda q, select=select: select(q + " ", "mmr")
             modes["/select seen"] = lambda q, select=select: select(seen_q)
             if not args.no_langchain:
                 from langchain_core.example_selectors import (
