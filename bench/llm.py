@@ -27,9 +27,7 @@ import uuid
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# Run as a script, this folder comes first on sys.path, and bench/select.py would shadow the
-# standard library's `select`: put the project root there instead.
-sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+sys.path.insert(0, str(ROOT))
 
 from app.llm import LLM, MemoryLLMStore, open_llm, prompts  # noqa: E402
 

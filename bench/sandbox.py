@@ -19,10 +19,7 @@ import threading
 import time
 from pathlib import Path
 
-# bench/ holds select.py, which would shadow the standard library's select module
-_BENCH = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _BENCH]
-sys.path.insert(0, str(_BENCH.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.core.answers import floatify_ans  # noqa: E402
 from app.sandbox import SandboxPool, math_pool  # noqa: E402

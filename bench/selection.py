@@ -1,7 +1,7 @@
 """POST /v1/select latency against its floor and against LangChain's example selectors.
 
-    .venv/bin/python bench/select.py                      # pools of 1k and 10k examples
-    .venv/bin/python bench/select.py --sizes 1000,10000,100000 --requests 200
+    .venv/bin/python bench/selection.py                      # pools of 1k and 10k examples
+    .venv/bin/python bench/selection.py --sizes 1000,10000,100000 --requests 200
 
 For each pool size, in one run and interleaved question by question (so background load hits
 every contender alike), it measures:
@@ -30,10 +30,6 @@ from __future__ import annotations
 import os
 import sys
 
-# This file is named like the stdlib module `select`; run as a script, its folder leads
-# sys.path and would shadow it for everything imported below (socket, asyncio, uvicorn).
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
 import argparse  # noqa: E402
 import hashlib  # noqa: E402
