@@ -30,8 +30,8 @@ run: $(STAMP)
 	$(BIN)/exemplar migrate
 	$(BIN)/exemplar seed
 	$(BIN)/exemplar worker & worker=$$!; \
-	trap 'kill -TERM $$worker 2>/dev/null; wait $$worker' EXIT; \
-	$(BIN)/exemplar serve
+	trap 'kill -TERM $$worker 2>/dev/null; wait $$worker' EXIT INT TERM; \
+	$(BIN)/exemplar serve; status=$$?; exit $$status
 
 # The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432).
 test: $(STAMP)
