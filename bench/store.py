@@ -41,9 +41,14 @@ def main() -> None:
     embedder.encode(["warm up"] * 8)
 
     texts = [question_text(e["question"], None) for e in examples] + [e["answer"] for e in examples]
-    t0 = time.perf_counter()
-    embedder.encode(texts)
-    embed_s = time.perf_counter() - t0
+
+    def embed_only() -> float:
+        t0 = time.perf_counter()
+        embedder.encode(texts)
+        return time.perf_counter() - t0
+
+    # Measured before and after the inserts, so a change in machine load hits both sides alike.
+    embed_before = embed_only()
 
     with tempfile.TemporaryDirectory() as tmp:
         url = args.database_url or f"sqlite:///{Path(tmp) / 'bench.db'}"
@@ -59,6 +64,7 @@ def main() -> None:
             insert_s = time.perf_counter() - t0
             count = client.get("/v1/pools/bench").json()["example_count"]
             client.delete("/v1/pools/bench")
+    embed_s = (embed_before + embed_only()) / 2
     assert count == len(examples), count
     print(f"backend: {url.split(':', 1)[0]}   examples: {len(examples)}   batch: {args.batch}")
     print(f"insert over HTTP, embedding included: {insert_s:.2f} s = "
