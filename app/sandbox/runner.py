@@ -292,21 +292,33 @@ def lock_down(limits: ChildLimits, *, allow_threads: bool,
         child_filter.install()
 
 
-_WARM_UP_PROGRAM = "x = [i * 1.5 for i in range(3)]\nans = round(sum(x) / len(x), 2)\n"
+_WARM_UP_PROGRAM = ("x = [i * 1.5 for i in range(3)]\nprint('mean', sum(x) / len(x))\n"
+                    "ans = round(sum(x) / len(x), 2)\n")
 
 
-def _warm_up(table: dict[str, Any]) -> None:
-    """Run a tiny program of ours while the spare waits: the pages that compiling, running
-    and reporting a program write to are copied now (fork shares them copy-on-write) rather
-    than while a request waits."""
+def warm_up(table: dict[str, Any]) -> None:
+    """Run a tiny program of ours through the steps a real one takes (parse, check, compile,
+    exec with captured output, encode the result).
+
+    The warm parent runs it before it forks anyone, so the interpreter's lazy first-use set-up
+    (parser and compiler state, the JSON encoder, interned names) is done once and shared,
+    instead of being redone, and its pages copied, in every child. A spare child runs it again
+    while it waits: the pages that running a program writes to are copied then (fork shares
+    them copy-on-write) rather than while a request waits."""
     tree = compile(_WARM_UP_PROGRAM, PROGRAM_FILENAME, "exec", ast.PyCF_ONLY_AST)
     find_blocked_name(tree)
-    scope: dict[str, Any] = {"__builtins__": table}
-    exec(compile(tree, PROGRAM_FILENAME, "exec"), scope)
+    scope: dict[str, Any] = {"__builtins__": table, "__name__": "__main__"}
+    out = BoundedOutput(1024, "stdout")
+    saved, sys.stdout = sys.stdout, out
+    try:
+        exec(compile(tree, PROGRAM_FILENAME, "exec"), scope)
+    finally:
+        sys.stdout = saved
     import json
 
-    json.loads(protocol.encode({"op": "result", "ans": scope["ans"], "stdout": "",
-                                "error": None, "duration_ms": 0.0})[4:])
+    json.loads(protocol.encode({"op": "result", "ans": _jsonable_answer(scope["ans"]),
+                                "stdout": out.getvalue(), "stderr": "", "error": None,
+                                "duration_ms": time.perf_counter()})[4:])
 
 
 def child_main(
@@ -329,7 +341,7 @@ def child_main(
     try:
         lock_down(limits, allow_threads=profile.allow_threads, child_filter=child_filter)
         table = builtins_table
-        _warm_up(table)
+        warm_up(table)
         try:
             request = reader.recv()
         except BaseException:  # noqa: BLE001 - the parent went away: nothing to run

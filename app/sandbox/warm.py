@@ -30,7 +30,7 @@ from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
-from app.sandbox.runner import ChildLimits, _Lockdown, child_main, make_builtins
+from app.sandbox.runner import ChildLimits, _Lockdown, child_main, make_builtins, warm_up
 
 _SIGNAL_MEANINGS = {
     signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
@@ -45,6 +45,37 @@ _SIGNAL_MEANINGS = {
 def _vm_bytes() -> int:
     with open("/proc/self/statm") as f:
         return int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def _fork_function():
+    """``fork`` for the warm parent: libc's own when this process has one thread, else os.fork.
+
+    ``os.fork`` runs the interpreter's at-fork hooks in every child (random's reseed, and
+    threading's lock re-initialisation when it is imported): Python code that costs a child a
+    fifth of a millisecond and copies dozens of pages. With a single thread the state those
+    hooks repair cannot be inconsistent (no other thread holds a lock), so libc's fork, called
+    with the GIL held, is enough. What a child loses is only random's reseed: every program
+    starts from the warm parent's random state, so seeded or not its draws are reproducible.
+    """
+    try:
+        single = len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        single = False
+    if not single:
+        return os.fork
+    import ctypes
+
+    libc_fork = ctypes.PyDLL(None, use_errno=True).fork
+    libc_fork.restype = ctypes.c_int
+    libc_fork.argtypes = ()
+
+    def fork() -> int:
+        pid = libc_fork()
+        if pid < 0:
+            raise OSError(ctypes.get_errno(), "fork failed")
+        return pid
+
+    return fork
 
 
 def _probe_seccomp() -> bool:
@@ -109,12 +140,15 @@ class WarmParent:
             self.child_filter = seccomp.ChildFilter(self.profile.allow_threads)
         self.lockdown = _Lockdown(self.read_roots)
         sys.addaudithook(self.lockdown)
+        for _ in range(3):
+            warm_up(self.builtins_table)
         gc.collect()
         gc.freeze()  # children then leave the preloaded objects' pages unshared-untouched
         self.limits = ChildLimits(cpu_s=int(init.get("cpu_limit_s", 62)),
                                   memory_mb=int(init.get("memory_mb", 512)),
                                   max_output_chars=int(init.get("max_output_chars", 65536)),
                                   base_vm_bytes=_vm_bytes())
+        self.fork = _fork_function()
         self.spare = self._fork_spare()
         protocol.send(self.host_out, {"op": "ready", "pid": os.getpid(), "uid": os.getuid(),
                                       "seccomp": self.use_seccomp, "profile": self.profile.name})
@@ -145,7 +179,7 @@ class WarmParent:
         """Fork the child that will run the next program; it waits for its request."""
         to_parent_r, to_parent_w = os.pipe()
         to_child_r, to_child_w = os.pipe()
-        pid = os.fork()
+        pid = self.fork()
         if pid == 0:
             os.close(to_parent_r)
             os.close(to_child_w)
