@@ -17,6 +17,7 @@ import resource
 import sys
 import time
 import traceback
+import types
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -173,6 +174,35 @@ def find_blocked_name(tree: ast.AST) -> tuple[str, int] | None:
     return None
 
 
+def blocked_name_in_code(code: types.CodeType) -> str | None:
+    """The first escape-only name a compiled program (or a function in it) uses, or None.
+
+    Attribute, global and import names live in ``co_names``, locals in ``co_varnames``, so this
+    sees every name :func:`find_blocked_name` sees without building Python AST objects, which
+    costs a freshly forked child more than compiling does. (Cell variables are left out: the
+    compiler itself adds ``__class__`` there for ``super()``.)"""
+    todo = [code]
+    while todo:
+        current = todo.pop()
+        for name in current.co_names:
+            if name in BLOCKED_NAMES:
+                return name
+        for name in current.co_varnames:
+            if name in BLOCKED_NAMES:
+                return name
+        todo.extend(c for c in current.co_consts if isinstance(c, types.CodeType))
+    return None
+
+
+def blocked_name_line(source: str, name: str) -> int | None:
+    """Where ``name`` first appears as a name or attribute in ``source`` (for the error)."""
+    try:
+        found = find_blocked_name(ast.parse(source))
+    except (SyntaxError, ValueError, MemoryError, RecursionError):
+        return None
+    return found[1] if found and found[0] == name else None
+
+
 def _denied(name: str, why: str):
     def refuse(*args: Any, **kwargs: Any) -> Any:
         raise SandboxViolation(f"{name}() is not available in the sandbox: {why}")
@@ -273,21 +303,25 @@ class ChildLimits:
     base_vm_bytes: int
 
 
+def inherited_limits(limits: ChildLimits) -> None:
+    """The rlimits that the warm parent can hold itself, set once before its first fork so that
+    every child inherits them: no file writes, no core dumps, the address-space cap. (The
+    parent writes only to pipes, which RLIMIT_FSIZE does not cover, and stays far below the
+    cap.) A child would pay a system call and some page copies for each of them."""
+    memory = limits.base_vm_bytes + limits.memory_mb * 1024 * 1024
+    for which, value in ((resource.RLIMIT_AS, memory), (resource.RLIMIT_FSIZE, 0),
+                         (resource.RLIMIT_CORE, 0)):
+        resource.setrlimit(which, (value, value))
+
+
 def lock_down(limits: ChildLimits, *, allow_threads: bool,
               child_filter: seccomp.ChildFilter | None) -> None:
-    """rlimits and the child's seccomp filter: everything that needs no request. (The warm
-    parent already dropped its capabilities and installed its own, wider filter.)"""
-    memory = limits.base_vm_bytes + limits.memory_mb * 1024 * 1024
-    rlimits = [
-        (resource.RLIMIT_CPU, limits.cpu_s),
-        (resource.RLIMIT_AS, memory),
-        (resource.RLIMIT_FSIZE, 0),
-        (resource.RLIMIT_CORE, 0),
-    ]
+    """What only the child can set: its own CPU time, no new processes, and the child's
+    seccomp filter. (The warm parent already dropped its capabilities, installed its own,
+    wider filter and set :func:`inherited_limits`.)"""
+    resource.setrlimit(resource.RLIMIT_CPU, (limits.cpu_s, limits.cpu_s))
     if not allow_threads:
-        rlimits.append((resource.RLIMIT_NPROC, 0))
-    for which, value in rlimits:
-        resource.setrlimit(which, (value, value))
+        resource.setrlimit(resource.RLIMIT_NPROC, (0, 0))
     if child_filter is not None:
         child_filter.install()
 
@@ -305,13 +339,13 @@ def warm_up(table: dict[str, Any]) -> None:
     instead of being redone, and its pages copied, in every child. A spare child runs it again
     while it waits: the pages that running a program writes to are copied then (fork shares
     them copy-on-write) rather than while a request waits."""
-    tree = compile(_WARM_UP_PROGRAM, PROGRAM_FILENAME, "exec", ast.PyCF_ONLY_AST)
-    find_blocked_name(tree)
+    program = compile(_WARM_UP_PROGRAM, PROGRAM_FILENAME, "exec")
+    blocked_name_in_code(program)
     scope: dict[str, Any] = {"__builtins__": table, "__name__": "__main__"}
     out = BoundedOutput(1024, "stdout")
     saved, sys.stdout = sys.stdout, out
     try:
-        exec(compile(tree, PROGRAM_FILENAME, "exec"), scope)
+        exec(program, scope)
     finally:
         sys.stdout = saved
     import json
@@ -341,7 +375,6 @@ def child_main(
     try:
         lock_down(limits, allow_threads=profile.allow_threads, child_filter=child_filter)
         table = builtins_table
-        warm_up(table)
         try:
             request = reader.recv()
         except BaseException:  # noqa: BLE001 - the parent went away: nothing to run
@@ -378,13 +411,12 @@ def _run(request, profile, state, to_parent, from_parent, limits, table,
                 "stderr": stderr.getvalue(), "error": error, "duration_ms": duration_ms}
 
     try:
-        tree = compile(code, PROGRAM_FILENAME, "exec", ast.PyCF_ONLY_AST)
-        blocked = find_blocked_name(tree)
+        program = compile(code, PROGRAM_FILENAME, "exec")
+        blocked = blocked_name_in_code(program)
         if blocked:
-            name, line = blocked
             return finish(None, _error("SandboxViolation",
-                                       f"access to '{name}' is not allowed in the sandbox", line), 0)
-        program = compile(tree, PROGRAM_FILENAME, "exec")
+                                       f"access to '{blocked}' is not allowed in the sandbox",
+                                       blocked_name_line(code, blocked)), 0)
     except (SyntaxError, ValueError, MemoryError, RecursionError) as exc:
         return finish(None, describe_exception(exc, memory_mb), 0)
 

@@ -30,7 +30,8 @@ from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
-from app.sandbox.runner import ChildLimits, _Lockdown, child_main, make_builtins, warm_up
+from app.sandbox.runner import (ChildLimits, _Lockdown, child_main, inherited_limits,
+                                make_builtins, warm_up)
 
 _SIGNAL_MEANINGS = {
     signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
@@ -148,6 +149,7 @@ class WarmParent:
                                   memory_mb=int(init.get("memory_mb", 512)),
                                   max_output_chars=int(init.get("max_output_chars", 65536)),
                                   base_vm_bytes=_vm_bytes())
+        inherited_limits(self.limits)
         self.fork = _fork_function()
         self.spare = self._fork_spare()
         protocol.send(self.host_out, {"op": "ready", "pid": os.getpid(), "uid": os.getuid(),

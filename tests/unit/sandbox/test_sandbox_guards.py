@@ -10,6 +10,8 @@ from app.sandbox.runner import (
     BoundedOutput,
     SandboxViolation,
     _OutputLimit,
+    blocked_name_in_code,
+    blocked_name_line,
     find_blocked_name,
     make_builtins,
 )
@@ -25,6 +27,30 @@ def test_blocked_names_are_found_with_their_line():
 def test_ordinary_dunders_stay_allowed():
     code = "class A:\n    def __init__(self):\n        super().__init__()\nif __name__ == '__main__':\n    pass\n"
     assert find_blocked_name(ast.parse(code)) is None
+
+
+@pytest.mark.parametrize("source, name", [
+    ("y = ().__class__", "__class__"),
+    ("def f(g):\n    return g.gi_frame\n", "gi_frame"),
+    ("__builtins__['open']", "__builtins__"),
+    ("class A:\n    def m(self):\n        return [x.__subclasses__ for x in []]\n", "__subclasses__"),
+    ("lambda: (lambda: ().__mro__)", "__mro__"),
+    ("def f():\n    f_globals = 1\n", "f_globals"),
+])
+def test_compiled_programs_show_the_same_blocked_names(source, name):
+    assert blocked_name_in_code(compile(source, "<program>", "exec")) == name
+    found = find_blocked_name(ast.parse(source))
+    assert found is not None and found[0] == name
+
+
+def test_compiled_check_allows_ordinary_dunders_and_super():
+    code = "class A:\n    def __init__(self):\n        super().__init__()\nif __name__ == '__main__':\n    pass\n"
+    assert blocked_name_in_code(compile(code, "<program>", "exec")) is None
+
+
+def test_blocked_name_line_points_at_the_first_use():
+    assert blocked_name_line("x = 1\n\ny = x.__class__\n", "__class__") == 3
+    assert blocked_name_line("x = (", "__class__") is None
 
 
 def test_import_allow_list_names_what_is_allowed():
