@@ -60,10 +60,22 @@ def sandbox_env() -> dict[str, str]:
     return env
 
 
+def import_paths() -> list[str]:
+    """The host's import path minus the working directory: where the warm parent, started
+    without ``site``, finds the standard library, site-packages and the ``app`` package."""
+    paths = [str(PROJECT_ROOT)]
+    for entry in sys.path:
+        if entry and os.path.isdir(entry) and os.path.realpath(entry) not in map(os.path.realpath, paths):
+            paths.append(entry)
+    return paths
+
+
 def python_command() -> list[str]:
-    bootstrap = (f"import sys; sys.path.insert(0, {str(PROJECT_ROOT)!r}); "
+    # -S: no site module. Its .pth processing imports a few dozen modules (and an editable
+    # install's import hook) that every fork would then copy; the path is given explicitly.
+    bootstrap = (f"import sys; sys.path[:] = {import_paths()!r}; "
                  "from app.sandbox.warm import main; main()")
-    return [sys.executable, "-I", "-B", "-c", bootstrap]
+    return [sys.executable, "-I", "-S", "-B", "-c", bootstrap]
 
 
 def bwrap_command(bwrap: str, extra_paths: tuple[str, ...] = ()) -> list[str]:

@@ -52,15 +52,24 @@ class SandboxUnavailable(RuntimeError):
 
 
 def _result(message: dict[str, Any]) -> RunResult:
+    """The result frame as the program's process sent it (the warm parent passes it on
+    unchanged): any shape that is not a result's is reported, never raised."""
     error = message.get("error")
-    return RunResult(
-        ans=message.get("ans"),
-        stdout=message.get("stdout") or "",
-        stderr=message.get("stderr") or "",
-        error=ProgramError(str(error.get("type")), str(error.get("message")), error.get("line"))
-        if error else None,
-        duration_ms=float(message.get("duration_ms") or 0.0),
-    )
+    stdout, stderr = message.get("stdout") or "", message.get("stderr") or ""
+    try:
+        duration_ms = float(message.get("duration_ms") or 0.0)
+        if not isinstance(stdout, str) or not isinstance(stderr, str):
+            raise TypeError("stdout and stderr must be text")
+        if error is not None:
+            line = error.get("line")
+            error = ProgramError(str(error.get("type")), str(error.get("message")),
+                                 line if isinstance(line, int) else None)
+    except (AttributeError, TypeError, ValueError) as exc:
+        return RunResult(None, "", ProgramError("SandboxError",
+                                                f"the program's process sent a bad result ({exc})"),
+                         0.0)
+    return RunResult(ans=message.get("ans"), stdout=stdout, stderr=stderr, error=error,
+                     duration_ms=duration_ms)
 
 
 def _failure(type_: str, message: str, started: float) -> RunResult:

@@ -31,7 +31,12 @@ def encode(message: dict[str, Any]) -> bytes:
 
 
 def send(fd: int, message: dict[str, Any]) -> None:
-    data = memoryview(encode(message))
+    send_frame(fd, encode(message))
+
+
+def send_frame(fd: int, frame: bytes) -> None:
+    """Write one already encoded frame (header included), e.g. one passed on unchanged."""
+    data = memoryview(frame)
     while data:
         n = os.write(fd, data)
         data = data[n:]
@@ -60,6 +65,10 @@ class Reader:
 
     def recv(self, deadline: float | None = None) -> dict[str, Any]:
         """The next frame; ``deadline`` is a ``time.monotonic()`` value, None waits forever."""
+        return self.recv_frame(deadline)[0]
+
+    def recv_frame(self, deadline: float | None = None) -> tuple[dict[str, Any], bytes]:
+        """The next frame, decoded and as received (header included), to pass on unchanged."""
         while len(self._buf) < 4:
             self._fill(deadline)
         (size,) = _HEADER.unpack_from(self._buf)
@@ -67,12 +76,12 @@ class Reader:
             raise ProtocolError(f"frame of {size} bytes exceeds {self.max_frame_bytes}")
         while len(self._buf) < 4 + size:
             self._fill(deadline)
-        body = bytes(self._buf[4 : 4 + size])
+        frame = bytes(self._buf[: 4 + size])
         del self._buf[: 4 + size]
         try:
-            message = json.loads(body)
+            message = json.loads(frame[4:])
         except ValueError as exc:
             raise ProtocolError(f"frame is not JSON: {exc}") from None
         if not isinstance(message, dict):
             raise ProtocolError("frame is not a JSON object")
-        return message
+        return message, frame

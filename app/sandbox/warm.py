@@ -158,11 +158,11 @@ class WarmParent:
     def serve(self) -> None:
         while True:
             try:
-                request = self.host.recv()
+                request, frame = self.host.recv_frame()
             except protocol.ProtocolError:
                 return
             if request.get("op") == "run":
-                protocol.send(self.host_out, self.run(request))
+                protocol.send_frame(self.host_out, self.run(request, frame))
                 self._reap()
                 self.spare = self._fork_spare()  # off the next request's critical path
             elif request.get("op") == "exit":
@@ -195,38 +195,40 @@ class WarmParent:
         os.close(to_child_r)
         return _Spare(pid, to_parent_r, to_child_w)
 
-    def run(self, request: dict[str, Any]) -> dict[str, Any]:
+    def run(self, request: dict[str, Any], frame: bytes) -> bytes:
+        """Run one program in the spare; returns the result frame for the host. The request
+        and a well-formed result travel as they came: relaying them costs no re-encoding."""
         spare, self.spare = self.spare or self._fork_spare(), None
         started = time.perf_counter()
         try:
-            protocol.send(spare.to_child, request)
+            protocol.send_frame(spare.to_child, frame)
             return self._supervise(spare.pid, request, protocol.Reader(spare.from_child),
                                    spare.to_child, started)
         except OSError:
-            return self._ended(spare.pid, started, "pipe closed",
-                               time.monotonic() + float(request["timeout_s"]))
+            return protocol.encode(self._ended(spare.pid, started, "pipe closed",
+                                               time.monotonic() + float(request["timeout_s"])))
         finally:
             os.close(spare.from_child)
             os.close(spare.to_child)
 
-    def _supervise(self, pid, request, child, to_child, started) -> dict[str, Any]:
+    def _supervise(self, pid, request, child, to_child, started) -> bytes:
         timeout_s = float(request["timeout_s"])
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                message = child.recv(deadline)
+                message, frame = child.recv_frame(deadline)
             except protocol.FrameTimeout:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
-                return _failure("Timeout", f"the program did not finish within {timeout_s:g} s "
-                                "and was stopped", started)
+                return protocol.encode(_failure(
+                    "Timeout", f"the program did not finish within {timeout_s:g} s and was "
+                    "stopped", started))
             except protocol.ProtocolError as exc:
-                return self._ended(pid, started, str(exc), deadline)
+                return protocol.encode(self._ended(pid, started, str(exc), deadline))
             op = message.get("op")
             if op == "result":
                 self.pending.add(pid)  # reaped before the next fork, off the critical path
-                return {"op": "result", **{k: message.get(k) for k in
-                                           ("ans", "stdout", "stderr", "error", "duration_ms")}}
+                return frame  # the host reads only the result's known keys
             if op == "call":
                 waited = time.monotonic()
                 protocol.send(self.host_out, {"op": "call", "name": str(message.get("name")),
@@ -242,8 +244,8 @@ class WarmParent:
                 continue
             os.kill(pid, signal.SIGKILL)
             os.waitpid(pid, 0)
-            return _failure("SandboxError", f"the program's process sent an unknown frame {op!r}",
-                            started)
+            return protocol.encode(_failure(
+                "SandboxError", f"the program's process sent an unknown frame {op!r}", started))
 
     def _ended(self, pid: int, started: float, why: str,
                deadline: float | None = None) -> dict[str, Any]:

@@ -103,3 +103,24 @@ def test_frames_round_trip_and_reject_oversized(tmp_path):
     finally:
         os.close(r)
         os.close(w)
+
+
+@pytest.mark.parametrize("frame", [
+    {"op": "result", "error": "not a dict"},
+    {"op": "result", "stdout": ["not", "text"]},
+    {"op": "result", "duration_ms": "soon"},
+])
+def test_a_malformed_result_frame_is_reported_not_raised(frame):
+    from app.sandbox.pool import _result
+
+    result = _result(frame)
+    assert result.error is not None and result.error.type == "SandboxError"
+    assert "bad result" in result.error.message
+
+
+def test_a_result_frame_is_read_as_sent():
+    from app.sandbox.pool import _result
+
+    result = _result({"op": "result", "ans": 4.0, "stdout": "hi\n", "extra": 1,
+                      "error": {"type": "NameError", "message": "x", "line": "2"}})
+    assert (result.ans, result.stdout, result.error.type, result.error.line) == (4.0, "hi\n", "NameError", None)
