@@ -50,7 +50,7 @@ class Reader:
         self.max_frame_bytes = max_frame_bytes
         self._buf = bytearray()
 
-    def _fill(self, deadline: float | None) -> None:
+    def _fill(self, deadline: float | None, want: int) -> None:
         if deadline is not None:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
@@ -58,7 +58,9 @@ class Reader:
             ready, _, _ = select.select([self.fd], [], [], remaining)
             if not ready:
                 raise FrameTimeout()
-        chunk = os.read(self.fd, 1 << 16)
+        # ask for about what the frame still needs: a 64 KiB read buffer for a 200-byte frame
+        # costs a freshly forked child page copies for nothing
+        chunk = os.read(self.fd, min(max(want, 4096), 1 << 20))
         if not chunk:
             raise ProtocolError("pipe closed")
         self._buf += chunk
@@ -70,12 +72,12 @@ class Reader:
     def recv_frame(self, deadline: float | None = None) -> tuple[dict[str, Any], bytes]:
         """The next frame, decoded and as received (header included), to pass on unchanged."""
         while len(self._buf) < 4:
-            self._fill(deadline)
+            self._fill(deadline, 4 - len(self._buf))
         (size,) = _HEADER.unpack_from(self._buf)
         if size > self.max_frame_bytes:
             raise ProtocolError(f"frame of {size} bytes exceeds {self.max_frame_bytes}")
         while len(self._buf) < 4 + size:
-            self._fill(deadline)
+            self._fill(deadline, 4 + size - len(self._buf))
         frame = bytes(self._buf[: 4 + size])
         del self._buf[: 4 + size]
         try:

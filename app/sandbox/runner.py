@@ -330,29 +330,35 @@ _WARM_UP_PROGRAM = ("x = [i * 1.5 for i in range(3)]\nprint('mean', sum(x) / len
                     "ans = round(sum(x) / len(x), 2)\n")
 
 
-def warm_up(table: dict[str, Any]) -> None:
-    """Run a tiny program of ours through the steps a real one takes (parse, check, compile,
-    exec with captured output, encode the result).
+def rehearse(profile: Profile, state: Any, limits: ChildLimits, table: dict[str, Any],
+             lockdown: _Lockdown, rounds: int = 10) -> None:
+    """Take a small program of ours through a child's whole path (request frame in, compile,
+    check, globals, exec with captured output, collect, result frame out) ``rounds`` times in
+    the warm parent, before it forks anyone.
 
-    The warm parent runs it before it forks anyone, so the interpreter's lazy first-use set-up
-    (parser and compiler state, the JSON encoder, interned names) is done once and shared,
-    instead of being redone, and its pages copied, in every child. A spare child runs it again
-    while it waits: the pages that running a program writes to are copied then (fork shares
-    them copy-on-write) rather than while a request waits."""
-    program = compile(_WARM_UP_PROGRAM, PROGRAM_FILENAME, "exec")
-    blocked_name_in_code(program)
-    scope: dict[str, Any] = {"__builtins__": table, "__name__": "__main__"}
-    out = BoundedOutput(1024, "stdout")
-    saved, sys.stdout = sys.stdout, out
+    A child's copy of the parent is copy-on-write, and CPython writes to code it runs until the
+    code is warmed up and specialised (and sets up parser, compiler and JSON state on first use).
+    Done here once, that state is shared; otherwise every child would redo it and copy the pages
+    it lives on. The audit hook is active during the rehearsal (the program opens nothing), so
+    its checks are rehearsed too; sys.stdout, sys.stderr and the hook are restored after."""
+    request = {"op": "run", "code": _WARM_UP_PROGRAM, "timeout_s": 5.0, "context": {}}
+    saved = sys.stdout, sys.stderr
+    read_fd, write_fd = os.pipe()
     try:
-        exec(program, scope)
+        for _ in range(rounds):
+            protocol.send(write_fd, request)
+            reader = protocol.Reader(read_fd)
+            result = _run(reader.recv(), profile, state, write_fd, reader, limits, table,
+                          lockdown)
+            lockdown.active = False
+            sys.stdout, sys.stderr = saved
+            protocol.send(write_fd, {"op": "result", **result})
+            reader.recv()
     finally:
-        sys.stdout = saved
-    import json
-
-    json.loads(protocol.encode({"op": "result", "ans": _jsonable_answer(scope["ans"]),
-                                "stdout": out.getvalue(), "stderr": "", "error": None,
-                                "duration_ms": time.perf_counter()})[4:])
+        lockdown.active = False
+        sys.stdout, sys.stderr = saved
+        os.close(read_fd)
+        os.close(write_fd)
 
 
 def child_main(

@@ -244,14 +244,21 @@ class ChildFilter:
         program, self._offsets = build_child_filter(0, allow_threads)
         self._buf = ctypes.create_string_buffer(program, len(program))
         self._prog = _SockFprog(len(program) // 8, ctypes.cast(self._buf, ctypes.c_void_p))
-        self._prctl = _get_libc().prctl
+        self._prog_address = ctypes.addressof(self._prog)
+        # A prctl of its own with fixed argument types: a child's call converts five plain
+        # ints and allocates nothing, which spares the freshly forked child page copies.
+        self._prctl = ctypes.CDLL(None, use_errno=True).prctl
+        self._prctl.argtypes = (ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong,
+                                ctypes.c_ulong)
+        self._prctl.restype = ctypes.c_int
+        self._pid_words = struct.Struct("<I")
 
     def install(self) -> None:
         """Install for the calling process (which must already have no_new_privs)."""
         pid = os.getpid()
         for offset in self._offsets:
-            struct.pack_into("<I", self._buf, offset, pid)
-        if self._prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER, ctypes.byref(self._prog), 0, 0):
+            self._pid_words.pack_into(self._buf, offset, pid)
+        if self._prctl(_PR_SET_SECCOMP, _SECCOMP_MODE_FILTER, self._prog_address, 0, 0):
             raise OSError(ctypes.get_errno(), "prctl(PR_SET_SECCOMP) failed")
 
 

@@ -25,13 +25,13 @@ import resource
 import signal
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
 from app.sandbox.runner import (ChildLimits, _Lockdown, child_main, inherited_limits,
-                                make_builtins, warm_up)
+                                make_builtins, rehearse)
 
 _SIGNAL_MEANINGS = {
     signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
@@ -141,14 +141,14 @@ class WarmParent:
             self.child_filter = seccomp.ChildFilter(self.profile.allow_threads)
         self.lockdown = _Lockdown(self.read_roots)
         sys.addaudithook(self.lockdown)
-        for _ in range(3):
-            warm_up(self.builtins_table)
+        limits = ChildLimits(cpu_s=int(init.get("cpu_limit_s", 62)),
+                             memory_mb=int(init.get("memory_mb", 512)),
+                             max_output_chars=int(init.get("max_output_chars", 65536)),
+                             base_vm_bytes=0)
+        rehearse(self.profile, self.state, limits, self.builtins_table, self.lockdown)
         gc.collect()
         gc.freeze()  # children then leave the preloaded objects' pages unshared-untouched
-        self.limits = ChildLimits(cpu_s=int(init.get("cpu_limit_s", 62)),
-                                  memory_mb=int(init.get("memory_mb", 512)),
-                                  max_output_chars=int(init.get("max_output_chars", 65536)),
-                                  base_vm_bytes=_vm_bytes())
+        self.limits = replace(limits, base_vm_bytes=_vm_bytes())
         inherited_limits(self.limits)
         self.fork = _fork_function()
         self.spare = self._fork_spare()
