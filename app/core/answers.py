@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Any
+TYPE_CHECKING = False  # typing stays out of the sandbox's warm parent
+if TYPE_CHECKING:
+    from typing import Any
 
 Answer = float | str | bool | None
 

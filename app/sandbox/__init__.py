@@ -60,11 +60,12 @@ killed it, or it stopped answering) is replaced and the program reports ``Sandbo
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
 from app.sandbox.profiles import MATH, Profile
 
+TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
 if TYPE_CHECKING:
+    from typing import Any
+
     from app.sandbox.pool import RoutedPool, SandboxPool
 
 __all__ = [

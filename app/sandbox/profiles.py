@@ -12,15 +12,23 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from collections import namedtuple
+from types import MappingProxyType
 
 from app.core.answers import floatify_ans
 
-#: make_globals(state, context, host) -> the program's globals (``__builtins__`` is added later)
-MakeGlobals = Callable[[Any, dict, "Any"], dict]
-#: collect(program_globals, state, context) -> a JSON-able answer
-Collect = Callable[[dict, Any, dict], Any]
+# This module, runner, warm and protocol are what a warm parent imports, and every fork copies
+# the parent's memory: typing and dataclasses (with inspect) would add 3 MB to each of them, a
+# tenth of a fork's cost. Hence namedtuples and annotations that only type checkers read.
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from typing import Any
+
+    #: make_globals(state, context, host) -> the program's globals (``__builtins__`` is added)
+    MakeGlobals = Callable[[Any, dict, Any], dict]
+    #: collect(program_globals, state, context) -> a JSON-able answer
+    Collect = Callable[[dict, Any, dict], Any]
 
 
 def _no_globals(state: Any, context: dict, host: Any) -> dict:
@@ -31,26 +39,38 @@ def _no_answer(program_globals: dict, state: Any, context: dict) -> Any:
     return None
 
 
-@dataclass(frozen=True)
-class Profile:
-    """What a warm parent loads and what its programs see (see the module docstring)."""
+_PROFILE_FIELDS = ("name", "preload", "allowed_imports", "setup", "make_globals", "collect",
+                   "allow_threads", "read_paths", "memory_mb", "extra")
+
+
+class Profile(namedtuple("_ProfileFields", _PROFILE_FIELDS,
+                         defaults=((), frozenset(), None, _no_globals, _no_answer, False, (), None,
+                                   MappingProxyType({})))):
+    """What a warm parent loads and what its programs see (see the module docstring).
+
+    - ``name``
+    - ``preload``: modules the warm parent imports before it forks anyone
+    - ``allowed_imports``: top-level module names a program may ``import``
+    - ``setup``: runs once in the warm parent after the preload; its return value is ``state``
+    - ``make_globals(state, context, host)``, ``collect(program_globals, state, context)``
+    - ``allow_threads``: whether a program may start threads (math programs may not)
+    - ``read_paths``: extra paths the sandbox mounts read-only (assets outside the Python install)
+    - ``memory_mb``: overrides the pool's memory limit for this profile's programs, in MB
+    - ``extra``: anything else (``extra["spec"]``: the profile's import path)
+    """
+
+    __slots__ = ()
 
     name: str
-    #: modules the warm parent imports before it forks anyone
-    preload: tuple[str, ...] = ()
-    #: top-level module names a program may ``import``
-    allowed_imports: frozenset[str] = frozenset()
-    #: runs once in the warm parent after the preload; its return value is ``state``
-    setup: Callable[[], Any] | None = None
-    make_globals: MakeGlobals = _no_globals
-    collect: Collect = _no_answer
-    #: whether a program may start threads (math programs may not)
-    allow_threads: bool = False
-    #: extra paths the sandbox mounts read-only (asset folders outside the Python install)
-    read_paths: tuple[str, ...] = ()
-    #: overrides the pool's memory limit for this profile's programs, in MB
-    memory_mb: int | None = None
-    extra: dict = field(default_factory=dict)
+    preload: tuple[str, ...]
+    allowed_imports: frozenset[str]
+    setup: Callable[[], Any] | None
+    make_globals: MakeGlobals
+    collect: Collect
+    allow_threads: bool
+    read_paths: tuple[str, ...]
+    memory_mb: int | None
+    extra: dict
 
 
 def load_profile(spec: str | Profile) -> Profile:

@@ -11,7 +11,9 @@ import os
 import select
 import struct
 import time
-from typing import Any
+TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
+if TYPE_CHECKING:
+    from typing import Any
 
 MAX_FRAME_BYTES = 8 * 1024 * 1024
 _HEADER = struct.Struct(">I")

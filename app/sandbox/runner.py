@@ -9,7 +9,6 @@ The Python-level guards only make the errors clear; the OS-level ones are the bo
 
 from __future__ import annotations
 
-import ast
 import builtins
 import io
 import os
@@ -18,8 +17,12 @@ import sys
 import time
 import traceback
 import types
-from dataclasses import dataclass
-from typing import Any, Callable
+from collections import namedtuple
+
+TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
+if TYPE_CHECKING:
+    import ast
+    from typing import Any, Callable
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import Profile
@@ -166,6 +169,8 @@ class HostChannel:
 
 def find_blocked_name(tree: ast.AST) -> tuple[str, int] | None:
     """The first escape-only name the program uses, with its line, or None."""
+    import ast  # only for reporting: the warm parent does not preload it (1.5 MB a fork)
+
     for node in ast.walk(tree):
         if isinstance(node, ast.Attribute) and node.attr in BLOCKED_NAMES:
             return node.attr, node.lineno
@@ -196,6 +201,8 @@ def blocked_name_in_code(code: types.CodeType) -> str | None:
 
 def blocked_name_line(source: str, name: str) -> int | None:
     """Where ``name`` first appears as a name or attribute in ``source`` (for the error)."""
+    import ast
+
     try:
         found = find_blocked_name(ast.parse(source))
     except (SyntaxError, ValueError, MemoryError, RecursionError):
@@ -293,14 +300,10 @@ def _jsonable_answer(ans: Any) -> Any:
     return repr(ans)[:MAX_ANSWER_CHARS]
 
 
-@dataclass(frozen=True)
-class ChildLimits:
+class ChildLimits(namedtuple("_ChildLimits", "cpu_s memory_mb max_output_chars base_vm_bytes")):
     """Limits every child of one warm parent gets (set before its request arrives)."""
 
-    cpu_s: int
-    memory_mb: int
-    max_output_chars: int
-    base_vm_bytes: int
+    __slots__ = ()
 
 
 def inherited_limits(limits: ChildLimits) -> None:

@@ -25,8 +25,11 @@ import resource
 import signal
 import sys
 import time
-from dataclasses import dataclass, replace
-from typing import Any
+from collections import namedtuple
+
+TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
+if TYPE_CHECKING:
+    from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
@@ -101,11 +104,7 @@ def _probe_seccomp() -> bool:
     return os.waitstatus_to_exitcode(status) == 0
 
 
-@dataclass
-class _Spare:
-    pid: int
-    from_child: int
-    to_child: int
+_Spare = namedtuple("_Spare", "pid from_child to_child")
 
 
 class WarmParent:
@@ -148,7 +147,7 @@ class WarmParent:
         rehearse(self.profile, self.state, limits, self.builtins_table, self.lockdown)
         gc.collect()
         gc.freeze()  # children then leave the preloaded objects' pages unshared-untouched
-        self.limits = replace(limits, base_vm_bytes=_vm_bytes())
+        self.limits = limits._replace(base_vm_bytes=_vm_bytes())
         inherited_limits(self.limits)
         self.fork = _fork_function()
         self.spare = self._fork_spare()
