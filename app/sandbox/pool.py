@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from app.sandbox import isolation, protocol
-from app.sandbox.profiles import Profile, load_profile, profile_spec
+from app.sandbox.profiles import HEAVY_STDLIB, Profile, load_profile, profile_spec
 
 #: host_handler(name, args, kwargs) -> a JSON-able value; raising sends the error text back
 HostHandler = Callable[[str, list, dict], Any]
@@ -366,7 +366,7 @@ def route_math(code: str) -> str:
     """The lightest math pool that has what ``code`` names preloaded."""
     if "sympy" in code:
         return "sympy"
-    if "numpy" in code:
+    if "numpy" in code or any(name in code for name in HEAVY_STDLIB):
         return "numpy"
     return "lite"
 

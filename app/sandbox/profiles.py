@@ -126,10 +126,14 @@ MATH = Profile(
     collect=_math_answer,
 )
 
+#: standard modules the light pool leaves out: few programs import them, and every fork
+#: would copy the memory they take (programs that name them go to the numpy pool)
+HEAVY_STDLIB = ("cmath", "datetime", "decimal", "fractions", "random", "statistics")
+
 #: the math profile without the heavy modules preloaded: forks are cheaper
 MATH_LITE = Profile(
     name="math-lite",
-    preload=tuple(m for m in MATH.preload if m not in ("numpy", "sympy")),
+    preload=tuple(m for m in MATH.preload if m not in ("numpy", "sympy", *HEAVY_STDLIB)),
     allowed_imports=MATH_ALLOWED_IMPORTS,
     collect=_math_answer,
 )
