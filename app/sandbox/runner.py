@@ -218,11 +218,28 @@ def _denied(name: str, why: str):
     return refuse
 
 
+def _reseed_random() -> None:
+    sys.modules["random"].seed()
+
+
+def _reseed_numpy() -> None:
+    if "numpy.random" in sys.modules:
+        sys.modules["numpy.random"].seed()
+
+
+# A child is forked without the interpreter's at-fork hooks (see app.sandbox.warm), so the
+# random generators a warm parent preloaded would start every program from the same state; a
+# program's first import of them draws a fresh seed from the OS instead, as a new process would.
+_RESEED = {"random": _reseed_random, "numpy": _reseed_numpy}
+
+
 def make_builtins(allowed_imports: frozenset[str]) -> dict[str, Any]:
     """A copy of the builtins with imports limited to ``allowed_imports`` and no file or
     interpreter access."""
     real_import = builtins.__import__
     allowed_text = ", ".join(sorted(allowed_imports))
+
+    reseeded: set[str] = set()
 
     def guarded_import(name, globals=None, locals=None, fromlist=(), level=0):
         top = name.partition(".")[0]
@@ -230,7 +247,11 @@ def make_builtins(allowed_imports: frozenset[str]) -> dict[str, Any]:
             raise ImportError(
                 f"import of '{name}' is not allowed in the sandbox (allowed: {allowed_text})"
             )
-        return real_import(name, globals, locals, fromlist, level)
+        module = real_import(name, globals, locals, fromlist, level)
+        if top in _RESEED and top not in reseeded:
+            reseeded.add(top)
+            _RESEED[top]()
+        return module
 
     def guarded_getattr(obj, name, *default):
         if isinstance(name, str) and name in BLOCKED_NAMES:

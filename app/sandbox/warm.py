@@ -58,8 +58,8 @@ def _fork_function():
     threading's lock re-initialisation when it is imported): Python code that costs a child a
     fifth of a millisecond and copies dozens of pages. With a single thread the state those
     hooks repair cannot be inconsistent (no other thread holds a lock), so libc's fork, called
-    with the GIL held, is enough. What a child loses is only random's reseed: every program
-    starts from the warm parent's random state, so seeded or not its draws are reproducible.
+    with the GIL held, is enough. What a child loses is random's reseed, which the sandbox's
+    import guard does instead when a program imports random or numpy (runner._RESEED).
     """
     try:
         single = len(os.listdir("/proc/self/task")) == 1

@@ -54,6 +54,22 @@ def test_every_program_gets_a_fresh_process(sandbox_pool):
     assert r.ans is False
 
 
+@pytest.mark.parametrize("program", [
+    "import random\nans = random.random()",
+    "from random import randint\nans = randint(0, 10**12)",
+    "import numpy as np\nans = float(np.random.random())",
+])
+def test_random_draws_differ_between_programs(sandbox_pool, program):
+    # children skip the at-fork reseed; the import guard reseeds instead
+    answers = {sandbox_pool.run(program).ans for _ in range(3)}
+    assert None not in answers and len(answers) == 3
+
+
+def test_a_seeded_program_stays_reproducible(sandbox_pool):
+    program = "import random\nrandom.seed(7)\nans = random.random()"
+    assert sandbox_pool.run(program).ans == sandbox_pool.run(program).ans
+
+
 def test_numpy_and_sympy_answers_are_normalised(sandbox_pool):
     assert sandbox_pool.run("import numpy as np\nans = np.arange(5).sum()").ans == 10.0
     sympy = sandbox_pool.run("from sympy import symbols, solve\nx = symbols('x')\n"
