@@ -6,7 +6,8 @@ capabilities, a read-only root with only the Python install and ``app/``), with 
 modules already imported; after its profile's ``setup()`` it drops every capability and
 installs a seccomp filter (no exec, sockets, file writes, mounts, tracing, ...). For every
 program it forks a fresh child (ahead of time, so the fork is off the request's path), which
-sets rlimits (CPU, address space, no new processes or threads, no file writes), adds its own
+inherits the parent's rlimits (address space, no file writes, no core dumps), sets its own
+(CPU time, no new processes or threads), adds its own
 filter (no fork, no limit changes, signals only to itself), turns on an audit hook (files
 outside the Python install, os.system/exec/kill, sockets, ctypes), and runs the program with
 restricted builtins (an import allow-list, no ``open``, no dunder escapes) under a wall-clock
@@ -54,8 +55,17 @@ The pool is thread-safe (each call takes an idle warm parent, blocking while all
 FastAPI's sync routes call ``pool.run`` directly; it starts lazily on first use (or with
 ``start()``) and ``close()`` shuts every warm parent down. :func:`math_pool` (what
 POST /v1/execute uses) routes each program to a light stdlib-only pool, or to one with numpy or
-sympy preloaded when the program names them, since a fork costs in proportion to the parent. A warm parent that dies (a child
-killed it, or it stopped answering) is replaced and the program reports ``SandboxError``.
+sympy (or the less common standard modules) preloaded when the program names them. A warm
+parent that dies (a child killed it, or it stopped answering) is replaced and the program
+reports ``SandboxError``.
+
+Speed. A child costs the fork (copying the parent's page tables), one copy of every page it or
+the parent writes to while both live (about 2 us a page here), and its exit. So the warm
+parent is kept small (started without ``site``; typing, dataclasses and ast stay out of its
+import graph), forks with libc's ``fork`` (no interpreter at-fork hooks to run in each child),
+rehearses a child's whole path before its first fork (code that has run is warmed up and
+specialised, so children do not write to it), and relays frames without re-encoding them.
+``bench/sandbox.py`` prints programs/s and overhead against in-process ``exec``.
 """
 
 from __future__ import annotations
