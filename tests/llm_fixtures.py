@@ -4,7 +4,8 @@
 Fixtures:
     embedded_llm_server  session: the llama-cpp-python server with Gemma 3 270M on 127.0.0.1,
                          started once on first use and stopped at the end of the run. With
-                         EXEMPLAR_TEST_LLM_BASE_URL set, that endpoint is used instead.
+                         EXEMPLAR_TEST_LLM_BASE_URL set, that endpoint is used instead
+                         (_MODEL and _DIALECT name its model and dialect).
     llm                  a fresh `LLM` on that server (in-memory cache and accounting, so each
                          test sees its own counts).
     embedded_llm_env     sets EXEMPLAR_LLM_BASE_URL / _MODEL / _DIALECT to the shared server for
@@ -45,7 +46,8 @@ class LLMEndpoint:
 def embedded_llm_server():
     external = os.environ.get("EXEMPLAR_TEST_LLM_BASE_URL")
     if external:
-        yield LLMEndpoint(external, os.environ.get("EXEMPLAR_TEST_LLM_MODEL", ""), "openai")
+        yield LLMEndpoint(external, os.environ.get("EXEMPLAR_TEST_LLM_MODEL", ""),
+                          os.environ.get("EXEMPLAR_TEST_LLM_DIALECT", "openai"))
         return
     try:
         import llama_cpp  # noqa: F401

@@ -16,11 +16,25 @@ from app.core.consistency import RunOutcome
 # a shown rewording far better than an instruction (see app/llm/prompts/augment_*.toml).
 AUGMENT_TEMPLATES = {
     "rephrase": "augment_rephrase",
-    "infer": "answer_inferrer",
+    "infer": "augment_answer_reworded",
     "generate": "answer_generator",
     "question": "augment_question_from_program",
+    "question_extend": "augment_question_extend",
     "extend": "augment_answer_extend",
 }
+
+
+def template_demos(templates: Mapping[str, str]) -> dict[str, list[dict[str, Any]]]:
+    """The built-in demos of each template that has some (`AugmentEnv.demos`): the stages show
+    a step the demos most similar to its query rather than all of them."""
+    from app.llm import prompts
+
+    out = {}
+    for name in dict.fromkeys(templates.values()):
+        demos = prompts.load(name).demos
+        if demos:
+            out[name] = [dict(d) for d in demos]
+    return out
 
 # PoT runs each program with a 5 s limit.
 MATH_TIMEOUT_S = 5.0
@@ -31,7 +45,8 @@ class LLMGenerator:
     """`TextGenerator` over `app.llm.LLM`: the first try is greedy, retries sample at
     ``temperature`` with a seed derived from the try, and every call is cached (a rerun of the
     same augmentation costs no LLM call and gives the same examples). A template with built-in
-    demos is shown its demos rather than the caller's examples."""
+    demos is shown its demos rather than the caller's examples, unless those examples are some
+    of its demos (the stages pick the demos closest to the query)."""
 
     def __init__(self, llm: Any, *, temperature: float = 0.8, seed: int = 0,
                  tag: str | None = None):
@@ -47,7 +62,8 @@ class LLMGenerator:
         from app.llm import prompts
 
         self.calls += 1
-        if prompts.load(template).demos:
+        demos = prompts.load(template).demos
+        if demos and not (examples and all(dict(e) in demos for e in examples)):
             examples = []
         sampled = attempt > 0 and self.temperature > 0
         from app.llm.errors import LLMBadResponse, LLMTimeout

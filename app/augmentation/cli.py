@@ -106,7 +106,8 @@ def _bench_augment_args(p: argparse.ArgumentParser) -> None:
 
 
 def bench_augment(args: argparse.Namespace) -> int:
-    from app.augmentation.adapters import AUGMENT_TEMPLATES, LLMGenerator, SandboxExecutor
+    from app.augmentation.adapters import (AUGMENT_TEMPLATES, LLMGenerator, SandboxExecutor,
+                                           template_demos)
     from app.config import get_settings
     from app.embeddings import get_embedder
     from app.evaluation.augment import format_table, run_augment_bench
@@ -128,7 +129,7 @@ def bench_augment(args: argparse.Namespace) -> int:
                 executor=SandboxExecutor(pool), limit=args.limit, iterations=args.iterations,
                 retries=args.retries, threshold=settings.augment_similarity_threshold,
                 seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True),
-                templates=AUGMENT_TEMPLATES)
+                templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))
     finally:
         pool.close()
         engine.dispose()

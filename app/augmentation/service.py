@@ -15,7 +15,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.augmentation.adapters import AUGMENT_TEMPLATES
+from app.augmentation.adapters import AUGMENT_TEMPLATES, template_demos
 from app.core.augmentation import AugmentEnv, Candidate, Item, augment_seed
 from app.errors import InvalidInput
 from app.examples.schemas import ExampleIn
@@ -104,10 +104,11 @@ def augment_pool(
     with sessions() as session:
         pool, seeds, references = load_seeds(session, request)
         pool_id, domain = pool.id, pool.domain
+    templates = templates or AUGMENT_TEMPLATES
     env = AugmentEnv(generator=generator, executor=executor, embed=embedder.encode,
                      references=references, retries=request.retries,
                      threshold=request.threshold, seed=request.seed, checkpoint=checkpoint,
-                     use_abs=False, templates=templates or AUGMENT_TEMPLATES)
+                     use_abs=False, templates=templates, demos=template_demos(templates))
     counts = Progress(total=len(seeds))
     out = AugmentResult()
     progress(counts.as_dict())

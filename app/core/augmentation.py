@@ -113,8 +113,21 @@ class AugmentEnv:
     seed: int = 0
     checkpoint: Callable[[], None] = lambda: None   # raises to stop (cancellation)
     templates: Mapping[str, str] = field(default_factory=lambda: dict(DEFAULT_TEMPLATES))
+    # Built-in demos of the templates that have them (template name -> demos): a step whose
+    # template is here is shown the demos most similar to its query, not the references.
+    demos: Mapping[str, Sequence[Mapping[str, Any]]] = field(default_factory=dict)
+    max_demos: int = 2
     llm_calls: int = 0
     _runs: dict[tuple[str, str | None, str], list[RunOutcome]] = field(default_factory=dict)
+    _vectors: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def vectors(self, texts: Sequence[str]) -> np.ndarray:
+        """``embed(texts)``, each text embedded once per env (references and demos recur)."""
+        missing = list(dict.fromkeys(t for t in texts if t not in self._vectors))
+        if missing:
+            for text, vector in zip(missing, self.embed(missing)):
+                self._vectors[text] = np.asarray(vector, dtype=np.float32)
+        return np.stack([self._vectors[t] for t in texts]) if texts else np.zeros((0, 0))
 
     def ask(self, template: str, examples: Sequence[Mapping[str, Any]],
             query: Mapping[str, Any], attempt: int) -> str:
@@ -235,6 +248,21 @@ def _norm(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", " ", text.lower()).strip()
 
 
+def most_similar(query: np.ndarray, candidates: np.ndarray, k: int) -> list[int]:
+    """Indices of the ``k`` candidate rows most similar to ``query`` (cosine of unit vectors),
+    least similar first: in a prompt the closest example then sits right before the query,
+    where a small model copies from.
+
+    >>> most_similar(np.array([1.0, 0.0]), np.array([[0.0, 1.0], [1.0, 0.0], [0.6, 0.8]]), 2)
+    [2, 1]
+    """
+    if k <= 0 or len(candidates) == 0:
+        return []
+    scores = np.asarray(candidates, dtype=np.float64) @ np.asarray(query, dtype=np.float64)
+    order = sorted(range(len(scores)), key=lambda i: (-scores[i], i))[:k]
+    return order[::-1]
+
+
 def _shots(env: AugmentEnv, exclude: Item | None, domain: str, *, start: int = 0) -> list[dict]:
     pool = [r for r in env.references if exclude is None or r.answer != exclude.answer]
     if not pool:
@@ -242,6 +270,27 @@ def _shots(env: AugmentEnv, exclude: Item | None, domain: str, *, start: int = 0
     k = min(env.max_references, len(pool))
     return [{"question": problem_text(pool[(start + i) % len(pool)], domain),
              "answer": pool[(start + i) % len(pool)].answer} for i in range(k)]
+
+
+def _similar_shots(env: AugmentEnv, text: str, exclude: Item, domain: str) -> list[dict]:
+    """The references (other than ``exclude``) whose problems are most similar to ``text``."""
+    pool = [r for r in env.references if r.answer != exclude.answer]
+    if not pool:
+        return []
+    problems = [problem_text(r, domain) for r in pool]
+    vectors = env.vectors([text, *problems])
+    chosen = most_similar(vectors[0], vectors[1:], min(env.max_references, len(pool)))
+    return [{"question": problems[i], "answer": pool[i].answer} for i in chosen]
+
+
+def _demos_for(env: AugmentEnv, template: str, text: str, key: str) -> list[dict] | None:
+    """The ``max_demos`` built-in demos of ``template`` whose ``key`` field is most similar to
+    ``text``; None when ``env.demos`` has none for it (the generator then uses its default)."""
+    demos = [d for d in env.demos.get(template, ()) if d.get(key)]
+    if not demos:
+        return None
+    vectors = env.vectors([text, *(str(d[key]) for d in demos)])
+    return [dict(demos[i]) for i in most_similar(vectors[0], vectors[1:], env.max_demos)]
 
 
 def _with_problem(item: Item, text: str, **changes: Any) -> Item:
@@ -259,9 +308,11 @@ def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
     keep_passage = bool(seed.passage) and domain == "math"
     asked = seed.question.strip() if keep_passage else original
     shots = _shots(env, seed, domain)
+    rephrase_shots = _demos_for(env, env.templates["rephrase"], asked, "question") or shots
+    infer_shots = _demos_for(env, env.templates["infer"], original, "original_question") or shots
     for attempt in range(env.retries + 1):
         report.attempts += 1
-        text = clean_question(env.ask(env.templates["rephrase"], shots,
+        text = clean_question(env.ask(env.templates["rephrase"], rephrase_shots,
                                       {"question": asked, "answer": seed.answer}, attempt))
         if not text:
             report.rejected.append(Rejection(1, 0, attempt, EMPTY_OUTPUT, "no question"))
@@ -286,7 +337,7 @@ def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
                                              "the rewording asks nothing", question=text))
             continue
         candidate = replace(seed, question=text) if keep_passage else _with_problem(seed, text)
-        answer = clean_program(env.ask(env.templates["infer"], shots, {
+        answer = clean_program(env.ask(env.templates["infer"], infer_shots, {
             "original_question": original, "original_answer": seed.answer,
             "question": problem_text(candidate, domain)}, attempt))
         found = _accept_or_reject(env, report, 1, 0, attempt, seed, seed,
@@ -306,9 +357,11 @@ def stage2(env: AugmentEnv, refined: Item, origin: Item, report: SeedReport,
                                          "stage 2 needs another seed example"))
         return None
     question = problem_text(refined, domain)
+    # The seeds most like the question (a structurally similar solved problem is what a
+    # small model can follow); retries sample anew from the same prompt.
+    shots = _similar_shots(env, question, origin, domain)
     for attempt in range(env.retries + 1):
         report.attempts += 1
-        shots = _shots(env, origin, domain, start=attempt)
         answer = clean_program(env.ask(env.templates["generate"], shots, {"question": question}, attempt))
         if answer.strip() == refined.answer.strip():
             report.rejected.append(Rejection(2, 0, attempt, SAME_AS_SOURCE,
@@ -324,7 +377,19 @@ def stage2(env: AugmentEnv, refined: Item, origin: Item, report: SeedReport,
 def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
            source: int | None, *, first_index: int = 0) -> list[Candidate]:
     """Modify the program, write its question, re-derive it; ``iterations`` times, each on the
-    last accepted one. Stops at the first iteration that fails every try."""
+    last accepted one. Stops at the first iteration that fails every try.
+
+    The Question Generator has two forms (paper Fig. 3d, "the prompt to modify question"):
+    with a ``"question_extend"`` template it *modifies* the current problem: it is shown the
+    current problem, its program and the modified lines, and writes only the sentences that add
+    the new step (one stating the new number, then the new question); the problem keeps its
+    other sentences as they were. Reading the figure as taking the refined pair as context is
+    ours: the paper gives the Question Generator the modified answer and names its prompt the
+    one "to modify question". A small model copies a shown problem well and writes a new one
+    from a bare program badly. Without that template (``"question"`` only) it writes the whole
+    problem from the modified program, as before. Either way the Answer Inferrer then derives
+    the program from the whole new problem and consistency with the modified program decides.
+    """
     domain = env.executor.domain
     accepted: list[Candidate] = []
     if domain != "math":
@@ -332,6 +397,7 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
                                          "stage 3 modifies numeric answers only"))
         return accepted
     rng = random.Random(env.seed * 7919 + len(base.answer))
+    extend_template = env.templates.get("question_extend")
     current, current_source = base, source
     for iteration in range(1, iterations + 1):
         found = None
@@ -351,21 +417,40 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
                                                  f"{runs[0].error}", answer=program))
                 continue
             target = replace(current, answer=program, output=runs[0].ans)
-            shots = _shots(env, None, domain, start=attempt)
-            text = clean_question(env.ask(env.templates["question"], shots, {"answer": program},
-                                          attempt))
-            if not text:
+            current_text = problem_text(current, domain)
+            if extend_template:
+                step = added_lines(current.answer, program)
+                demos = _demos_for(env, extend_template, step, "step")
+                written = clean_question(env.ask(extend_template, demos or [], {
+                    "original_question": current_text, "original_answer": current.answer,
+                    "answer": program, "step": step, "operand": operation["operand"]}, attempt))
+                context = problem_context(current, domain)
+                text = f"{context} {written}".strip() if written else ""
+            else:
+                shots = _shots(env, None, domain, start=attempt)
+                written = text = clean_question(env.ask(env.templates["question"], shots,
+                                                        {"answer": program}, attempt))
+            if not written:
                 report.rejected.append(Rejection(3, iteration, attempt, EMPTY_OUTPUT,
                                                  "no question", answer=program))
                 continue
-            if float(operation["operand"]) not in numbers_in(text):
+            if float(operation["operand"]) not in numbers_in(written):
                 report.rejected.append(Rejection(
                     3, iteration, attempt, QUESTION_MISSING_OPERAND,
                     f"the question does not state {operation['operand']}", question=text,
                     answer=program))
                 continue
-            inferred = clean_program(env.ask(env.templates["extend"], shots, {
-                "original_question": problem_text(current, domain),
+            if extend_template and "?" not in written:
+                report.rejected.append(Rejection(3, iteration, attempt, NOT_A_QUESTION,
+                                                 "the added sentences ask nothing",
+                                                 question=text, answer=program))
+                continue
+            infer_template = env.templates["extend"]
+            examples = _demos_for(env, infer_template, written, "added")
+            if examples is None:
+                examples = _shots(env, None, domain, start=attempt)
+            inferred = clean_program(env.ask(infer_template, examples, {
+                "original_question": current_text,
                 "original_answer": current.answer, "question": text}, attempt))
             verdict, _ = env.judge(target, inferred, current)
             if not verdict.consistent:
@@ -382,6 +467,35 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
         current = found.item
         current_source = first_index + len(accepted) - 1
     return accepted
+
+
+def added_lines(program: str, modified: str) -> str:
+    r"""The lines of ``modified`` from the first one that differs from ``program``: the step
+    stage 3 added (what the paper's Figure 3 highlights in the modified answer).
+
+    >>> print(added_lines("a = 2\nans = a * 3",
+    ...                   "a = 2\nsubtotal = a * 3\nextra = 4\nans = subtotal + extra"))
+    subtotal = a * 3
+    extra = 4
+    ans = subtotal + extra
+    """
+    old, new = program.rstrip("\n").split("\n"), modified.rstrip("\n").split("\n")
+    same = 0
+    while same < min(len(old), len(new)) and old[same] == new[same]:
+        same += 1
+    return "\n".join(new[same:])
+
+
+def problem_context(item: Item, domain: str = "math") -> str:
+    """The problem without its question: a math passage (SVAMP), else every sentence of the
+    question but the last; "" when the problem is a single sentence.
+
+    >>> problem_context(Item("Tom has 3 pens. He buys 2 more. How many pens does he have?", ""))
+    'Tom has 3 pens. He buys 2 more.'
+    """
+    if item.passage and domain == "math":
+        return item.passage.strip()
+    return split_problem(item.question, True)[0] or ""
 
 
 def _accept_or_reject(env: AugmentEnv, report: SeedReport, stage: int, iteration: int,

@@ -105,6 +105,7 @@ def run_augment_bench(
     *, data_dir: Path, llm: Any, generator: Any, executor: Any, pool: Any, embed: Any,
     limit: int | None = None, iterations: int = 5, retries: int = 2, threshold: float = 0.6,
     seed: int = 0, log: Callable[[str], None] = print, templates: dict | None = None,
+    demos: dict | None = None,
 ) -> BenchResult:
     started = time.monotonic()
     seeds, header, questions = load_svamp(data_dir, limit)
@@ -114,7 +115,7 @@ def run_augment_bench(
     for seed_id, item in seeds:
         env = AugmentEnv(generator=generator, executor=executor, embed=embed,
                          references=references, retries=retries, threshold=threshold, seed=seed,
-                         templates=templates or dict(DEFAULT_TEMPLATES))
+                         templates=templates or dict(DEFAULT_TEMPLATES), demos=demos or {})
         report = augment_seed(env, item, stages=(1, 2, 3), iterations=iterations)
         reports[seed_id] = report
         aug_calls += report.llm_calls

@@ -6,7 +6,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from typing import Any, Literal
 
@@ -134,8 +134,12 @@ class LLM:
         cache: bool | None = None,
         tag: str | None = None,
         timeout_s: float | None = None,
+        grammar: str | None = None,
     ) -> Completion:
         """Continue `prompt` (few-shot, base-model style) and return the text up to a stop.
+
+        `grammar` (GBNF) constrains the answer on a llama.cpp server; other dialects have no
+        such parameter, so there it is not sent and the caller must check the answer anyway.
 
         Cached when `cache` is true, or by default when `temperature` is 0 (sampled calls are
         not, so retries of a sampled call can differ; pass `seed` and `cache=True` to pin one).
@@ -146,6 +150,8 @@ class LLM:
                              top_p=top_p, seed=seed, repeat_penalty=repeat_penalty, cache=cache, tag=tag,
                              timeout_s=timeout_s)  # fmt: skip
         params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty)
+        if grammar and self.dialect == "llama_cpp":
+            params["grammar"] = grammar
         return self._call("completion", prompt, params, role=role, cache=cache, temperature=temperature,
                           tag=tag, timeout_s=timeout_s)  # fmt: skip
 
@@ -182,7 +188,8 @@ class LLM:
         **overrides: Any,
     ) -> Completion:
         """Render a prompt template (`app/llm/prompts/<name>.toml`) and complete it with the
-        template's role, stops, max_tokens and repeat_penalty; `overrides` go to `complete`."""
+        template's role, stops, max_tokens and repeat_penalty; `overrides` go to `complete`.
+        The text returned starts with the template's prefill, if it has one."""
         tpl = prompts.load(template) if isinstance(template, str) else template
         prompt = tpl.render(examples, query, header=header)
         kwargs: dict[str, Any] = {
@@ -192,8 +199,11 @@ class LLM:
             "repeat_penalty": prompt.repeat_penalty,
             "tag": tag,
         }
+        if prompt.grammar:
+            kwargs["grammar"] = prompt.grammar
         kwargs.update(overrides)
-        return self.complete(prompt.text, **kwargs)
+        done = self.complete(prompt.text, **kwargs)
+        return replace(done, text=prompt.prefill + done.text) if prompt.prefill else done
 
     async def acomplete(self, prompt: str, **kwargs: Any) -> Completion:
         """`complete` off the event loop (for async routes)."""

@@ -8,6 +8,12 @@ A template file (`app/llm/prompts/<name>.toml`) holds plain text with `{field}` 
     example     how one example is rendered; slots name the example's fields
     separator   text between rendered blocks (PoT: a blank line)
     query       the last block, left open for the model to continue
+    prefill     optional start of the answer (slots name query fields): appended to the
+                prompt, so the model only continues it; `LLM.run` puts it back in front of
+                the completion (a small model then writes only what is new)
+    grammar     optional GBNF grammar the answer must match (slots name query fields):
+                constrained decoding on a llama.cpp server, ignored by other dialects, so
+                the caller still checks the answer
     demos       optional built-in examples, used when the caller passes none
     stop        stop sequences; max_tokens, repeat_penalty: call defaults
 
@@ -63,6 +69,8 @@ class Prompt:
     stop: list[str]
     max_tokens: int
     repeat_penalty: float | None = None
+    prefill: str = ""
+    grammar: str = ""
 
 
 @dataclass(frozen=True)
@@ -78,6 +86,8 @@ class PromptTemplate:
     repeat_penalty: float | None = None
     demos: list[dict[str, Any]] = field(default_factory=list)
     description: str = ""
+    prefill: str = ""
+    grammar: str = ""
 
     def render(
         self,
@@ -93,7 +103,8 @@ class PromptTemplate:
         if head:
             blocks.append(_fill(head, query))
         blocks.extend(_fill(self.example, shot) for shot in shots)
-        blocks.append(_fill(self.query, query))
+        prefill = _fill(self.prefill, query) if self.prefill else ""
+        blocks.append(_fill(self.query, query) + prefill)
         return Prompt(
             text=self.separator.join(blocks),
             role=self.role,
@@ -101,12 +112,14 @@ class PromptTemplate:
             stop=list(self.stop),
             max_tokens=self.max_tokens,
             repeat_penalty=self.repeat_penalty,
+            prefill=prefill,
+            grammar=_fill(self.grammar, query) if self.grammar else "",
         )
 
     def fields(self) -> set[str]:
         """Names of the slots the example and query blocks use."""
         names = set()
-        for text in (self.header, self.example, self.query):
+        for text in (self.header, self.example, self.query, self.prefill):
             names.update(name for _, name, _, _ in string.Formatter().parse(text) if name)
         return names
 

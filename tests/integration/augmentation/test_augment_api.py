@@ -24,7 +24,8 @@ SEEDS = [
 
 class ScriptedLLM:
     """Stands in for app.llm.LLM: rephrases by a fixed prefix (numbers kept), infers the
-    original program back, and for stage 3 states every number of the program."""
+    original program back, and for stage 3 adds a sentence stating the new number (or, with the
+    whole-problem template, states every number of the program)."""
 
     def __init__(self, gate: threading.Event | None = None):
         self.calls = 0
@@ -39,13 +40,17 @@ class ScriptedLLM:
             self.gate.wait(30)
         if template in ("question_rephraser", "augment_rephrase"):
             text = "In other words: " + query["question"]
-        elif template in ("answer_inferrer", "augment_answer_extend"):
-            text = self.programs.get(query["question"], query["original_answer"])
+        elif template in ("answer_inferrer", "augment_answer_reworded", "augment_answer_extend"):
+            text = next((program for written, program in self.programs.items()
+                         if query["question"].endswith(written)), query["original_answer"])
         elif template == "answer_generator":
             text = "ans = 0"     # never consistent: stage 2 is rejected with its reason
         elif template in ("question_generator", "augment_question_from_program"):
             numbers = re.findall(r"\d+", query["answer"])
             text = f"Take {', '.join(numbers)} in turn (no. {len(self.programs)}). What is ans?"
+            self.programs[text] = query["answer"]
+        elif template == "augment_question_extend":     # adds a sentence to the problem
+            text = f"Then add {query['operand']} (no. {len(self.programs)}). What is ans?"
             self.programs[text] = query["answer"]
         else:
             raise AssertionError(template)

@@ -1,6 +1,7 @@
 """Issue 7's done-when: the embedded Gemma 3 270M augments the built-in math pool and the PoT
-SVAMP prompts; every stage yields at least one accepted example (not met yet, see below),
-every stored example re-executes to its expected output, and no rejected candidate is stored.
+SVAMP prompts (every seed of both); every stored example re-executes to its expected output, no
+rejected candidate is stored, and stage 1 accepts at least one example. Stages 2 and 3 are
+reported, not asserted: with this model they accept an example in some runs only (see below).
 
 The model is tiny, so retries sample (temperature, seeded) and the run is bounded: the number of
 LLM calls is asserted below. One run serves every test of this module (SQLite only: the
@@ -32,7 +33,7 @@ pytestmark = pytest.mark.timeout(2400)
 
 RETRIES = 2
 ITERATIONS = 1
-SEEDS_PER_POOL = 2
+SEEDS_PER_POOL = 8     # every seed: the math pool has 8, the SVAMP prompts 7
 # The worst case: stage 1 and stage 3 take 2 calls a try, stage 2 one; 3 tries each.
 MAX_LLM_CALLS = 2 * SEEDS_PER_POOL * (RETRIES + 1) * (2 + 1 + 2 * ITERATIONS)
 
@@ -89,17 +90,22 @@ def _item(e: Example) -> Item:
     return Item(e.question, e.answer, e.passage)
 
 
-# Issue 7 asks for an acceptance in every stage with the embedded LLM; that is not met (the
-# issue stays open). With Gemma 3 270M and this budget even stage 1 is luck: in session 1's CI
-# it accepted one example, on session 2's machine (same wheel, rebuilt) it accepted none in
-# three runs (2 seeds a pool x 3 tries, and 4 seeds x 4 tries), while a stage-1-only run on all
-# 15 seeds against an already warm server accepted 2 SVAMP seeds. The tiny model's outputs
-# also depend on the server's prompt-cache state, so an acceptance assertion here would be a
-# coin toss. The per-stage acceptance assertions return here once prompts make them reliable.
+def _accepted_stages(run) -> set[int]:
+    return {a["stage"] for r in run["results"].values() for a in r["accepted"]}
+
+
+def test_stage1_accepts_at_least_one_example(run):
+    assert 1 in _accepted_stages(run), {n: r["counts"] for n, r in run["results"].items()}
+
+
+# Stages 2 and 3 are not asserted: over every seed of both pools the 270M model accepted 2
+# stage-2 examples and 0-1 stage-3 examples a run (session 3, three tries a stage), so an
+# assertion would be a coin toss. Issue 7 stays open on them; test_llm_calls_stay_bounded prints
+# what each stage accepted.
 
 
 def test_every_stored_example_reexecutes_to_its_expected_output(run):
-    # checks whatever the run accepted (see above: with the tiny model that may be nothing)
+    assert run["stored"]
     for example, rerun in zip(run["stored"], run["reruns"]):
         assert rerun.error is None, (example.answer, rerun.error)
         assert answers_match(rerun.ans, example.expected_output), (example.answer, rerun.ans)
@@ -120,4 +126,7 @@ def test_llm_calls_stay_bounded(run):
     calls = sum(r["counts"]["llm_calls"] for r in run["results"].values())
     assert 0 < calls <= MAX_LLM_CALLS
     for result in run["results"].values():
-        print(result["pool"], result["counts"], "yield", result["yield"])
+        by_stage = {stage: sum(a["stage"] == stage for a in result["accepted"])
+                    for stage in (1, 2, 3)}
+        print(result["pool"], "accepted by stage", by_stage, result["counts"],
+              "yield", result["yield"])

@@ -27,7 +27,7 @@ def test_template_renders_examples_before_the_open_query_and_has_stops(name):
     tpl = prompts.load(name)
     prompt = tpl.render([SHOT] if not tpl.demos else None, QUERY)
     assert prompt.stop and prompt.max_tokens > 0
-    query_block = prompts._fill(tpl.query, QUERY)
+    query_block = prompts._fill(tpl.query, QUERY) + prompt.prefill
     assert prompt.text.endswith(query_block)
     if not tpl.demos:
         assert "ans = 1" in prompt.text[: -len(query_block)]
@@ -63,3 +63,14 @@ def test_unknown_template_names_the_choices():
 def test_missing_fields_render_empty_and_lists_render_one_per_line():
     prompt = prompts.render("concept_extraction", [{"text": ["a", "b"], "concepts": "c"}], {})
     assert "Text: a\nb\nConcepts: c" in prompt.text
+
+
+def test_prefill_ends_the_prompt_and_grammar_slots_are_filled():
+    prompt = prompts.render("augment_answer_extend", None, QUERY)
+    assert prompt.prefill == QUERY["original_answer"]
+    assert prompt.text.endswith("Program:\n" + QUERY["original_answer"])
+    assert prompt.grammar.startswith("root ::=") and "{{" not in prompt.grammar
+    question = prompts.render("augment_question_extend", None, {**QUERY, "operand": 2.5})
+    assert '"2.5"' in question.grammar and question.prefill == ""
+    plain = prompts.render("code_pot", None, QUERY)
+    assert plain.prefill == "" and plain.grammar == ""

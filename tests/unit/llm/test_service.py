@@ -121,3 +121,26 @@ def test_models_lists_served_ids(fake_server):
     fake_server.default = "models"
     client = OpenAICompatClient(fake_server.base_url, timeout_s=2)
     assert client.models() == ["fake-model"]
+
+
+EXTEND_QUERY = {"original_question": "Q?", "original_answer": "a = 2\nans = a",
+                "question": "Q? Then 3 more. How many?"}
+
+
+def test_run_prefills_the_answer_and_returns_it_in_front_of_the_completion(fake_server):
+    llm, _ = make_llm(fake_server.base_url)
+    done = llm.run("augment_answer_extend", None, EXTEND_QUERY)
+    body = fake_server.bodies[0]
+    assert body["prompt"].endswith("Longer problem: Q? Then 3 more. How many?\nProgram:\na = 2\nans = a")
+    assert done.text == "a = 2\nans = a" + " 42"
+
+
+def test_grammar_is_sent_to_llama_cpp_only_with_its_slots_filled(fake_server):
+    query = {"original_question": "Q?", "step": "extra = 7\nans = subtotal + extra", "operand": 7}
+    llama, _ = make_llm(fake_server.base_url, dialect="llama_cpp")
+    llama.run("augment_question_extend", None, query)
+    openai, _ = make_llm(fake_server.base_url)
+    openai.run("augment_question_extend", None, query)
+    with_grammar, plain = fake_server.bodies
+    assert '"7"' in with_grammar["grammar"] and "{operand}" not in with_grammar["grammar"]
+    assert "root ::=" in with_grammar["grammar"] and "grammar" not in plain
