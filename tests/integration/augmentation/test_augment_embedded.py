@@ -1,7 +1,7 @@
 """Issue 7's done-when: the embedded Gemma 3 270M augments the built-in math pool and the PoT
 SVAMP prompts (every seed of both); every stored example re-executes to its expected output, no
-rejected candidate is stored, and stage 1 accepts at least one example. Stages 2 and 3 are
-reported, not asserted: with this model they accept an example in some runs only (see below).
+rejected candidate is stored, and stages 1 and 3 accept at least one example each. Stage 2 is
+reported, not asserted: with this model it accepts an example in some runs only (see below).
 
 The model is tiny, so retries sample (temperature, seeded) and the run is bounded: the number of
 LLM calls is asserted below. One run serves every test of this module (SQLite only: the
@@ -98,10 +98,14 @@ def test_stage1_accepts_at_least_one_example(run):
     assert 1 in _accepted_stages(run), {n: r["counts"] for n, r in run["results"].items()}
 
 
-# Stages 2 and 3 are not asserted: over every seed of both pools the 270M model accepted 2
-# stage-2 examples and 0-1 stage-3 examples a run (session 3, three tries a stage), so an
-# assertion would be a coin toss. Issue 7 stays open on them; test_llm_calls_stay_bounded prints
-# what each stage accepted.
+def test_stage3_accepts_at_least_one_example(run):
+    assert 3 in _accepted_stages(run), {n: r["counts"] for n, r in run["results"].items()}
+
+
+# Stage 2 is not asserted: the Answer Generator must solve the problem from other seeds, which the
+# 270M model rarely does (2 of the 15 seeds a run in session 3, three tries each; a grammar for
+# straight-line programs made it worse), so an assertion would be a coin toss. Issue 7 stays
+# open on it; test_llm_calls_stay_bounded prints what each stage accepted.
 
 
 def test_every_stored_example_reexecutes_to_its_expected_output(run):
