@@ -115,8 +115,13 @@ def bench_augment(args: argparse.Namespace) -> int:
     from app.sandbox.service import make_pool
     from app.store.db import make_engine, make_sessionmaker
 
+    from app.store.migrate import upgrade
+
     settings = get_settings()
     data_dir = Path(args.data_dir) if args.data_dir else Path(settings.data_dir)
+    # The bench reads its seeds from the data set, not from pools; the database only keeps the
+    # LLM cache and call accounting, so a fresh checkout's database is migrated, not required.
+    upgrade(settings.database_url)
     engine = make_engine(settings.database_url)
     pool = make_pool(settings)
     embedder = get_embedder(settings.embedding_model, batch_size=settings.embedding_batch_size)
