@@ -381,8 +381,8 @@ def stage3(env: AugmentEnv, base: Item, iterations: int, report: SeedReport,
 
     The Question Generator has two forms (paper Fig. 3d, "the prompt to modify question"):
     with a ``"question_extend"`` template it *modifies* the current problem: it is shown the
-    current problem, its program and the modified lines, and writes only the sentences that add
-    the new step (one stating the new number, then the new question); the problem keeps its
+    current problem, the added program lines and the new number, and writes only the sentences
+    that add the new step (one stating the new number, then the new question); the problem keeps its
     other sentences as they were. Reading the figure as taking the refined pair as context is
     ours: the paper gives the Question Generator the modified answer and names its prompt the
     one "to modify question". A small model copies a shown problem well and writes a new one
