@@ -132,7 +132,21 @@ def main(argv: list[str] | None = None) -> int:
     for name, (_fn, configure, help_text) in COMMANDS.items():
         configure(sub.add_parser(name, help=help_text, description=help_text))
     args = parser.parse_args(argv)
-    return COMMANDS[args.command][0](args) or 0
+    try:
+        return COMMANDS[args.command][0](args) or 0
+    except Exception as exc:
+        from app.errors import ExemplarError
+        from app.store.db import is_missing_schema
+
+        if isinstance(exc, ExemplarError):
+            print(f"exemplar {args.command}: {exc.message}", file=sys.stderr)
+            return 1
+        if not is_missing_schema(exc):
+            raise
+        print(f"exemplar {args.command}: the database at {_redact(get_settings().database_url)} "
+              "has no exemplar tables (or an old schema): run `exemplar migrate` first",
+              file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

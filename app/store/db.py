@@ -47,3 +47,16 @@ def session_scope(factory: sessionmaker[Session]) -> Iterator[Session]:
         raise
     finally:
         session.close()
+
+
+def is_missing_schema(exc: BaseException) -> bool:
+    """True when ``exc`` is the database saying a table does not exist: the database was never
+    migrated (or is behind), which ``exemplar migrate`` fixes."""
+    from sqlalchemy.exc import DBAPIError
+
+    if not isinstance(exc, DBAPIError):
+        return False
+    orig = exc.orig
+    if getattr(orig, "sqlstate", None) == "42P01":    # PostgreSQL: undefined_table
+        return True
+    return "no such table" in str(orig)
