@@ -6,7 +6,8 @@ the embedder a function from texts to unit vectors. ``app.augmentation`` wires t
 - **Stage 1** (:func:`stage1`): the Question Rephraser says the seed's question in other words,
   the Answer Inferrer writes its program from the original pair; consistency against the seed.
 - **Stage 2** (:func:`stage2`): the Answer Generator answers the refined question from *other*
-  seed examples (not the one it came from); consistency against the refined answer.
+  seed examples (not the one it came from); consistency against the refined answer. When every
+  try fails, the seed's own question gets the same tries (against the seed's answer).
 - **Stage 3** (:func:`stage3`): the answer program itself is extended by one ``+ - * /`` step with
   a sampled operand (so its new output is known), the Question Generator writes the question for
   it, the Answer Inferrer re-derives the program from that question; consistency against the
@@ -519,8 +520,8 @@ def _accept_or_reject(env: AugmentEnv, report: SeedReport, stage: int, iteration
 def augment_seed(env: AugmentEnv, seed: Item, *, stages: Sequence[int] = (1, 2, 3),
                  iterations: int = 1) -> SeedReport:
     """All requested stages for one seed. Stage 2 answers stage 1's refined question (the
-    seed's own when stage 1 is not run or failed); stage 3 builds on the latest accepted
-    example (stage 2, else stage 1, else the seed)."""
+    seed's own when stage 1 is not run, failed, or no answer to the refined one passed);
+    stage 3 builds on the latest accepted example (stage 2, else stage 1, else the seed)."""
     report = SeedReport()
     calls_before = env.llm_calls
     seed_runs = env.run(seed.answer, seed)
@@ -542,6 +543,11 @@ def augment_seed(env: AugmentEnv, seed: Item, *, stages: Sequence[int] = (1, 2, 
             latest, latest_index = refined, refined_index
     if 2 in stages:
         found = stage2(env, refined, seed, report, refined_index)
+        if found is None and refined_index is not None:
+            # Ours: when no answer to the refined question passes, the seed's own question is
+            # answered (the paper's stage 2 takes the refined one only). It is the same problem,
+            # so the check is as strict; a small model may solve one wording and not the other.
+            found = stage2(env, seed, seed, report, None)
         if found is not None:
             report.accepted.append(found)
             latest, latest_index = found.item, len(report.accepted) - 1

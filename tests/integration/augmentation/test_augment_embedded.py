@@ -1,7 +1,6 @@
 """Issue 7's done-when: the embedded Gemma 3 270M augments the built-in math pool and the PoT
 SVAMP prompts (every seed of both); every stored example re-executes to its expected output, no
-rejected candidate is stored, and stages 1 and 3 accept at least one example each. Stage 2 is
-reported, not asserted: with this model it accepts an example in some runs only (see below).
+rejected candidate is stored, and every stage accepts at least one example.
 
 The model is tiny, so retries sample (temperature, seeded) and the run is bounded: the number of
 LLM calls is asserted below. One run serves every test of this module (SQLite only: the
@@ -34,8 +33,9 @@ pytestmark = pytest.mark.timeout(2400)
 RETRIES = 2
 ITERATIONS = 1
 SEEDS_PER_POOL = 8     # every seed: the math pool has 8, the SVAMP prompts 7
-# The worst case: stage 1 and stage 3 take 2 calls a try, stage 2 one; 3 tries each.
-MAX_LLM_CALLS = 2 * SEEDS_PER_POOL * (RETRIES + 1) * (2 + 1 + 2 * ITERATIONS)
+# The worst case: stage 1 and stage 3 take 2 calls a try, stage 2 one (its tries run twice when
+# the refined question's all fail: then the seed's own question is answered); 3 tries each.
+MAX_LLM_CALLS = 2 * SEEDS_PER_POOL * (RETRIES + 1) * (2 + 2 + 2 * ITERATIONS)
 
 
 def _records(path: Path) -> list[dict]:
@@ -102,10 +102,12 @@ def test_stage3_accepts_at_least_one_example(run):
     assert 3 in _accepted_stages(run), {n: r["counts"] for n, r in run["results"].items()}
 
 
-# Stage 2 is not asserted: the Answer Generator must solve the problem from other seeds, which the
-# 270M model rarely does (2 of the 15 seeds a run in session 3, three tries each; a grammar for
-# straight-line programs made it worse), so an assertion would be a coin toss. Issue 7 stays
-# open on it; test_llm_calls_stay_bounded prints what each stage accepted.
+# Stage 2's Answer Generator must solve the problem from other seeds, which the 270M model does
+# for few: here the greedy first try for the train problem (math) and the chickens (SVAMP), in
+# every run measured; the seed-question fallback (app.core.augmentation.augment_seed) is what
+# keeps the first when stage 1 rewords it. test_llm_calls_stay_bounded prints each stage's count.
+def test_stage2_accepts_at_least_one_example(run):
+    assert 2 in _accepted_stages(run), {n: r["counts"] for n, r in run["results"].items()}
 
 
 def test_every_stored_example_reexecutes_to_its_expected_output(run):

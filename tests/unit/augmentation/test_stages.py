@@ -81,6 +81,27 @@ def test_stage2_answers_the_refined_question_from_a_different_seed(sandbox):
     assert all(SEED.answer not in [e["answer"] for e in c[1]] for c in generator_calls)
 
 
+def test_stage2_answers_the_seed_question_when_no_answer_to_the_refined_one_passes(sandbox):
+    gen = ScriptedGenerator({
+        "question_rephraser": [REPHRASED],
+        "answer_inferrer": ["apples = 5\nmore = 3\nans = apples + more"],
+        "answer_generator": ["ans = 5 - 3", "ans = 5 * 3",
+                             "apples = 5\nmore = 3\ntotal = apples + more\nans = total"]})
+    report = augment_seed(env_for(gen, sandbox, retries=1), SEED, stages=(1, 2))
+    stage1, stage2 = report.accepted
+    assert stage2.stage == 2 and stage2.source is None and stage2.item.question == SEED.question
+    assert [r.reason for r in report.rejected] == [OUTPUT_MISMATCH] * 2
+    questions = [c[2]["question"] for c in gen.calls if c[0] == "answer_generator"]
+    assert questions == [REPHRASED, REPHRASED, SEED.question]
+
+
+def test_stage2_does_not_repeat_the_seed_question_when_stage1_found_nothing(sandbox):
+    gen = ScriptedGenerator({"question_rephraser": [SEED.question],
+                             "answer_generator": ["ans = 5 - 3"]})
+    report = augment_seed(env_for(gen, sandbox, retries=1), SEED, stages=(1, 2))
+    assert report.accepted == []
+    assert sum(c[0] == "answer_generator" for c in gen.calls) == 2
+
 class Cooperative:
     """Writes a question that states every number of the program it is shown, and infers
     exactly that program back; otherwise follows a script."""
