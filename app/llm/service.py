@@ -148,7 +148,7 @@ class LLM:
             messages = [{"role": "system", "content": CHAT_CONTINUE_SYSTEM}, {"role": "user", "content": prompt}]
             return self.chat(messages, role=role, stop=stop, max_tokens=max_tokens, temperature=temperature,
                              top_p=top_p, seed=seed, repeat_penalty=repeat_penalty, cache=cache, tag=tag,
-                             timeout_s=timeout_s)  # fmt: skip
+                             timeout_s=timeout_s, grammar=grammar)  # fmt: skip
         params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty)
         if grammar and self.dialect == "llama_cpp":
             params["grammar"] = grammar
@@ -169,10 +169,13 @@ class LLM:
         cache: bool | None = None,
         tag: str | None = None,
         timeout_s: float | None = None,
+        grammar: str | None = None,
     ) -> Completion:
         """A chat completion (`/chat/completions`). The embedded base model has no chat template:
-        it answers, usually with empty text; use `complete` for it."""
+        it answers, usually with empty text; use `complete` for it. `grammar` as in `complete`."""
         params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty)
+        if grammar and self.dialect == "llama_cpp":
+            params["grammar"] = grammar
         plain = [{"role": str(m["role"]), "content": str(m["content"])} for m in messages]
         return self._call("chat", plain, params, role=role, cache=cache, temperature=temperature,
                           tag=tag, timeout_s=timeout_s)  # fmt: skip

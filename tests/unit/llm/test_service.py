@@ -144,3 +144,11 @@ def test_grammar_is_sent_to_llama_cpp_only_with_its_slots_filled(fake_server):
     with_grammar, plain = fake_server.bodies
     assert '"7"' in with_grammar["grammar"] and "{operand}" not in with_grammar["grammar"]
     assert "root ::=" in with_grammar["grammar"] and "grammar" not in plain
+
+
+def test_grammar_reaches_llama_cpp_on_the_chat_api_too(fake_server):
+    fake_server.default = "chat_ok"
+    query = {"original_question": "Q?", "step": "extra = 7\nans = subtotal + extra", "operand": 7}
+    llama, _ = make_llm(fake_server.base_url, dialect="llama_cpp", api="chat")
+    llama.run("augment_question_extend", None, query)
+    assert '"7"' in fake_server.bodies[0]["grammar"] and "messages" in fake_server.bodies[0]
