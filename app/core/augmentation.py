@@ -366,7 +366,8 @@ def stage2(env: AugmentEnv, refined: Item, origin: Item, report: SeedReport,
         answer = clean_program(env.ask(env.templates["generate"], shots, {"question": question}, attempt))
         if answer.strip() == refined.answer.strip():
             report.rejected.append(Rejection(2, 0, attempt, SAME_AS_SOURCE,
-                                             "the answer repeats the refined one", answer=answer))
+                                             "the answer repeats the refined one",
+                                             question=question, answer=answer))
             continue
         candidate = _accept_or_reject(env, report, 2, 0, attempt, refined, refined,
                                       replace(refined, answer=answer), source=source)

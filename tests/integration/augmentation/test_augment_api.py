@@ -109,12 +109,15 @@ def test_augment_job_stores_accepted_examples_with_lineage(client, settings, mat
     thread.join(30)
     engine.dispose()
     assert job["status"] == "succeeded", job["error"]
+    # Stage 2 fails every try at the refined question, then every try at the seed's own.
     assert job["progress"] == {"examples_done": 2, "examples_total": 2, "accepted": 6,
-                               "rejected": 4, "skipped": 0,
+                               "rejected": 8, "skipped": 0,
                                "llm_calls": job["result"]["counts"]["llm_calls"]}
     result = job["result"]
     assert {r["reason"] for r in result["rejected"]} == {"output_mismatch"}
     assert all(r["stage"] == 2 for r in result["rejected"])
+    assert sorted(r["question"] for r in result["rejected"]) == sorted(
+        q for s in SEEDS for q in [s["question"], "In other words: " + s["question"]] * 2)
 
     stored = {e["id"]: e for e in _augmented(client)}
     assert sorted(stored) == sorted(a["id"] for a in result["accepted"])
