@@ -114,7 +114,6 @@ def bench_augment(args: argparse.Namespace) -> int:
     from app.llm import open_llm
     from app.sandbox.service import make_pool
     from app.store.db import make_engine, make_sessionmaker
-
     from app.store.migrate import upgrade
 
     settings = get_settings()

@@ -149,9 +149,7 @@ class LLM:
             return self.chat(messages, role=role, stop=stop, max_tokens=max_tokens, temperature=temperature,
                              top_p=top_p, seed=seed, repeat_penalty=repeat_penalty, cache=cache, tag=tag,
                              timeout_s=timeout_s, grammar=grammar)  # fmt: skip
-        params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty)
-        if grammar and self.dialect == "llama_cpp":
-            params["grammar"] = grammar
+        params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty, grammar)
         return self._call("completion", prompt, params, role=role, cache=cache, temperature=temperature,
                           tag=tag, timeout_s=timeout_s)  # fmt: skip
 
@@ -173,9 +171,7 @@ class LLM:
     ) -> Completion:
         """A chat completion (`/chat/completions`). The embedded base model has no chat template:
         it answers, usually with empty text; use `complete` for it. `grammar` as in `complete`."""
-        params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty)
-        if grammar and self.dialect == "llama_cpp":
-            params["grammar"] = grammar
+        params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty, grammar)
         plain = [{"role": str(m["role"]), "content": str(m["content"])} for m in messages]
         return self._call("chat", plain, params, role=role, cache=cache, temperature=temperature,
                           tag=tag, timeout_s=timeout_s)  # fmt: skip
@@ -233,7 +229,8 @@ class LLM:
 
     # -- internals --------------------------------------------------------------------------
 
-    def _params(self, stop, max_tokens, temperature, top_p, seed, repeat_penalty) -> dict[str, Any]:
+    def _params(self, stop, max_tokens, temperature, top_p, seed, repeat_penalty,
+                grammar=None) -> dict[str, Any]:
         if max_tokens < 1:
             raise ValueError("max_tokens must be >= 1")
         params: dict[str, Any] = {"max_tokens": int(max_tokens), "temperature": float(temperature)}
@@ -247,6 +244,8 @@ class LLM:
             # llama.cpp's default 1.1 penalises the repeated names code needs (it stops before `ans =`).
             params["repeat_penalty"] = 1.0 if repeat_penalty is None else float(repeat_penalty)
             params["cache_prompt"] = True
+            if grammar:
+                params["grammar"] = grammar
         elif self.dialect == "vllm" and repeat_penalty is not None:
             params["repetition_penalty"] = float(repeat_penalty)
         params.update(self.extra_body)

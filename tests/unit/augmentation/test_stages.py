@@ -102,6 +102,7 @@ def test_stage2_does_not_repeat_the_seed_question_when_stage1_found_nothing(sand
     assert report.accepted == []
     assert sum(c[0] == "answer_generator" for c in gen.calls) == 2
 
+
 class Cooperative:
     """Writes a question that states every number of the program it is shown, and infers
     exactly that program back; otherwise follows a script."""
