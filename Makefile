@@ -25,13 +25,11 @@ seed: $(STAMP)
 openapi: $(STAMP)
 	$(BIN)/exemplar openapi
 
-# One worker runs beside the API (tabletop and augmentation jobs); it stops with the API.
+# One embedded LLM server for the host, one worker beside the API; all stop with the API.
 run: $(STAMP)
 	$(BIN)/exemplar migrate
 	$(BIN)/exemplar seed
-	$(BIN)/exemplar worker & worker=$$!; \
-	trap 'kill -TERM $$worker 2>/dev/null; wait $$worker' EXIT INT TERM; \
-	$(BIN)/exemplar serve; status=$$?; exit $$status
+	BIN=$(BIN) scripts/run-local.sh
 
 # The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432).
 test: $(STAMP)

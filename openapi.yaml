@@ -27,7 +27,9 @@ paths:
       tags:
       - health
       summary: Readyz
-      description: Ready when the database answers and the embedder is loaded; lists each component.
+      description: 'Ready when the database answers and the embedder is loaded; lists each component (the
+
+        LLM with the endpoint this process calls) and the workers seen lately with theirs.'
       operationId: readyz_readyz_get
       responses:
         '200':
@@ -1118,7 +1120,7 @@ components:
           - type: 'null'
           title: Result
           description: 'The handler''s result; for tabletop: success, error, actions, final_poses, … (see
-            docs of app.jobs.handlers.tabletop)'
+            docs of app.tabletop.jobs)'
         error:
           anyOf:
           - additionalProperties: true

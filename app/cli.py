@@ -1,155 +1,67 @@
-"""The one command line: ``exemplar serve | migrate | seed | openapi`` (also ``python -m app.cli``)."""
+"""The command line, `exemplar COMMAND` (also `python -m app.cli`): the command tree.
+
+Each command is a function in a module of `app/commands/`; its typed parameters are its
+options. A new command is one function there and one line here.
+"""
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
-from collections.abc import Callable
-from pathlib import Path
 
-from app.config import PROJECT_ROOT, get_settings
+import click
+import typer
 
-COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], Callable[[argparse.ArgumentParser], None], str]] = {}
+from app.commands import augment, service, tune, worker
 
+cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
+                  pretty_exceptions_enable=False, rich_markup_mode=None,
+                  help="Few-shot example store, augmentation, selection and safe execution.")
+cli.command()(service.serve)
+cli.command()(service.migrate)
+cli.command()(service.seed)
+cli.command()(service.openapi)
+cli.command("llm-server")(service.llm_server)
+cli.command()(worker.worker)
+cli.command()(augment.augment)
+cli.command()(tune.tune)
 
-def command(name: str, help_text: str, configure: Callable[[argparse.ArgumentParser], None] = lambda p: None):
-    """Register a subcommand; other packages add theirs the same way (worker, tune, …)."""
-
-    def register(fn: Callable[[argparse.Namespace], int]):
-        COMMANDS[name] = (fn, configure, help_text)
-        return fn
-
-    return register
-
-
-def _serve_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--host", default=None)
-    p.add_argument("--port", type=int, default=None)
-    p.add_argument("--migrate", action="store_true", help="apply migrations first")
-    p.add_argument("--seed", action="store_true", help="load the built-in seed pools first")
-
-
-@command("serve", "run the HTTP API", _serve_args)
-def serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    settings = get_settings()
-    if args.migrate:
-        migrate(args)
-    if args.seed:
-        seed(args)
-    host = args.host or settings.host
-    port = args.port or settings.port
-    print(f"exemplar listening on http://{host}:{port} (docs: http://{host}:{port}/docs); "
-          "stop with Ctrl-C", flush=True)
-    uvicorn.run("app.main:create_app", factory=True, host=host, port=port, log_level="info")
-    return 0
-
-
-@command("migrate", "apply database migrations (Alembic upgrade head)")
-def migrate(_args: argparse.Namespace) -> int:
-    from app.store.migrate import upgrade
-
-    url = get_settings().database_url
-    upgrade(url)
-    print(f"database at {_redact(url)} is at the latest schema", flush=True)
-    return 0
-
-
-@command("seed", "load the built-in seed pools (idempotent)")
-def seed(_args: argparse.Namespace) -> int:
-    from app.embeddings import get_embedder
-    from app.examples.seeds import load_builtin_seeds
-    from app.store.db import make_engine, make_sessionmaker, session_scope
-
-    settings = get_settings()
-    engine = make_engine(settings.database_url)
-    with session_scope(make_sessionmaker(engine)) as session:
-        report = load_builtin_seeds(session, get_embedder(
-            settings.embedding_model, batch_size=settings.embedding_batch_size))
-    engine.dispose()
-    for name, counts in report.items():
-        print(f"seed pool {name}: {counts['created']} added, {counts['duplicates']} already there",
-              flush=True)
-    return 0
-
-
-def _openapi_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--output", "-o", default=str(PROJECT_ROOT / "openapi.yaml"))
-    p.add_argument("--check", action="store_true", help="exit 1 if the file is stale")
-
-
-def render_openapi() -> str:
-    import yaml
-
-    from app.main import create_app
-
-    spec = create_app().openapi()
-    return yaml.safe_dump(json.loads(json.dumps(spec)), sort_keys=False, allow_unicode=True,
-                          width=100)
-
-
-@command("openapi", "write openapi.yaml from the app", _openapi_args)
-def openapi(args: argparse.Namespace) -> int:
-    text = render_openapi()
-    out = Path(args.output)
-    if args.check:
-        if not out.exists() or out.read_text() != text:
-            print(f"{out} is stale: run `exemplar openapi`", file=sys.stderr)
-            return 1
-        return 0
-    out.write_text(text)
-    print(f"wrote {out}")
-    return 0
-
-
-def _redact(url: str) -> str:
-    if "@" in url and "://" in url:
-        scheme, rest = url.split("://", 1)
-        return f"{scheme}://***@{rest.split('@', 1)[1]}"
-    return url
-
-
-def _load_plugins() -> None:
-    """Import the modules that register more subcommands, if they exist in this checkout."""
-    import importlib
-
-    for module in ("app.jobs.cli", "app.evaluation.cli", "app.selection.cli",
-                   "app.augmentation.cli"):
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name and module.startswith(exc.name):
-                continue
-            raise
+bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.")
+bench.command("augment")(augment.bench_augment)
+cli.add_typer(bench, name="bench")
 
 
 def main(argv: list[str] | None = None) -> int:
-    _load_plugins()
-    parser = argparse.ArgumentParser(prog="exemplar", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    for name, (_fn, configure, help_text) in COMMANDS.items():
-        configure(sub.add_parser(name, help=help_text, description=help_text))
-    args = parser.parse_args(argv)
+    """Run one command; its exit code. A service error (unknown pool, ...) prints its message
+    (exit 1); a database without our tables says to run `exemplar migrate` (exit 2)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    name = next((a for a in args if not a.startswith("-")), "exemplar")
     try:
-        return COMMANDS[args.command][0](args) or 0
+        result = typer.main.get_command(cli).main(args=args, prog_name="exemplar",
+                                                   standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.ClickException as exc:
+        exc.show()
+        return exc.exit_code
+    except click.exceptions.Abort:
+        print("aborted", file=sys.stderr)
+        return 1
     except Exception as exc:
+        from app.config import get_settings
         from app.errors import ExemplarError
-        from app.store.db import is_missing_schema
+        from app.store.db import is_missing_schema, redact_url
 
         if isinstance(exc, ExemplarError):
-            print(f"exemplar {args.command}: {exc.message}", file=sys.stderr)
+            print(f"exemplar {name}: {exc.message}", file=sys.stderr)
             return 1
         if not is_missing_schema(exc):
             raise
-        print(f"exemplar {args.command}: the database at {_redact(get_settings().database_url)} "
+        print(f"exemplar {name}: the database at {redact_url(get_settings().database_url)} "
               "has no exemplar tables (or an old schema): run `exemplar migrate` first",
               file=sys.stderr)
         return 2
+    return result if isinstance(result, int) else 0
 
 
 if __name__ == "__main__":
-    # `python -m app.cli`: plugins register on `app.cli`, so let that name be this module.
-    sys.modules.setdefault("app.cli", sys.modules[__name__])
     sys.exit(main())

@@ -60,14 +60,6 @@ class Embedder:
         return self.encode([text])[0]
 
 
-_shared: Embedder | None = None
-_shared_lock = threading.Lock()
-
-
-def get_embedder(model: str = "", *, batch_size: int = 64, device: str = "cpu") -> Embedder:
-    """The process-wide embedder (loaded once; the model takes ~1 s and 90 MB)."""
-    global _shared
-    with _shared_lock:
-        if _shared is None or _shared.name != (model or "all-MiniLM-L6-v2"):
-            _shared = Embedder.load(model, batch_size=batch_size, device=device)
-        return _shared
+def load_embedder(model: str = "", *, batch_size: int = 64, device: str = "cpu") -> Embedder:
+    """Load the encoder (~1 s and 90 MB); a process keeps one, in its `app.services.Services`."""
+    return Embedder.load(model, batch_size=batch_size, device=device)

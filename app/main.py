@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -17,35 +18,36 @@ from app.api import augment as augment_api
 from app.api import llm as llm_api
 from app.api import select as select_api
 from app.api.errors import install_error_handlers
-from app.config import Settings, get_settings
-from app.embeddings import get_embedder
-from app.llm import LLMProvider
-from app.sandbox import service as sandbox_service
-from app.store.db import make_engine, make_sessionmaker
+from app.config import Settings
+from app.services import Services, build_services
 
 log = logging.getLogger("exemplar")
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
-    settings = settings or get_settings()
+def create_app(settings: Settings | None = None, *, services: Services | None = None) -> FastAPI:
+    """The app over `services` (built from `settings` when not given, and then closed with the
+    app; a caller's own services stay theirs to close)."""
+    owned = services is None
+    services = services or build_services(settings)
+    settings = services.settings
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         from starlette.concurrency import run_in_threadpool
 
-        app.state.embedder = await run_in_threadpool(
-            get_embedder, settings.embedding_model, batch_size=settings.embedding_batch_size,
-            device=settings.embedding_device)
+        await run_in_threadpool(lambda: services.embedder)
         if settings.llm_start == "eager":
             # On the loop's own thread, not the pool's: the embedded server's child process is
             # tied to the thread that starts it (it dies with it). Nothing is served yet.
-            app.state.llm_provider.start()
+            services.llm.start()
+        if settings.sandbox_prestart:
+            threading.Thread(target=_start_quietly, args=(services.math_pool,),
+                             name="sandbox-prestart", daemon=True).start()
         try:
             yield
         finally:
-            await run_in_threadpool(app.state.llm_provider.close)
-            app.state.engine.dispose()
-            app.state.sandbox_pool.close()
+            if owned:
+                await run_in_threadpool(services.close)
 
     app = FastAPI(
         title="exemplar",
@@ -55,15 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "returns in a sandbox or a simulated tabletop.",
         lifespan=lifespan,
     )
-    app.state.settings = settings
-    app.state.engine = make_engine(settings.database_url, echo=settings.database_echo)
-    app.state.sessionmaker = make_sessionmaker(app.state.engine)
-    app.state.embedder = None
-    # Components add {"name": callable -> {"ok": bool, ...}} here; /readyz reports each.
-    app.state.readiness_probes = {}
-    app.state.llm_provider = LLMProvider(settings, session_factory=app.state.sessionmaker)
-    app.state.readiness_probes["llm"] = app.state.llm_provider.readiness
-    sandbox_service.install(app, settings)
+    app.state.services = services
 
     @app.middleware("http")
     async def limit_body_size(request: Request, call_next):
@@ -76,12 +70,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return await call_next(request)
 
     install_error_handlers(app)
-    app.include_router(health.router)
-    app.include_router(pools.router)
-    app.include_router(examples.router)
-    app.include_router(execute_api.router)
-    app.include_router(jobs_api.router)
-    app.include_router(augment_api.router)
-    app.include_router(llm_api.router)
-    app.include_router(select_api.router)
+    for router in (health.router, pools.router, examples.router, execute_api.router,
+                   jobs_api.router, augment_api.router, llm_api.router, select_api.router):
+        app.include_router(router)
     return app
+
+
+def _start_quietly(pool) -> None:
+    try:
+        pool.start()
+    except Exception:  # noqa: BLE001 - the first request reports the failure
+        log.warning("the sandbox did not start; the first request will say why")

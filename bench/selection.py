@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     import httpx
 
     from app.config import Settings
-    from app.embeddings import get_embedder
+    from app.embeddings import load_embedder
     from app.main import create_app
     from app.selection import SelectionService, StaticFeatures
     from app.store.db import make_engine, make_sessionmaker
@@ -176,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     questions, answers, test_questions = load_gsm8k(Path(settings0.data_dir))
     train_tail = questions[args.base:]  # never in a pool's first copy: fresh test questions too
     questions, answers = questions[:args.base], answers[:args.base]
-    embedder = get_embedder()
+    embedder = load_embedder()
     cache_dir = Path(args.cache_dir)
     print(f"embedding {len(questions)} GSM8K train questions once...", flush=True)
     qv = cached_encode(embedder, questions, cache_dir, "questions")

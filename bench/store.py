@@ -17,7 +17,7 @@ from pathlib import Path
 from fastapi.testclient import TestClient
 
 from app.config import Settings, get_settings
-from app.embeddings import get_embedder
+from app.embeddings import load_embedder
 from app.examples.service import question_text
 from app.main import create_app
 from app.store.migrate import upgrade
@@ -37,7 +37,7 @@ def main() -> None:
     args = ap.parse_args()
 
     examples = load_examples(args.n)
-    embedder = get_embedder()
+    embedder = load_embedder()
     embedder.encode(["warm up"] * 8)
 
     texts = [question_text(e["question"], None) for e in examples] + [e["answer"] for e in examples]

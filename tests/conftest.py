@@ -26,9 +26,9 @@ REQUIRE_PG = os.environ.get("EXEMPLAR_REQUIRE_POSTGRES") == "1"
 
 @pytest.fixture(scope="session")
 def embedder():
-    from app.embeddings import get_embedder
+    from app.embeddings import load_embedder
 
-    return get_embedder()
+    return load_embedder()
 
 
 def _pg_database() -> Iterator[str]:
@@ -81,10 +81,20 @@ def settings(db_url) -> Settings:
 
 
 @pytest.fixture
-def app(settings, embedder):
+def services(settings, embedder):
+    """The app's resources, sharing the session's embedder (one load per test run)."""
+    from app.services import build_services
+
+    built = build_services(settings, embedder=embedder)
+    yield built
+    built.close()
+
+
+@pytest.fixture
+def app(services):
     from app.main import create_app
 
-    return create_app(settings)
+    return create_app(services=services)
 
 
 @pytest.fixture

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import SessionDep, SettingsDep
-from app.api.jobs import get_job_queue
+from app.api.deps import QueueDep, SessionDep, SettingsDep
 from app.augmentation import AUGMENT_KIND
 from app.augmentation.schemas import AugmentIn
 from app.augmentation.service import AugmentRequest, load_seeds
@@ -23,8 +22,8 @@ router = APIRouter(prefix="/v1", tags=["augment"])
              summary="Augment a pool's examples with the LLM (a job)",
              responses={404: {"description": "no such pool"},
                         422: {"description": "bad stages, iterations, retries or example_ids"}})
-async def augment(body: AugmentIn, request: Request, session: SessionDep,
-                  settings: SettingsDep) -> JSONResponse:
+async def augment(body: AugmentIn, session: SessionDep, settings: SettingsDep,
+                  queue: QueueDep) -> JSONResponse:
     """Queues a job that runs the paper's three stages over the pool's seed examples (or
     `example_ids`): stage 1 rephrases the question and infers its answer, stage 2 answers the
     refined question from other examples, stage 3 extends the answer program by one step and
@@ -46,7 +45,6 @@ async def augment(body: AugmentIn, request: Request, session: SessionDep,
     if not seeds:
         raise InvalidInput(f"pool {body.pool!r} has no seed examples to augment; add some or "
                            "pass example_ids", field="pool")
-    queue = get_job_queue(request)
     job_id = await run_in_threadpool(queue.enqueue, AUGMENT_KIND, body.model_dump(),
                                      max_attempts=settings.job_max_attempts)
     job = await run_in_threadpool(get_job, queue, job_id)

@@ -1,9 +1,9 @@
-"""FastAPI dependencies: the request's database session and the shared embedder."""
+"""FastAPI dependencies: the parts of the app's `Services` (app.services) a route needs."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
@@ -11,12 +11,21 @@ from sqlalchemy.orm import Session
 from app.config import Settings
 from app.embeddings import Embedder
 from app.errors import Unavailable
+from app.jobs.queue import JobQueue
+from app.services import Services
 
 
-def get_session(request: Request) -> Iterator[Session]:
+def get_services(request: Request) -> Services:
+    return request.app.state.services
+
+
+ServicesDep = Annotated[Services, Depends(get_services)]
+
+
+def get_session(services: ServicesDep) -> Iterator[Session]:
     """A session per request. Routers commit explicitly before they answer, so a client never
     sees success for a write that did not land; anything uncommitted is rolled back."""
-    session = request.app.state.sessionmaker()
+    session = services.sessions()
     try:
         yield session
     finally:
@@ -24,17 +33,33 @@ def get_session(request: Request) -> Iterator[Session]:
         session.close()
 
 
-def get_embedder(request: Request) -> Embedder:
-    embedder = getattr(request.app.state, "embedder", None)
+def get_embedder(services: ServicesDep) -> Embedder:
+    embedder = services.loaded("embedder")
     if embedder is None:
         raise Unavailable("the embedding model is still loading; retry in a few seconds")
     return embedder
 
 
-def get_app_settings(request: Request) -> Settings:
-    return request.app.state.settings
+def get_app_settings(services: ServicesDep) -> Settings:
+    return services.settings
+
+
+def get_queue(services: ServicesDep) -> JobQueue:
+    return services.queue
+
+
+def get_llm(services: ServicesDep) -> Any:
+    """The process's LLM (started on first use; LLMError -> its HTTP status)."""
+    return services.llm.get()
+
+
+def get_selection(services: ServicesDep, embedder: Annotated[Embedder, Depends(get_embedder)]) -> Any:
+    return services.selection
 
 
 SessionDep = Annotated[Session, Depends(get_session)]
 EmbedderDep = Annotated[Embedder, Depends(get_embedder)]
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+QueueDep = Annotated[JobQueue, Depends(get_queue)]
+LLMDep = Annotated[Any, Depends(get_llm)]
+SelectionDep = Annotated[Any, Depends(get_selection)]

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 from typing import Annotated, Union
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
+from fastapi.encoders import jsonable_encoder
+from fastapi.responses import JSONResponse
 from pydantic import Discriminator, Tag
 from starlette.concurrency import run_in_threadpool
 
-from app.api.jobs import execute_tabletop
+from app.api.deps import ServicesDep
 from app.errors import InvalidInput, Unavailable
-from app.jobs.schemas import JobOut, TabletopExecuteIn
+from app.jobs.schemas import JobOut
 from app.sandbox import SandboxUnavailable
 from app.sandbox.schemas import ExecuteIn, ExecuteOut
 from app.sandbox.service import execute_python
+from app.tabletop.jobs import submit_tabletop
+from app.tabletop.schemas import TabletopExecuteIn
 
 router = APIRouter(prefix="/v1", tags=["execute"])
 
@@ -37,7 +41,7 @@ ExecuteBody = Annotated[
                               "or running; poll GET /v1/jobs/{id}"}})
 async def execute(
     body: ExecuteBody,
-    request: Request,
+    services: ServicesDep,
     wait: Annotated[bool, Query(description='kind "tabletop": wait for the job to finish '
                                 "(up to wait_s) and answer 200 with it")] = False,
     wait_s: Annotated[float | None, Query(gt=0, description="longest wait (capped by "
@@ -49,15 +53,18 @@ async def execute(
     With `"kind": "tabletop"` the robot program runs in the simulator as a job: 202 with the
     job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 200 with the
     finished job when it finishes within the wait."""
+    settings = services.settings
     if isinstance(body, TabletopExecuteIn):
-        return await execute_tabletop(request, body, wait=wait, wait_s=wait_s)
-    settings = request.app.state.settings
+        status_code, job = await submit_tabletop(services.queue, body, settings, wait=wait,
+                                                 wait_s=wait_s)
+        return JSONResponse(jsonable_encoder(job), status_code=status_code,
+                            headers={"Location": f"/v1/jobs/{job.id}"})
     if body.timeout_s is not None and body.timeout_s > settings.sandbox_timeout_max_s:
         raise InvalidInput(f"timeout_s: at most {settings.sandbox_timeout_max_s:g} s "
                            "(EXEMPLAR_SANDBOX_TIMEOUT_MAX_S)", field="timeout_s")
     try:
         out = await run_in_threadpool(
-            execute_python, request.app.state.sandbox_pool, body.code, timeout_s=body.timeout_s,
+            execute_python, services.math_pool, body.code, timeout_s=body.timeout_s,
             expected=body.expected, rel_tol=body.rel_tol, use_abs=body.use_abs)
     except SandboxUnavailable as exc:
         raise Unavailable(f"the sandbox is not available: {exc}") from None

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.responses import JSONResponse
-from sqlalchemy import text
+
+from app.api.deps import ServicesDep
+from app.jobs.workers import recent_workers
 
 router = APIRouter(tags=["health"])
 
@@ -16,24 +18,11 @@ def healthz() -> dict[str, str]:
 
 
 @router.get("/readyz", responses={503: {"description": "a dependency is not ready"}})
-def readyz(request: Request) -> JSONResponse:
-    """Ready when the database answers and the embedder is loaded; lists each component."""
-    state = request.app.state
-    checks: dict[str, dict] = {}
-    try:
-        with state.engine.connect() as conn:
-            conn.execute(text("SELECT 1"))
-        checks["database"] = {"ok": True, "backend": state.engine.dialect.name}
-    except Exception as exc:  # noqa: BLE001 - report, do not crash
-        checks["database"] = {"ok": False, "error": str(exc)[:200]}
-    embedder = getattr(state, "embedder", None)
-    checks["embedder"] = ({"ok": True, "model": embedder.name, "dim": embedder.dim}
-                          if embedder else {"ok": False, "error": "loading"})
-    for name, probe in getattr(state, "readiness_probes", {}).items():
-        try:
-            checks[name] = probe()
-        except Exception as exc:  # noqa: BLE001
-            checks[name] = {"ok": False, "error": str(exc)[:200]}
+def readyz(services: ServicesDep) -> JSONResponse:
+    """Ready when the database answers and the embedder is loaded; lists each component (the
+    LLM with the endpoint this process calls) and the workers seen lately with theirs."""
+    checks = services.readiness()
     ready = all(c.get("ok") for c in checks.values())
-    return JSONResponse({"status": "ready" if ready else "not ready", "checks": checks},
-                        status_code=200 if ready else 503)
+    body = {"status": "ready" if ready else "not ready", "checks": checks,
+            "workers": recent_workers(services)}
+    return JSONResponse(body, status_code=200 if ready else 503)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
 from pydantic import BaseModel, Field
 from sqlalchemy import func, select
 
-from app.llm.factory import setting
+from app.api.deps import ServicesDep
 from app.llm.sql_store import SqlLLMStore
 from app.store.models import LlmCacheEntry
 
@@ -42,25 +42,23 @@ class LLMStatsOut(BaseModel):
 
 @router.get("/stats", response_model=LLMStatsOut)
 def llm_stats(
-    request: Request,
+    services: ServicesDep,
     tag: Annotated[str | None, Query(max_length=100, description="Only calls made with this tag "
                                      "(a job or benchmark run id)")] = None,
 ) -> LLMStatsOut:
     """Token accounting and cache counters from the database (all replicas and workers)."""
-    state = request.app.state
-    sessions = state.sessionmaker
+    sessions = services.sessions
     usage = SqlLLMStore(sessions).usage(tag=tag).as_dict()
     with sessions() as session:
         entries, hits = session.execute(
             select(func.count(), func.coalesce(func.sum(LlmCacheEntry.hits), 0))
         ).one()
-    provider = getattr(state, "llm_provider", None)
-    started = bool(provider is not None and provider.started)
-    base_url = setting(state.settings, "llm_base_url")
-    model = provider.get().model if started else str(setting(state.settings, "llm_model"))
+    provider = services.llm
+    started = provider.started
+    model = provider.get().model if started else str(services.settings.llm_model)
     return LLMStatsOut(
         model=model,
-        endpoint=base_url or "embedded",
+        endpoint=provider.endpoint,
         started=started,
         cache=CacheOut(entries=int(entries), hits=int(hits)),
         total=RoleUsageOut(**usage["total"]),

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request, Response, status
 from fastapi.responses import StreamingResponse
 
-from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
 from app.errors import InvalidInput, TooLarge
 from app.examples import service
 from app.examples.importers import FORMATS
@@ -79,9 +79,9 @@ async def import_file(
 @router.get("/{name}/export", response_class=StreamingResponse,
             responses={200: {"content": {"application/x-ndjson": {}}}},
             summary="Export a pool as JSONL (import reads it back)")
-def export_pool(name: str, request: Request, session: SessionDep) -> StreamingResponse:
+def export_pool(name: str, session: SessionDep, services: ServicesDep) -> StreamingResponse:
     pool_id = service.get_pool(session, name).id
-    factory = request.app.state.sessionmaker
+    factory = services.sessions
 
     def lines():
         with session_scope(factory) as s:

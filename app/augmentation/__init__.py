@@ -12,10 +12,4 @@ Entry points: POST /v1/augment (`app.api.augment`, a job of kind ``augment``, ru
 (`app.augmentation.cli`).
 """
 
-from app.jobs.registry import register_handler
-
 AUGMENT_KIND = "augment"
-
-# Registered by name so that importing this package stays cheap; the worker imports the
-# handler module on the first job of this kind.
-register_handler(AUGMENT_KIND, "app.augmentation.jobs:run_augment_job")

@@ -116,8 +116,9 @@ def scene_objects(item: Item) -> list[str]:
 
 
 class TabletopExecutor:
-    """Robot programs in the tabletop sandbox (`app.jobs.handlers.tabletop`), once per seeded
-    scene of the example's objects; the outcome holds the final object positions."""
+    """Robot programs in the tabletop sandbox (`app.tabletop.execution`), once per seeded
+    scene of the example's objects; the outcome holds the final object positions. `child_llm`
+    returns the LLM that answers child programs (called on a program's first child call)."""
 
     domain = "tabletop"
 
@@ -131,29 +132,16 @@ class TabletopExecutor:
         self.scene_seeds = tuple(scene_seeds)
         self.tag = tag
 
-    def _answer(self, name: str, args: list, kwargs: dict) -> str:
-        from app.jobs.handlers.tabletop import CHILD_MAX_TOKENS, CHILD_STOPS
-
-        if name != "child_llm" or len(args) != 2:
-            raise ValueError(f"unknown host call {name!r}")
-        return self.child_llm.complete(str(args[1]), role=f"tabletop.{args[0]}", stop=CHILD_STOPS,
-                                       max_tokens=CHILD_MAX_TOKENS, tag=self.tag).text
-
     def run(self, program: str, item: Item) -> list[RunOutcome]:
-        from app.jobs.handlers.tabletop import PROGRAM, SANDBOX_MARGIN_S
+        from app.tabletop.execution import host_calls, run_program
 
         objects = scene_objects(item)
+        handler = host_calls(self.child_llm, tag=self.tag)
         outcomes = []
         for seed in self.scene_seeds:
-            context = {"code": program, "scene": {"objects": objects, "seed": seed}, "task": None,
-                       "timeout_s": self.timeout_s, "max_actions": self.max_actions}
-            run = self.pool.run(PROGRAM, timeout_s=self.timeout_s + SANDBOX_MARGIN_S,
-                                context=context, host_handler=self._answer)
-            if run.error is not None or not isinstance(run.ans, dict):
-                message = run.error.message if run.error else "the episode returned nothing"
-                outcomes.append(RunOutcome(error=f"SandboxError: {message}"[:300]))
-                continue
-            episode = run.ans
+            episode = run_program(self.pool, program, scene={"objects": objects, "seed": seed},
+                                  timeout_s=self.timeout_s, max_actions=self.max_actions,
+                                  host_handler=handler).result
             if episode.get("error"):
                 err = episode["error"]
                 outcomes.append(RunOutcome(error=f"{err.get('type')}: {err.get('message')}"[:300]))

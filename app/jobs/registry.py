@@ -5,10 +5,11 @@ also has images. It raises `JobCancelled` when it stops for a cancel (see
 `JobContext.raise_if_cancelled`), `RetryableJobError` for a failure worth another attempt, and
 anything else for a failure that is final.
 
-Built-in kinds are listed in `BUILTIN_HANDLERS` as "module:function" so that a worker imports
-PyBullet or the embedder only when it runs such a job. Another package adds a kind with a line
-there, or at import time with `register_handler` (modules named in the
-`EXEMPLAR_WORKER_HANDLER_MODULES` setting are imported when the worker starts):
+The queue knows no kind of its own: the service's kinds are listed in `app.job_kinds` as
+"module:function" (so that a worker imports PyBullet or the embedder only when it runs such a
+job) and registered when `exemplar worker` starts. Another package adds a kind with
+`register_handler` at import time (modules named in the `EXEMPLAR_WORKER_HANDLER_MODULES`
+setting are imported when the worker starts):
 
 >>> @register_handler("echo")                                           # doctest: +SKIP
 ... def run_echo(ctx: JobContext) -> dict:
@@ -23,12 +24,6 @@ import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
-
-BUILTIN_HANDLERS: dict[str, str] = {
-    "tabletop": "app.jobs.handlers.tabletop:run_tabletop_job",
-    "augment": "app.augmentation.jobs:run_augment_job",
-}
-
 
 class JobCancelled(Exception):
     """Raised inside a handler to stop because the job's cancellation was requested."""
@@ -48,14 +43,16 @@ class JobOutput:
 
 @dataclass
 class JobContext:
-    """What a handler sees of its job. `cancel_event` is set when the job is cancelled, when
-    the worker lost its lease, or when the worker shuts down."""
+    """What a handler sees of its job, and the worker's shared resources (`services`: database
+    sessions, LLM, sandbox pools, embedder). `cancel_event` is set when the job is cancelled,
+    when the worker lost its lease, or when the worker shuts down."""
 
     job_id: str
     kind: str
     payload: dict[str, Any]
     attempt: int
     worker_id: str
+    services: Any = None  # the worker's `app.services.Services`
     cancel_event: threading.Event = field(default_factory=threading.Event)
     _report: Callable[[Mapping[str, Any]], None] | None = None
 
@@ -75,7 +72,7 @@ class JobContext:
 
 Handler = Callable[[JobContext], "dict[str, Any] | JobOutput"]
 
-_registered: dict[str, Handler | str] = dict(BUILTIN_HANDLERS)
+_registered: dict[str, Handler | str] = {}
 _lock = threading.Lock()
 
 

@@ -1,11 +1,11 @@
-"""What /v1/jobs and the tabletop branch of /v1/execute accept and return."""
+"""What /v1/jobs returns."""
 
 from __future__ import annotations
 
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
@@ -22,7 +22,7 @@ class JobOut(BaseModel):
     progress: dict[str, Any] = Field(default_factory=dict)
     result: dict[str, Any] | None = Field(
         default=None, description="The handler's result; for tabletop: success, error, actions, "
-        "final_poses, … (see docs of app.jobs.handlers.tabletop)"
+        "final_poses, … (see docs of app.tabletop.jobs)"
     )
     error: dict[str, Any] | None = Field(
         default=None, description="Why the job failed: type, message (and traceback)"
@@ -56,27 +56,3 @@ def job_out(job: dict[str, Any]) -> JobOut:
         started_at=job.get("started_at"),
         finished_at=job.get("finished_at"),
     )
-
-
-class TabletopExecuteIn(BaseModel):
-    """`POST /v1/execute` with kind "tabletop": run a robot program in the simulator, as a job."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    kind: Literal["tabletop"] = "tabletop"
-    code: str = Field(min_length=1, description="The robot program (CaP-style Python)")
-    scene: dict[str, Any] | None = Field(
-        default=None, description="An explicit scene: objects and, optionally, their poses/seed"
-    )
-    task: dict[str, Any] | None = Field(
-        default=None, description="A task {template, attributes, seed}: its scene is sampled "
-        "and its success check decides `success`"
-    )
-    timeout_s: float | None = Field(default=None, gt=0, le=600, description="Per program")
-    max_actions: int | None = Field(default=None, ge=1, le=10_000)
-
-    @model_validator(mode="after")
-    def _one_scene_source(self) -> TabletopExecuteIn:
-        if self.scene is not None and self.task is not None:
-            raise ValueError("give either `scene` or `task`, not both (a task samples its own scene)")
-        return self

@@ -81,6 +81,7 @@ class Worker:
         heartbeat_s: float | None = None,
         shutdown_grace_s: float = 10.0,
         kinds: Iterable[str] | None = None,
+        services: Any = None,
     ):
         if concurrency < 1:
             raise ValueError("concurrency must be >= 1")
@@ -94,6 +95,7 @@ class Worker:
         self.heartbeat_s = float(heartbeat_s) if heartbeat_s else self.lease_s / 3
         self.shutdown_grace_s = float(shutdown_grace_s)
         self.kinds = list(kinds) if kinds is not None else None
+        self.services = services  # handed to every handler as ctx.services
         self._slots = threading.BoundedSemaphore(concurrency)
         self._running: dict[str, _Running] = {}
         self._running_lock = threading.Lock()
@@ -122,7 +124,10 @@ class Worker:
         """Claim and run jobs until stopped (or, for scripts and tests, until the queue is empty
         or `max_jobs` have been started)."""
         kinds = self.kinds if self.kinds is not None else registered_kinds()
-        log.info("worker %s: kinds %s, concurrency %d", self.worker_id, kinds, self.concurrency)
+        log.info("worker %s: kinds %s, concurrency %d, LLM %s", self.worker_id, kinds,
+                 self.concurrency, self._llm_endpoint())
+        self._registry("register", kinds=kinds, concurrency=self.concurrency,
+                       llm_endpoint=self._llm_endpoint())
         beat = threading.Thread(target=self._heartbeat_loop, name="heartbeat", daemon=True)
         beat.start()
         started = 0
@@ -155,6 +160,7 @@ class Worker:
             payload=lease.payload,
             attempt=lease.attempt,
             worker_id=self.worker_id,
+            services=self.services,
         )
         running = _Running(lease=lease, ctx=ctx)
         ctx._report = lambda progress: self._beat(running, progress)
@@ -221,8 +227,22 @@ class Worker:
         elif state is LeaseState.CANCEL_REQUESTED:
             running.stop("cancel_requested")
 
+    def _llm_endpoint(self) -> str:
+        llm = getattr(self.services, "llm", None)
+        return str(getattr(llm, "endpoint", "") or "")
+
+    def _registry(self, action: str, **kwargs: Any) -> None:
+        """Keep this worker's row in `workers` (app.jobs.workers); a failure only logs."""
+        from app.jobs import workers
+
+        try:
+            getattr(workers, action)(self.queue.engine, self.worker_id, **kwargs)
+        except Exception:  # noqa: BLE001 - the row is for operators; jobs matter more
+            log.warning("worker %s: could not %s in the workers table", self.worker_id, action)
+
     def _heartbeat_loop(self) -> None:
         while True:
+            self._registry("touch", llm_endpoint=self._llm_endpoint())
             with self._running_lock:
                 running = list(self._running.values())
             for job in running:
@@ -255,29 +275,25 @@ class Worker:
             except Exception:
                 log.exception("worker %s: could not release %s", self.worker_id, job.lease.job_id)
         self._stopping.set()
+        self._registry("unregister")
         log.info("worker %s: stopped", self.worker_id)
 
 
-def run_worker(settings: Any | None = None, *, concurrency: int | None = None) -> None:
-    """Entry point of `exemplar worker`: a worker on the configured database until SIGTERM."""
-    from app.config import get_settings
-    from app.store.db import make_engine
-
-    settings = settings or get_settings()
-    import_handler_modules(_as_list(getattr(settings, "worker_handler_modules", [])))
-    engine = make_engine(settings.database_url, echo=settings.database_echo)
+def run_worker(services: Any, *, concurrency: int | None = None) -> None:
+    """Entry point of `exemplar worker`: a worker on the services' database until SIGTERM;
+    handlers get `services` (one LLM, one set of sandbox pools for every job kind)."""
+    settings = services.settings
+    import_handler_modules(_as_list(settings.worker_handler_modules))
     worker = Worker(
-        JobQueue(engine),
+        services.queue,
         concurrency=concurrency or settings.worker_concurrency,
         lease_s=settings.worker_lease_s,
         poll_s=settings.worker_poll_s,
         shutdown_grace_s=settings.worker_shutdown_grace_s,
+        services=services,
     )
     worker.install_signal_handlers()
-    try:
-        worker.run()
-    finally:
-        engine.dispose()
+    worker.run()
 
 
 def _as_list(value: Any) -> list[str]:

@@ -15,16 +15,9 @@ Calling it (any package; `role` is what token accounting groups by):
                        query={"question": "..."})
         llm.usage().as_dict()        # tokens, latency, cache hits/misses by role
 
-A long-lived process that may not need it (the worker) holds an `LLMProvider`, which starts
-the LLM on first `provider.get()` and stops it on `provider.close()`.
-
-In a route, take the app's shared instance (started in the lifespan):
-
-    from app.llm import LLM, get_llm
-
-    @router.post("/v1/solve")
-    async def solve(body: SolveIn, llm: LLM = Depends(get_llm)):
-        done = await llm.arun("code_pot", examples, {"question": body.question})
+A long-lived process (the API, a worker, a CLI command) holds one `LLMProvider` in its
+`app.services.Services`: it starts the LLM on first `provider.get()` and stops it on
+`provider.close()`. A route takes it with `app.api.deps.LLMDep`.
 
 Failures are typed (`app.llm.errors`): `LLMUnavailable` (down, 5xx, 429 after retries),
 `LLMTimeout` (slow: no answer within EXEMPLAR_LLM_TIMEOUT_S, retries included),
@@ -35,8 +28,6 @@ prompt and parameters); every call is logged in `llm_calls` (role, tokens, laten
 tag). Pass `tag=` (a job or benchmark run id) to sum one run's cost: `llm.usage(tag=...)`.
 See docs/llm.md for the settings and for pointing at a real endpoint.
 """
-
-from starlette.requests import Request
 
 from app.llm.client import OpenAICompatClient
 from app.llm.embedded import EmbeddedServer
@@ -52,15 +43,6 @@ from app.llm.factory import LLMProvider, build_llm, open_llm
 from app.llm.prompts import Prompt, PromptTemplate, render
 from app.llm.service import LLM, Completion, Usage
 from app.llm.store import CallRecord, LLMStore, MemoryLLMStore, UsageSummary
-
-
-def get_llm(request: Request) -> LLM:
-    """FastAPI dependency: the app's shared `LLM` (`app.state.llm_provider`, made by the
-    lifespan; the embedded model starts there, or on first use with EXEMPLAR_LLM_START=lazy)."""
-    provider = getattr(request.app.state, "llm_provider", None)
-    if provider is None:
-        raise LLMUnavailable("this app has no LLM (app.state.llm_provider is unset)")
-    return provider.get()
 
 
 __all__ = [
@@ -83,7 +65,6 @@ __all__ = [
     "Usage",
     "UsageSummary",
     "build_llm",
-    "get_llm",
     "open_llm",
     "render",
 ]

@@ -1,9 +1,11 @@
 """The embedded default LLM: Gemma 3 270M under llama-cpp-python's OpenAI-compatible server.
 
 Started as a child process on a free loopback port when no endpoint is configured; `start()`
-returns once `/v1/models` answers, `stop()` ends it (also when this process dies: the child
-gets SIGTERM through PR_SET_PDEATHSIG when started from the main thread, so a crashed test run
-leaves no server behind; otherwise an atexit hook stops it).
+returns once `/v1/models` answers, `stop()` ends it (its owner, `Services.close()`, calls it).
+When this process dies without stopping it, the server follows: it gets SIGTERM through
+PR_SET_PDEATHSIG when started from the main thread, and in any case its launcher
+(`app.llm.serve_embedded`) exits once its parent process is gone, so a crashed run leaves no
+server behind.
 
 The server is llama-cpp-python's, started through `app.llm.serve_embedded` (which keeps
 llama.cpp off AMX kernels a VM may not allow). The flags are the measured fast ones: two threads for generation and for
@@ -19,7 +21,6 @@ http://127.0.0.1:40123/v1 gemma-3-270m
 
 from __future__ import annotations
 
-import atexit
 import ctypes
 import logging
 import os
@@ -133,6 +134,7 @@ class EmbeddedServer:
                 **os.environ,
                 "PYTHONUNBUFFERED": "1",
                 "PYTHONPATH": _pythonpath(),
+                "EXEMPLAR_LLM_PARENT_PID": str(os.getpid()),
                 "EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS": self.extra_buffers
                 or os.environ.get("EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS", "auto"),
                 # llama.cpp's OpenMP threads spin while they wait for each other; on two shared
@@ -141,7 +143,6 @@ class EmbeddedServer:
                 "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY", "PASSIVE"),
             },
         )
-        atexit.register(self.stop)
         try:
             self._wait_ready(started + self.startup_timeout_s)
         except BaseException:
@@ -162,7 +163,6 @@ class EmbeddedServer:
         if self._log_file is not None:
             self._log_file.close()
             self._log_file = None
-        atexit.unregister(self.stop)
 
     def log_tail(self, lines: int = 20) -> str:
         if not self.log_path or not Path(self.log_path).exists():

@@ -15,29 +15,9 @@ from app.llm.store import LLMStore, MemoryLLMStore
 
 log = logging.getLogger(__name__)
 
-# Defaults for settings the app's Settings class may not define (one place: app/config.py wins).
-DEFAULTS: dict[str, Any] = {
-    "llm_base_url": "",
-    "llm_model": "",
-    "llm_api_key": "",
-    "llm_api": "completions",
-    "llm_dialect": "",
-    "llm_timeout_s": 120.0,
-    "llm_max_concurrency": 4,
-    "llm_retries": 2,
-    "llm_backoff_s": 0.5,
-    "llm_extra_body": {},
-    "llm_cache": True,
-    "llm_embedded_model_path": "",
-    "llm_embedded_threads": 2,
-    "llm_embedded_ctx": 4096,
-    "llm_embedded_startup_timeout_s": 120.0,
-    "llm_embedded_extra_buffers": "auto",
-}
-
-
 def setting(settings: Any, name: str) -> Any:
-    value = getattr(settings, name, DEFAULTS[name])
+    """A setting's value, secrets unwrapped (every LLM knob is a field of `app.config.Settings`)."""
+    value = getattr(settings, name)
     if hasattr(value, "get_secret_value"):
         value = value.get_secret_value()
     return value
@@ -129,11 +109,12 @@ def open_llm(settings: Any = None, *, store: LLMStore | None = None, session_fac
 
 class LLMProvider:
     """Builds the configured `LLM` once, on first `get()` (or at once with `start()`), and
-    closes it with `close()`. The app keeps one on `app.state.llm_provider`; a worker keeps one
-    so that it starts the embedded model only if a job needs the LLM.
+    closes it with `close()`. Each process has one, in its `app.services.Services`, so that a
+    process starts the embedded model only if something needs the LLM, and only once.
+    `LLMProvider.of(llm)` hands out an LLM built elsewhere (its owner closes it).
 
-    >>> provider = LLMProvider(get_settings(), session_factory=sessions)      # doctest: +SKIP
-    >>> provider.get().complete("1 + 1 =", role="probe", max_tokens=2).text   # doctest: +SKIP
+        provider = LLMProvider(get_settings(), session_factory=sessions)
+        provider.get().complete("1 + 1 =", role="probe", max_tokens=2).text
     """
 
     def __init__(self, settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None):
@@ -141,8 +122,25 @@ class LLMProvider:
         self._store = store
         self._session_factory = session_factory
         self._llm = None
+        self._owned = True
         self._lock = threading.Lock()
         self.last_error: str | None = None
+
+    @classmethod
+    def of(cls, llm: Any) -> LLMProvider:
+        provider = cls()
+        provider._llm, provider._owned = llm, False
+        return provider
+
+    @property
+    def endpoint(self) -> str:
+        """The base URL this process's LLM calls go to ("embedded" before an embedded model
+        has started)."""
+        if self._llm is not None:
+            client = getattr(self._llm, "client", None)
+            return str(getattr(client, "base_url", "") or "external")
+        configured = str(getattr(self._settings, "llm_base_url", "") or "").strip()
+        return configured or "embedded"
 
     @property
     def started(self) -> bool:
@@ -174,16 +172,19 @@ class LLMProvider:
         """For /readyz: not started yet counts as ready (it starts on first use)."""
         if self._llm is None:
             if self.last_error:
-                return {"ok": False, "started": False, "error": self.last_error[:300]}
-            return {"ok": True, "started": False}
+                return {"ok": False, "started": False, "endpoint": self.endpoint,
+                        "error": self.last_error[:300]}
+            return {"ok": True, "started": False, "endpoint": self.endpoint}
         try:
             models = self._llm.client.models(timeout_s=3.0)
         except Exception as exc:  # noqa: BLE001 - report, do not raise
-            return {"ok": False, "started": True, "error": str(exc)[:200]}
-        return {"ok": True, "started": True, "model": self._llm.model, "served": models[:5]}
+            return {"ok": False, "started": True, "endpoint": self.endpoint,
+                    "error": str(exc)[:200]}
+        return {"ok": True, "started": True, "endpoint": self.endpoint, "model": self._llm.model,
+                "served": models[:5]}
 
     def close(self) -> None:
         with self._lock:
             llm, self._llm = self._llm, None
-        if llm is not None:
+        if llm is not None and self._owned:
             llm.close()

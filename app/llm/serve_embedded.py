@@ -45,7 +45,23 @@ def _without_extra_buffers() -> None:
     lib.llama_model_default_params = params
 
 
+def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Exit once the process that started this server is gone (it was re-parented)."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def main() -> None:
+    parent = os.environ.get("EXEMPLAR_LLM_PARENT_PID", "")
+    if parent.isdigit() and int(parent) == os.getppid():
+        exit_with_parent(int(parent))
     if not extra_buffers_wanted():
         _without_extra_buffers()
     from llama_cpp.server.__main__ import main as serve

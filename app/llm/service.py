@@ -64,8 +64,8 @@ class Counters:
 class LLM:
     """One configured LLM: an endpoint, a model, a cache and an accounting log.
 
-    Thread-safe; share one per process. Build it with `LLM.from_settings()` (starts the
-    embedded model when no endpoint is configured) or directly around a client.
+    Thread-safe; share one per process. Build it with `app.llm.build_llm(settings)` (starts
+    the embedded model when no endpoint is configured) or directly around a client.
     """
 
     def __init__(
@@ -90,18 +90,6 @@ class LLM:
         self.counters = Counters()
         self._counters_lock = threading.Lock()
         self._on_close = list(on_close)
-
-    # -- construction ---------------------------------------------------------------------
-
-    @classmethod
-    def from_settings(cls, settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None) -> LLM:
-        """Build from `app.config` settings; starts the embedded model if no base URL is set.
-
-        `store` wins over `session_factory`; with neither, cache and accounting stay in memory.
-        """
-        from app.llm.factory import build_llm
-
-        return build_llm(settings, store=store, session_factory=session_factory)
 
     def close(self) -> None:
         """Close the HTTP client and stop the embedded server if this instance started it."""

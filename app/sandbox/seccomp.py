@@ -14,6 +14,7 @@ to rlimits, audit hooks and (where present) namespaces.
 from __future__ import annotations
 
 import ctypes
+import functools
 import errno
 import os
 import platform
@@ -199,14 +200,9 @@ class _SockFprog(ctypes.Structure):
 _PR_SET_NO_NEW_PRIVS = 38
 _PR_SET_SECCOMP = 22
 _SECCOMP_MODE_FILTER = 2
-_libc = None
-
-
+@functools.cache
 def _get_libc():
-    global _libc
-    if _libc is None:
-        _libc = ctypes.CDLL(None, use_errno=True)
-    return _libc
+    return ctypes.CDLL(None, use_errno=True)
 
 
 def prepare() -> None:

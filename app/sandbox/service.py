@@ -1,15 +1,14 @@
-"""The sandbox as the API uses it: one pool per app, and Python execution with a verdict."""
+"""The sandbox as the services use it: the math pool the settings describe, and Python
+execution with a verdict."""
 
 from __future__ import annotations
 
 import math
 import re
-import threading
 from typing import Any
 
 from app.config import Settings
 from app.core.answers import answers_match
-from app.sandbox import isolation_status
 from app.sandbox.pool import RoutedPool, RunResult, SandboxPool, math_pool
 
 _SURROGATE = re.compile("[\ud800-\udfff]")
@@ -25,26 +24,6 @@ def make_pool(settings: Settings) -> RoutedPool:
         max_timeout_s=settings.sandbox_timeout_max_s,
         isolation_mode=settings.sandbox_isolation,
     )
-
-
-def install(app: Any, settings: Settings) -> RoutedPool:
-    """Put a pool on ``app.state.sandbox_pool`` and its isolation report into /readyz."""
-    pool = make_pool(settings)
-    app.state.sandbox_pool = pool
-    probes = getattr(app.state, "readiness_probes", None)
-    if probes is not None:
-        probes["sandbox"] = lambda: isolation_status(pool)
-    if settings.sandbox_prestart:
-        threading.Thread(target=_start_quietly, args=(pool,), name="sandbox-prestart",
-                         daemon=True).start()
-    return pool
-
-
-def _start_quietly(pool: SandboxPool) -> None:
-    try:
-        pool.start()
-    except Exception:  # noqa: BLE001 - the first request reports the failure
-        pass
 
 
 def clean_text(text: str) -> str:

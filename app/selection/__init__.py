@@ -9,21 +9,22 @@ from app.selection.features import FeatureSource, NoLlmFeatures, StaticFeatures
 from app.selection.service import SelectionService, SelectResult, params_from_settings
 
 
-def build_service(state: Any, embedder: Any) -> SelectionService:
-    """The service for an app: its sessionmaker, embedder, LLM (when started) and settings."""
+def build_service(services: Any) -> SelectionService:
+    """The selection service over a process's `Services`: its sessions, embedder, LLM and
+    settings."""
     from app.selection.features import QueryFeatureCache
-    from app.selection.llm_features import AppFeatureSource
+    from app.selection.llm_features import ProviderFeatureSource
     from app.selection.pool_cache import PoolMatrixCache
 
-    settings = getattr(state, "settings", None)
+    settings = services.settings
     return SelectionService(
-        state.sessionmaker,
-        embedder,
-        AppFeatureSource(state),
+        services.sessions,
+        services.embedder,
+        ProviderFeatureSource(services.llm),
         defaults=params_from_settings(settings),
-        pool_cache=PoolMatrixCache(int(getattr(settings, "selection_pool_cache_pools", 16) or 16)),
-        feature_cache=QueryFeatureCache(int(getattr(settings, "selection_feature_cache_size", 4096) or 0)),
-        prompt_order=getattr(settings, "selection_prompt_order", "best_last") or "best_last",
+        pool_cache=PoolMatrixCache(settings.selection_pool_cache_pools),
+        feature_cache=QueryFeatureCache(settings.selection_feature_cache_size),
+        prompt_order=settings.selection_prompt_order,
     )
 
 

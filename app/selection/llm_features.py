@@ -67,27 +67,24 @@ class LlmFeatureSource:
         return out
 
 
-class AppFeatureSource:
-    """Resolves the app's LLM at call time (`app.state.llm_provider`, whose first `get()` may
-    start the embedded model; or a plain `app.state.llm`): the LLM layer when it is there, no
-    LLM features when the app has none or it cannot start (the error is then reported)."""
+class ProviderFeatureSource:
+    """Resolves the process's LLM at call time (an `LLMProvider`, whose first `get()` may start
+    the embedded model): the LLM layer when it starts, no LLM features when it cannot (the
+    error is then reported)."""
 
-    def __init__(self, state: Any) -> None:
-        self._state = state
+    def __init__(self, provider: Any) -> None:
+        self._provider = provider
         self._cached: LlmFeatureSource | None = None
         self._last_error: str | None = None
 
     def _llm(self):
-        provider = getattr(self._state, "llm_provider", None)
-        if provider is not None:
-            from app.llm.errors import LLMError
+        from app.llm.errors import LLMError
 
-            try:
-                return provider.get()
-            except LLMError as exc:
-                self._last_error = f"LLM unavailable: {exc}"
-                return None
-        return getattr(self._state, "llm", None)
+        try:
+            return self._provider.get()
+        except LLMError as exc:
+            self._last_error = f"LLM unavailable: {exc}"
+            return None
 
     def _source(self):
         llm = self._llm()

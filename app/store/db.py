@@ -60,3 +60,11 @@ def is_missing_schema(exc: BaseException) -> bool:
     if getattr(orig, "sqlstate", None) == "42P01":    # PostgreSQL: undefined_table
         return True
     return "no such table" in str(orig)
+
+
+def redact_url(url: str) -> str:
+    """A database URL fit to print: the user and password become ***."""
+    if "@" in url and "://" in url:
+        scheme, rest = url.split("://", 1)
+        return f"{scheme}://***@{rest.split('@', 1)[1]}"
+    return url

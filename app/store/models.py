@@ -159,3 +159,19 @@ class LlmCall(Base):
     ok: Mapped[bool] = mapped_column(Boolean, nullable=False, default=True)
     error: Mapped[str | None] = mapped_column(Text)
     tag: Mapped[str | None] = mapped_column(String(100), index=True)
+
+
+class WorkerRow(Base):
+    """A running `exemplar worker`: what it runs and which LLM endpoint it calls (for /readyz
+    and the console); refreshed at every heartbeat, removed when the worker stops."""
+
+    __tablename__ = "workers"
+
+    id: Mapped[str] = mapped_column(String(100), primary_key=True)
+    host: Mapped[str] = mapped_column(String(255), nullable=False)
+    pid: Mapped[int] = mapped_column(Integer, nullable=False)
+    kinds: Mapped[list[str]] = mapped_column(JSON, nullable=False, default=list)
+    concurrency: Mapped[int] = mapped_column(Integer, nullable=False, default=1)
+    llm_endpoint: Mapped[str] = mapped_column(String(500), nullable=False, default="")
+    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    seen_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)

@@ -13,6 +13,7 @@ pay for it before forking. Nothing here touches a database, the network or FastA
 
 from __future__ import annotations
 
+import functools
 import time
 import traceback
 
@@ -30,7 +31,6 @@ from app.tabletop.primitives import TabletopAPI
 from app.tabletop.scene import normalize_scene
 from app.tabletop.tasks import check_success, task_from_spec
 
-_ENV: TabletopEnv | None = None
 TASK_FIELDS = ("template", "split", "seed", "attributes", "instruction", "query", "referents")
 
 
@@ -38,12 +38,10 @@ class EpisodeInputError(ValueError):
     """Bad ``scene`` / ``task`` arguments (the caller's fault, not the program's)."""
 
 
+@functools.cache
 def get_env() -> TabletopEnv:
-    """This process's scene, built on first use."""
-    global _ENV
-    if _ENV is None:
-        _ENV = TabletopEnv()
-    return _ENV
+    """This process's scene (a sandbox's warm parent builds it; its children inherit it)."""
+    return TabletopEnv()
 
 
 def preload() -> TabletopEnv:

@@ -10,9 +10,10 @@ from types import SimpleNamespace
 
 import pytest
 
-from app.jobs.queue import JobQueue
+from app.job_kinds import register_job_kinds
 from app.jobs.worker import Worker
-from app.store.db import make_engine
+from app.llm import LLMProvider
+from app.services import build_services
 
 SEEDS = [
     {"question": "Sam has 5 apples and buys 3 more. How many apples does he have?",
@@ -58,22 +59,18 @@ class ScriptedLLM:
 
 
 @pytest.fixture
-def scripted(monkeypatch, settings):
-    import app.augmentation.jobs as jobs
-    import app.config
-
-    monkeypatch.setattr(app.config, "get_settings", lambda: settings)
-    holder = {"llm": ScriptedLLM()}
-    monkeypatch.setattr(jobs, "_llm", lambda s: holder["llm"])
-    return holder
+def scripted():
+    return {"llm": ScriptedLLM()}
 
 
-def _run_worker(settings, **kw):
-    engine = make_engine(settings.database_url)
-    worker = Worker(JobQueue(engine), poll_s=0.05, **kw)
+def _run_worker(settings, scripted, embedder, **kw):
+    """A worker loop with its own services, the scripted LLM as their LLM."""
+    register_job_kinds()
+    services = build_services(settings, embedder=embedder, llm=LLMProvider.of(scripted["llm"]))
+    worker = Worker(services.queue, poll_s=0.05, services=services, **kw)
     thread = threading.Thread(target=worker.run, kwargs={"stop_when_idle": True}, daemon=True)
     thread.start()
-    return worker, thread, engine
+    return worker, thread, services
 
 
 def _job(client, job_id, until=("succeeded", "failed", "cancelled"), timeout_s=120):
@@ -98,16 +95,16 @@ def _augmented(client):
     return client.get("/v1/pools/m/examples", params={"origin": "augmented", "limit": 500}).json()["items"]
 
 
-def test_augment_job_stores_accepted_examples_with_lineage(client, settings, math_pool, scripted):
+def test_augment_job_stores_accepted_examples_with_lineage(client, settings, math_pool, scripted, embedder):
     r = client.post("/v1/augment", json={"pool": "m", "stages": [1, 2, 3], "iterations": 2,
                                          "retries": 1})
     assert r.status_code == 202, r.text
     assert r.headers["location"] == f"/v1/jobs/{r.json()['id']}"
     assert r.json()["kind"] == "augment"
-    _, thread, engine = _run_worker(settings)
+    _, thread, services = _run_worker(settings, scripted, embedder)
     job = _job(client, r.json()["id"])
     thread.join(30)
-    engine.dispose()
+    services.close()
     assert job["status"] == "succeeded", job["error"]
     # Stage 2 fails every try at the refined question, then every try at the seed's own.
     assert job["progress"] == {"examples_done": 2, "examples_total": 2, "accepted": 6,
@@ -139,25 +136,25 @@ def test_augment_job_stores_accepted_examples_with_lineage(client, settings, mat
     assert all(r.get("answer") not in answers for r in result["rejected"])
 
 
-def test_rerun_stores_nothing_twice(client, settings, math_pool, scripted):
+def test_rerun_stores_nothing_twice(client, settings, math_pool, scripted, embedder):
     ids = []
     for _ in range(2):
         r = client.post("/v1/augment", json={"pool": "m", "stages": [1], "retries": 0})
-        _, thread, engine = _run_worker(settings)
+        _, thread, services = _run_worker(settings, scripted, embedder)
         job = _job(client, r.json()["id"])
         thread.join(30)
-        engine.dispose()
+        services.close()
         assert job["status"] == "succeeded"
         ids.append(job["result"]["counts"])
     assert ids[0]["created"] == 2 and ids[1]["created"] == 0 and ids[1]["already_stored"] == 2
     assert len(_augmented(client)) == 2
 
 
-def test_cancel_stops_the_job(client, settings, math_pool, scripted):
+def test_cancel_stops_the_job(client, settings, math_pool, scripted, embedder):
     gate = threading.Event()
     scripted["llm"] = ScriptedLLM(gate)
     r = client.post("/v1/augment", json={"pool": "m"})
-    _, thread, engine = _run_worker(settings, lease_s=0.6)
+    _, thread, services = _run_worker(settings, scripted, embedder, lease_s=0.6)
     try:
         assert scripted["llm"].entered.wait(60)
         assert client.post(f"/v1/jobs/{r.json()['id']}/cancel").status_code == 200
@@ -167,7 +164,7 @@ def test_cancel_stops_the_job(client, settings, math_pool, scripted):
     finally:
         gate.set()
         thread.join(30)
-        engine.dispose()
+        services.close()
     assert job["status"] == "cancelled"
     assert scripted["llm"].calls == 1
 

@@ -22,11 +22,11 @@ class NoChildLLM:
 
 @pytest.fixture(scope="module")
 def executor():
-    from app.jobs.handlers.tabletop_profile import SPEC
+    from app.tabletop.sandbox_profile import SPEC
     from app.sandbox import SandboxPool
 
     with SandboxPool(SPEC, workers=1, timeout_s=90) as pool:
-        yield TabletopExecutor(pool, NoChildLLM(), timeout_s=60, scene_seeds=(0, 1))
+        yield TabletopExecutor(pool, NoChildLLM, timeout_s=60, scene_seeds=(0, 1))
 
 
 def test_scene_objects_come_from_the_objects_line():

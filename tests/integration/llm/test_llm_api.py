@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from app.llm import LLMError, get_llm
+from app.api.deps import get_llm
+from app.llm import LLMError
 from app.llm.store import CallRecord
 from app.llm.sql_store import SqlLLMStore
 
@@ -20,7 +21,7 @@ def test_stats_start_empty_and_sum_recorded_calls(settings, embedder):
     with make_client(settings, llm_start="lazy") as client:
         body = client.get("/v1/llm/stats").json()
         assert body["started"] is False and body["total"]["calls"] == 0 and body["cache"]["entries"] == 0
-        store = SqlLLMStore(client.app.state.sessionmaker)
+        store = SqlLLMStore(client.app.state.services.sessions)
         store.record(CallRecord("code_generation", "m", "completion", 120, 30, 900.0, False, "k", tag="run-a"))
         store.record(CallRecord("code_generation", "m", "completion", 0, 0, 2.0, True, "k", tag="run-a"))
         store.record(CallRecord("concept_extraction", "m", "completion", 40, 5, 100.0, False, None, tag="run-b"))
@@ -35,7 +36,7 @@ def test_service_stays_up_when_the_llm_endpoint_fails(settings, embedder, fake_l
     fake_llm_server.default = "500"
     with make_client(settings, llm_base_url=fake_llm_server.base_url, llm_model="fake-model",
                      llm_start="eager", llm_timeout_s=2.0, llm_retries=1, llm_backoff_s=0.05) as client:
-        llm = client.app.state.llm_provider.get()
+        llm = client.app.state.services.llm.get()
         with pytest.raises(LLMError):
             llm.complete("p", role="code_generation", max_tokens=4)
         assert client.get("/healthz").status_code == 200

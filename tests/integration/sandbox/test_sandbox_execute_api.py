@@ -16,7 +16,7 @@ def client(tmp_path_factory):
                               sandbox_timeout_max_s=30))
     client = TestClient(app)  # no lifespan needed: the sandbox starts on first use
     yield client
-    app.state.sandbox_pool.close()
+    app.state.services.close()
 
 
 def test_program_result_and_correct_verdict(client):
@@ -105,6 +105,6 @@ def test_api_keeps_answering_while_a_hostile_program_runs(client):
 
 
 def test_readiness_reports_the_sandbox_isolation(client):
-    check = client.app.state.readiness_probes["sandbox"]()
+    check = client.app.state.services.readiness()["sandbox"]
     assert check["ok"] is True
     assert check["level"] in ("namespaces+seccomp", "namespaces", "seccomp", "rlimits")

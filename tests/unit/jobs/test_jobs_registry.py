@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from pydantic import ValidationError
 
 from app.jobs import registry
 from app.jobs.registry import JobCancelled, JobContext, get_handler, register_handler
-from app.jobs.schemas import TabletopExecuteIn
 
 
 def test_registered_handler_is_found_by_kind():
@@ -31,8 +29,12 @@ def test_unknown_kind_raises_key_error():
         get_handler("no-such-kind")
 
 
-def test_tabletop_is_a_builtin_kind():
-    assert "tabletop" in registry.registered_kinds()
+def test_tabletop_and_augment_are_the_services_kinds():
+    from app.job_kinds import register_job_kinds
+
+    register_job_kinds()
+    assert {"tabletop", "augment"} <= set(registry.registered_kinds())
+    assert get_handler("tabletop").__module__ == "app.tabletop.jobs"
 
 
 def test_context_raises_once_cancelled_and_reports_progress():
@@ -45,14 +47,3 @@ def test_context_raises_once_cancelled_and_reports_progress():
     with pytest.raises(JobCancelled):
         ctx.raise_if_cancelled()
     assert seen == [{"done": 1}] and ctx.cancelled
-
-
-def test_tabletop_request_takes_scene_or_task_not_both():
-    TabletopExecuteIn(code="say('hi')", scene={"objects": ["red block"]})
-    TabletopExecuteIn(code="say('hi')", task={"template": "stack all the blocks", "seed": 1})
-    with pytest.raises(ValidationError, match="either `scene` or `task`"):
-        TabletopExecuteIn(code="x", scene={}, task={})
-    with pytest.raises(ValidationError):
-        TabletopExecuteIn(code="")
-    with pytest.raises(ValidationError):
-        TabletopExecuteIn(code="x", speed=3)

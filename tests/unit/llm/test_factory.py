@@ -41,7 +41,8 @@ def test_chat_api_setting(fake_server):
 
 def test_provider_builds_once_on_first_use_and_closes(fake_server):
     provider = LLMProvider(settings_for(fake_server.base_url))
-    assert not provider.started and provider.readiness() == {"ok": True, "started": False}
+    assert not provider.started and provider.readiness() == {
+        "ok": True, "started": False, "endpoint": fake_server.base_url}
     first = provider.get()
     assert provider.get() is first and provider.started
     provider.close()

@@ -15,7 +15,7 @@ from typing import Any
 from app.sandbox.profiles import Profile
 
 PROGRAM = "ret_val = run_tabletop_episode()"
-SPEC = "app.jobs.handlers.tabletop_profile:TABLETOP"
+SPEC = "app.tabletop.sandbox_profile:TABLETOP"
 IMAGES_KEY = "images_png_base64"
 ACTION_CALL = "robot_action"  # host call made before each action when context["report_actions"]
 

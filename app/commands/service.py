@@ -1,0 +1,111 @@
+"""`exemplar serve | migrate | seed | openapi | llm-server`: run and set up the service."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from app.config import PROJECT_ROOT, get_settings
+from app.store.db import redact_url
+
+
+def serve(
+    host: Annotated[Optional[str], typer.Option(help="default EXEMPLAR_HOST")] = None,
+    port: Annotated[Optional[int], typer.Option(help="default EXEMPLAR_PORT")] = None,
+    migrate_first: Annotated[bool, typer.Option("--migrate", help="apply migrations first")] = False,
+    seed_first: Annotated[bool, typer.Option("--seed", help="load the built-in seed pools first")] = False,
+) -> None:
+    """Run the HTTP API."""
+    import uvicorn
+
+    settings = get_settings()
+    if migrate_first:
+        migrate()
+    if seed_first:
+        seed()
+    host = host or settings.host
+    port = port or settings.port
+    print(f"exemplar listening on http://{host}:{port} (docs: http://{host}:{port}/docs); "
+          "stop with Ctrl-C", flush=True)
+    uvicorn.run("app.main:create_app", factory=True, host=host, port=port, log_level="info")
+
+
+def migrate() -> None:
+    """Apply database migrations (Alembic upgrade head)."""
+    from app.store.migrate import upgrade
+
+    url = get_settings().database_url
+    upgrade(url)
+    print(f"database at {redact_url(url)} is at the latest schema", flush=True)
+
+
+def seed() -> None:
+    """Load the built-in seed pools (idempotent)."""
+    from app.examples.seeds import load_builtin_seeds
+    from app.services import build_services
+    from app.store.db import session_scope
+
+    with build_services() as services, session_scope(services.sessions) as session:
+        report = load_builtin_seeds(session, services.embedder)
+    for name, counts in report.items():
+        print(f"seed pool {name}: {counts['created']} added, {counts['duplicates']} already there",
+              flush=True)
+
+
+def render_openapi() -> str:
+    import yaml
+
+    from app.main import create_app
+
+    spec = create_app().openapi()
+    return yaml.safe_dump(json.loads(json.dumps(spec)), sort_keys=False, allow_unicode=True,
+                          width=100)
+
+
+def openapi(
+    output: Annotated[Path, typer.Option("--output", "-o", help="where to write it")] =
+        PROJECT_ROOT / "openapi.yaml",
+    check: Annotated[bool, typer.Option("--check", help="exit 1 if the file is stale")] = False,
+) -> None:
+    """Write openapi.yaml from the app."""
+    text = render_openapi()
+    if check:
+        if not output.exists() or output.read_text() != text:
+            typer.echo(f"{output} is stale: run `exemplar openapi`", err=True)
+            raise typer.Exit(1)
+        return
+    output.write_text(text)
+    print(f"wrote {output}")
+
+
+def llm_server(
+    port: Annotated[int, typer.Option(help="loopback port to serve on")] = 8931,
+) -> None:
+    """Serve the embedded LLM (Gemma 3 270M) on a loopback port until stopped, for the API and
+    the workers to share (`make run` starts one; point EXEMPLAR_LLM_BASE_URL at it)."""
+    import signal
+    import threading
+
+    from app.llm.embedded import EmbeddedServer
+
+    s = get_settings()
+    server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
+                            n_ctx=s.llm_embedded_ctx, port=port,
+                            startup_timeout_s=s.llm_embedded_startup_timeout_s,
+                            extra_buffers=s.llm_embedded_extra_buffers)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    server.start()
+    try:
+        print(f"embedded LLM {server.model} at {server.base_url}; use "
+              f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp", flush=True)
+        while not stop.wait(1.0):
+            if not server.running:
+                typer.echo(f"the embedded LLM exited: {server.log_tail()}", err=True)
+                raise typer.Exit(1)
+    finally:
+        server.stop()

@@ -1,0 +1,99 @@
+"""`exemplar tune`: Bayesian optimisation of a pool's selection weights (app/evaluation/tune.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from app.store.db import redact_url
+
+
+def tune(
+    pool: Annotated[str, typer.Option(help="pool to tune (its examples are the candidates)")],
+    dev: Annotated[Optional[Path], typer.Option(
+        help="dev set: GSM8K JSONL (gold after ####), PoT JSON list or SVAMP JSON; default: "
+        "GSM8K train from the shared data")] = None,
+    n: Annotated[int, typer.Option("--n", help="dev questions drawn from the file")] = 200,
+    trials: Annotated[int, typer.Option(help="trials to run now (a resumed study adds these)")] = 30,
+    seed: Annotated[int, typer.Option(help="seed of the dev sample and of the TPE sampler")] = 0,
+    study: Annotated[Optional[str], typer.Option(
+        help="study name (default select-<pool>); same name resumes")] = None,
+    storage: Annotated[Optional[str], typer.Option(
+        help="Optuna storage URL (default: beside the app database, see tune.py)")] = None,
+    no_save: Annotated[bool, typer.Option("--no-save", help="do not store the best parameters "
+                                          "on the pool")] = False,
+    use_abs: Annotated[bool, typer.Option("--abs", help="compare abs(ans) (SVAMP)")] = False,
+) -> None:
+    """Tune a pool's selection weights, epsilon and delta by PoT accuracy (Optuna TPE)."""
+    from tqdm import tqdm
+
+    from app.evaluation import tune as tuning
+    from app.llm import prompts
+    from app.selection.concepts import fill_example_concepts
+    from app.selection.llm_features import LlmFeatureSource
+    from app.selection.service import (FORMAT_TEMPLATES, SelectionService, params_from_settings,
+                                       resolve_params)
+    from app.services import build_services
+
+    with build_services() as services:
+        settings, sessions, embedder = services.settings, services.sessions, services.embedder
+        dev_set = tuning.load_dev_set(str(dev) if dev else None, n=n, seed=seed)
+        storage_url = storage or tuning.default_storage_url(settings.database_url)
+        study_name = study or f"select-{pool}"
+        llm = services.llm.get()
+        features = LlmFeatureSource(llm, tag=f"tune:{study_name}")
+        service = SelectionService(sessions, embedder, features,
+                                   defaults=params_from_settings(settings))
+        with sessions() as session:
+            info = service.pool_info(session, pool)
+            filled = fill_example_concepts(session, info.id, features, embedder)
+            session.commit()
+        if filled:
+            print(f"concepts computed for {filled} examples of {pool}")
+        template = prompts.load(FORMAT_TEMPLATES.get(info.prompt_format, info.prompt_format))
+        current = resolve_params(service.defaults, info.selection_params, None)
+
+        def solve(prompt: str) -> str:
+            return llm.complete(prompt, role="code_generation", stop=template.stop,
+                                max_tokens=template.max_tokens,
+                                repeat_penalty=template.repeat_penalty,
+                                tag=f"tune:{study_name}").text
+
+        def run(code: str):
+            result = services.math_pool.run(code)
+            return None if result.error else result.ans
+
+        for item in tqdm(dev_set, desc="question features", unit="q"):
+            service.select(pool, item.question, passage=item.passage)
+        print(f"study {study_name} in {redact_url(storage_url)}; {len(dev_set)} dev questions, "
+              f"LLM {llm.model}")
+        report = tuning.tune(
+            service, pool, dev_set, solve=solve, run=run, trials=trials,
+            storage=tuning.make_storage(storage_url), study_name=study_name, seed=seed,
+            use_abs=use_abs,
+            save=None if no_save else tuning.save_best_on_pool(sessions, pool, study=study_name,
+                                                               dev_size=len(dev_set)),
+            enqueue_current={"weights": dict(zip(("relevance", "concept", "complexity",
+                                                  "similarity"), current.weights)),
+                             "epsilon": current.epsilon, "delta": current.delta},
+        )
+    print_report(report, saved=not no_save, pool=pool)
+
+
+def print_report(report, *, saved: bool, pool: str) -> None:
+    print(f"\nhistory of study {report.study} ({report.trials} trials):")
+    print(f"{'trial':>5} {'acc':>6} {'n_ex':>5} {'relev':>6} {'conc':>6} {'cmplx':>6} {'simil':>6} "
+          f"{'eps':>8} {'delta':>6}")
+    for h in report.history:
+        w = h["weights"]
+        value = "-" if h["value"] is None else f"{h['value']:.3f}"
+        print(f"{h['trial']:>5} {value:>6} {h.get('mean_examples', 0):>5.2f} {w['relevance']:>6.3f} "
+              f"{w['concept']:>6.3f} {w['complexity']:>6.3f} {w['similarity']:>6.3f} "
+              f"{h['epsilon']:>8.5f} {h['delta']:>6.3f}")
+    b = report.best_params
+    print(f"\nbest PoT accuracy {report.best_value:.3f}: weights "
+          + ", ".join(f"{k}={v:.3f}" for k, v in b["weights"].items())
+          + f", epsilon={b['epsilon']:.5f}, delta={b['delta']:.3f}")
+    print(f"stored on pool {pool}" if saved else "not stored (--no-save)")

@@ -1,1 +1,0 @@
-"""Job handlers by kind (see app.jobs.registry.BUILTIN_HANDLERS)."""

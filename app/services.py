@@ -1,0 +1,156 @@
+"""The process's shared resources, built in one place and closed by one call.
+
+`build_services(settings)` gives a `Services`: the settings, the database engine and its
+sessions, the job queue, the embedder, the LLM provider, the math and tabletop sandbox pools
+and the selection service. The API's lifespan, `exemplar worker` and every CLI command build
+one; routes get its parts through `app.api.deps`, job handlers through `JobContext.services`.
+Nothing here starts work at construction: the embedder loads, the LLM starts and the sandbox
+pools fork their warm parents on first use (or when the caller asks, e.g. the API's eager LLM).
+
+    with build_services() as services:
+        services.selection.select("math", "How many pens?")
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from sqlalchemy import Engine, text
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.config import Settings, get_settings
+
+T = TypeVar("T")
+
+
+class Services:
+    """One per process. Thread-safe: each lazy part is built once, under its own lock."""
+
+    def __init__(self, settings: Settings, *, embedder: Any = None, llm: Any = None) -> None:
+        from app.jobs.queue import JobQueue
+        from app.llm import LLMProvider
+        from app.store.db import make_engine, make_sessionmaker
+
+        self.settings = settings
+        self.engine: Engine = make_engine(settings.database_url, echo=settings.database_echo)
+        self.sessions: sessionmaker[Session] = make_sessionmaker(self.engine)
+        self.queue = JobQueue(self.engine)
+        # `llm` replaces the configured provider (tests, benchmarks with a fixed endpoint).
+        self.llm = llm if llm is not None else LLMProvider(settings, session_factory=self.sessions)
+        self._parts: dict[str, Any] = {}
+        if embedder is not None:
+            self._parts["embedder"] = embedder
+        self._locks: dict[str, threading.Lock] = {}
+        self._locks_lock = threading.Lock()
+        self._closed = False
+
+    # --- lazy parts ------------------------------------------------------------------------
+
+    def _part(self, name: str, make: Callable[[], T]) -> T:
+        part = self._parts.get(name)
+        if part is not None:
+            return part
+        with self._locks_lock:
+            lock = self._locks.setdefault(name, threading.Lock())
+        # One lock per part: building one part may need another (selection needs the
+        # embedder) without taking the same lock twice.
+        with lock:
+            if name not in self._parts:
+                if self._closed:
+                    raise RuntimeError("these services are closed")
+                self._parts[name] = make()
+            return self._parts[name]
+
+    def loaded(self, name: str) -> Any:
+        """A part if it has been built, else None (readiness, close)."""
+        return self._parts.get(name)
+
+    @property
+    def embedder(self) -> Any:
+        """The sentence-transformers encoder (~1 s and 90 MB to load)."""
+        from app.embeddings import load_embedder
+
+        s = self.settings
+        return self._part("embedder", lambda: load_embedder(
+            s.embedding_model, batch_size=s.embedding_batch_size, device=s.embedding_device))
+
+    @property
+    def math_pool(self) -> Any:
+        """The math sandbox (routed lite / numpy / sympy pools), started on first run."""
+        from app.sandbox.service import make_pool
+
+        return self._part("math_pool", lambda: make_pool(self.settings))
+
+    @property
+    def tabletop_pool(self) -> Any:
+        """Warm sandboxes holding a PyBullet scene, for robot programs."""
+        from app.tabletop.execution import make_tabletop_pool
+
+        return self._part("tabletop_pool", lambda: make_tabletop_pool(self.settings))
+
+    @property
+    def selection(self) -> Any:
+        """The selection service: pool-matrix and question-feature caches for this process."""
+        from app.selection import build_service
+
+        return self._part("selection", lambda: build_service(self))
+
+    # --- health and shutdown ---------------------------------------------------------------
+
+    def readiness(self) -> dict[str, dict[str, Any]]:
+        """Each component's state for /readyz: database, embedder, LLM, sandbox."""
+        from app.sandbox import isolation_status
+
+        checks: dict[str, dict[str, Any]] = {}
+        try:
+            with self.engine.connect() as conn:
+                conn.execute(text("SELECT 1"))
+            checks["database"] = {"ok": True, "backend": self.engine.dialect.name}
+        except Exception as exc:  # noqa: BLE001 - report, do not crash
+            checks["database"] = {"ok": False, "error": str(exc)[:200]}
+        embedder = self.loaded("embedder")
+        checks["embedder"] = ({"ok": True, "model": embedder.name, "dim": embedder.dim}
+                              if embedder is not None else {"ok": False, "error": "loading"})
+        checks["llm"] = _probe(self.llm.readiness)
+        checks["sandbox"] = _probe(lambda: isolation_status(self.math_pool))
+        return checks
+
+    def close(self) -> None:
+        """Stop what was started (LLM server, sandbox parents) and release the database."""
+        self._closed = True
+        for name in ("math_pool", "tabletop_pool"):
+            pool = self._parts.pop(name, None)
+            if pool is not None:
+                _quietly(pool.close)
+        self._parts.pop("selection", None)
+        _quietly(self.llm.close)
+        self.engine.dispose()
+
+    def __enter__(self) -> Services:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def build_services(settings: Settings | None = None, **parts: Any) -> Services:
+    """The services the settings describe (`get_settings()` when none are given)."""
+    return Services(settings or get_settings(), **parts)
+
+
+def _probe(probe: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    try:
+        return probe()
+    except Exception as exc:  # noqa: BLE001 - a broken probe is a not-ready component
+        return {"ok": False, "error": str(exc)[:200]}
+
+
+def _quietly(close: Callable[[], Any]) -> None:
+    try:
+        close()
+    except Exception:  # noqa: BLE001 - closing the rest matters more
+        import logging
+
+        logging.getLogger("exemplar").exception("closing %s failed", close)
