@@ -27,10 +27,17 @@ ROBOT = ("objects = ['red block', 'blue bowl']\n"
 pytestmark = pytest.mark.e2e
 
 
-def _llama_servers(root: psutil.Process) -> list[psutil.Process]:
-    return [p for p in root.children(recursive=True)
-            if "llama_cpp.server" in " ".join(p.cmdline()) or
-            "app.llm.serve_embedded" in " ".join(p.cmdline())]
+def _llama_servers(root: psutil.Process) -> list[list[str]]:
+    """The command lines of the llama.cpp servers under `root`."""
+    found = []
+    for proc in root.children(recursive=True):
+        try:
+            cmdline = proc.cmdline()
+        except psutil.Error:  # exited (or a zombie) since it was listed
+            continue
+        if "app.llm.serve_embedded" in cmdline or "llama_cpp.server" in cmdline:
+            found.append(cmdline)
+    return found
 
 
 def _wait_job(http: httpx.Client, job_id: str, timeout_s: float) -> dict:
@@ -99,7 +106,7 @@ def test_one_llm_server_serves_the_api_and_the_worker(run_local, tmp_path):
     assert augment_job["result"]["counts"]["llm_calls"] >= 1
 
     servers = _llama_servers(psutil.Process(proc.pid))
-    assert len(servers) == 1, [p.cmdline() for p in servers]
+    assert len(servers) == 1, servers
     ready = http.get("/readyz").json()
     endpoint = f"http://127.0.0.1:{llm_port}/v1"
     assert ready["checks"]["llm"]["endpoint"] == endpoint

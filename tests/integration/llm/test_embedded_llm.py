@@ -83,11 +83,10 @@ def test_cache_and_accounting_in_the_database(embedded_llm_server, tmp_path):
 def test_settings_without_endpoint_start_and_stop_the_embedded_model():
     pytest.importorskip("llama_cpp")
 
-    class Settings:
-        llm_base_url = None
-        llm_embedded_startup_timeout_s = 180.0
+    from app.config import Settings
 
-    llm = build_llm(Settings(), store=MemoryLLMStore())
+    llm = build_llm(Settings(llm_base_url=None, llm_embedded_startup_timeout_s=180.0),
+                    store=MemoryLLMStore())
     server_stop = llm._on_close[0]
     server = server_stop.__self__
     try:
