@@ -8,25 +8,27 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
+from typer.exceptions import TyperException
 
 from app.commands import augment, service, tune, worker
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Few-shot example store, augmentation, selection and safe execution.")
-cli.command()(service.serve)
-cli.command()(service.migrate)
-cli.command()(service.seed)
-cli.command()(service.openapi)
-cli.command("llm-server")(service.llm_server)
-cli.command()(worker.worker)
-cli.command()(augment.augment)
-cli.command()(tune.tune)
+cli.command(short_help="run the HTTP API")(service.serve)
+cli.command(short_help="apply database migrations")(service.migrate)
+cli.command(short_help="load the built-in seed pools")(service.seed)
+cli.command(short_help="write openapi.yaml from the app")(service.openapi)
+cli.command("llm-server", short_help="serve the embedded LLM for the host")(service.llm_server)
+cli.command(short_help="claim and run jobs until SIGTERM")(worker.worker)
+cli.command(short_help="augment a pool's examples with the LLM")(augment.augment)
+cli.command(short_help="tune a pool's selection weights")(tune.tune)
 
-bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.")
-bench.command("augment")(augment.bench_augment)
+bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.",
+                    short_help="the paper's tables as benchmarks")
+bench.command("augment", short_help="Table 2: two-shot PoT with augmentations")(
+    augment.bench_augment)
 cli.add_typer(bench, name="bench")
 
 
@@ -38,14 +40,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = typer.main.get_command(cli).main(args=args, prog_name="exemplar",
                                                    standalone_mode=False)
-    except click.exceptions.Exit as exc:
+    except typer.Exit as exc:
         return exc.exit_code
-    except click.ClickException as exc:
-        exc.show()
-        return exc.exit_code
-    except click.exceptions.Abort:
+    except typer.Abort:
         print("aborted", file=sys.stderr)
         return 1
+    except TyperException as exc:  # usage errors: bad or missing options
+        exc.show()
+        return getattr(exc, "exit_code", 2)
     except Exception as exc:
         from app.config import get_settings
         from app.errors import ExemplarError
