@@ -85,27 +85,17 @@ def llm_server(
     port: Annotated[int, typer.Option(help="loopback port to serve on")] = 8931,
 ) -> None:
     """Serve the embedded LLM (Gemma 3 270M) on a loopback port until stopped, for the API and
-    the workers to share (`make run` starts one; point EXEMPLAR_LLM_BASE_URL at it)."""
-    import signal
-    import threading
+    the workers to share (`make run` starts one; point EXEMPLAR_LLM_BASE_URL at it). This
+    process becomes the server (exec), so it costs no extra Python process."""
+    import os
 
     from app.llm.embedded import EmbeddedServer
 
     s = get_settings()
     server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
                             n_ctx=s.llm_embedded_ctx, port=port,
-                            startup_timeout_s=s.llm_embedded_startup_timeout_s,
                             extra_buffers=s.llm_embedded_extra_buffers)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-    server.start()
-    try:
-        print(f"embedded LLM {server.model} at {server.base_url}; use "
-              f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp", flush=True)
-        while not stop.wait(1.0):
-            if not server.running:
-                typer.echo(f"the embedded LLM exited: {server.log_tail()}", err=True)
-                raise typer.Exit(1)
-    finally:
-        server.stop()
+    command = server.command()
+    print(f"embedded LLM {server.model} on {server.base_url}; use "
+          f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp", flush=True)
+    os.execve(command[0], command, server.environment())

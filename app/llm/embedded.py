@@ -110,6 +110,20 @@ class EmbeddedServer:
             "--verbose", "false",
         ]  # fmt: skip
 
+    def environment(self) -> dict[str, str]:
+        """The server process's environment."""
+        return {
+            **os.environ,
+            "PYTHONUNBUFFERED": "1",
+            "PYTHONPATH": _pythonpath(),
+            "EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS": self.extra_buffers
+            or os.environ.get("EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS", "auto"),
+            # llama.cpp's OpenMP threads spin while they wait for each other; on two shared
+            # cores (API, worker, sandbox, tests) a descheduled peer made generation ~10x
+            # slower. Sleeping waits cost little when the machine is quiet.
+            "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY", "PASSIVE"),
+        }
+
     def start(self) -> str:
         """Start the server and wait until it answers; returns the base URL."""
         if self.running:
@@ -130,18 +144,7 @@ class EmbeddedServer:
             stderr=subprocess.STDOUT,
             # PDEATHSIG follows the forking *thread*: only the main thread lives as long as us.
             preexec_fn=_die_with_parent if threading.current_thread() is threading.main_thread() else None,
-            env={
-                **os.environ,
-                "PYTHONUNBUFFERED": "1",
-                "PYTHONPATH": _pythonpath(),
-                "EXEMPLAR_LLM_PARENT_PID": str(os.getpid()),
-                "EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS": self.extra_buffers
-                or os.environ.get("EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS", "auto"),
-                # llama.cpp's OpenMP threads spin while they wait for each other; on two shared
-                # cores (API, worker, sandbox, tests) a descheduled peer made generation ~10x
-                # slower. Sleeping waits cost little when the machine is quiet.
-                "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY", "PASSIVE"),
-            },
+            env={**self.environment(), "EXEMPLAR_LLM_PARENT_PID": str(os.getpid())},
         )
         try:
             self._wait_ready(started + self.startup_timeout_s)
