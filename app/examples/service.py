@@ -15,6 +15,7 @@ from sqlalchemy import delete, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from app.core.texts import embedded_text
 from app.embeddings import Embedder
 from app.errors import Conflict, InvalidInput, NotFound
 from app.examples import importers
@@ -40,9 +41,8 @@ def complexity_of(answer: str) -> int:
     return answer.strip("\n").count("\n")
 
 
-def question_text(question: str, passage: str | None) -> str:
-    """What relevance is measured on: the passage belongs to the question (SVAMP)."""
-    return f"{passage.strip()} {question}" if passage else question
+# bench/store.py measures the store's write path under this name.
+question_text = embedded_text
 
 
 # --- pools -----------------------------------------------------------------------------------
@@ -142,7 +142,7 @@ def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
     if not fresh:
         return AddResult([], duplicates)
 
-    texts = [question_text(i.question, i.passage) for _, i, _ in fresh]
+    texts = [embedded_text(i.question, i.passage) for _, i, _ in fresh]
     texts += [i.answer for _, i, _ in fresh]
     vectors = embedder.encode(texts)
     n = len(fresh)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 from typing import Any
 
+from app.core.texts import embedded_text
 from app.selection.features import LlmText
 
 log = logging.getLogger(__name__)
@@ -60,7 +61,7 @@ class LlmFeatureSource:
         if domain == "tabletop":
             query = {"question": question, "context": passage or ""}
         else:
-            query = {"question": f"{passage.strip()} {question}" if passage else question}
+            query = {"question": embedded_text(question, passage)}
         out = self._run(template, query)
         if out.text is not None and not out.text.strip():
             return LlmText(None, out.llm_calls)

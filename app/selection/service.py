@@ -24,6 +24,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core import metrics as m
+from app.core.texts import embedded_text
 from app.core.selection import (
     STRATEGIES,
     PromptOrder,
@@ -49,11 +50,6 @@ FORMAT_TEMPLATES: dict[str, str] = {"pot": "code_pot", "pot_passage": "code_pot_
 # Request/pool keys that override SelectionParams fields
 PARAM_KEYS = ("weights", "epsilon", "delta", "candidates", "max_examples", "exact_k", "token_budget",
               "mmr_lambda")
-
-
-def query_text(question: str, passage: str | None) -> str:
-    """What relevance compares: the passage belongs to the question (as the store embeds it)."""
-    return f"{passage.strip()} {question}" if passage else question
 
 
 @dataclass(frozen=True)
@@ -195,7 +191,7 @@ class SelectionService:
 
     def _embed_query(self, passage: str | None) -> Callable[[list[str]], np.ndarray]:
         def embed(texts: list[str]) -> np.ndarray:
-            texts = [query_text(texts[0], passage)] + list(texts[1:])
+            texts = [embedded_text(texts[0], passage)] + list(texts[1:])
             return self.embedder.encode(texts)
 
         return embed
