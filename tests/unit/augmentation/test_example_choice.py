@@ -12,14 +12,13 @@ from app.core.augmentation import (
     QUESTION_MISSING_OPERAND,
     AugmentEnv,
     Item,
-    ScriptedGenerator,
     added_lines,
     augment_seed,
-    bag_of_words_embed,
     modify_program,
     most_similar,
     problem_context,
 )
+from tests.augmentation_doubles import ScriptedGenerator, bag_of_words_embed
 
 APPLES = Item("Sam has 5 apples and buys 3 more apples. How many apples does he have?",
               "apples = 5\nbought = 3\nans = apples + bought")
@@ -154,7 +153,7 @@ def test_generator_shows_chosen_demos_but_not_foreign_examples():
 
     demos = prompts.load("augment_answer_extend").demos
     llm = FakeLLM()
-    gen = LLMGenerator(llm)
+    gen = LLMGenerator(llm, temperature=0.8, seed=0)
     gen.generate("augment_answer_extend", [demos[1]], {"question": "q"}, attempt=0)
     gen.generate("augment_answer_extend", [{"question": "mine", "answer": "ans = 1"}],
                  {"question": "q"}, attempt=0)

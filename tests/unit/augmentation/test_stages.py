@@ -14,11 +14,10 @@ from app.core.augmentation import (
     SAME_AS_SOURCE,
     AugmentEnv,
     Item,
-    ScriptedGenerator,
     augment_seed,
-    bag_of_words_embed,
 )
 from app.core.consistency import CANDIDATE_FAILED, OUTPUT_MISMATCH
+from tests.augmentation_doubles import PythonEvalExecutor, ScriptedGenerator, bag_of_words_embed
 
 SEED = Item("Sam has 5 apples and buys 3 more. How many apples does he have?",
             "apples = 5\nbought = 3\nans = apples + bought")
@@ -31,6 +30,16 @@ def env_for(generator, sandbox, **kw):
     kw.setdefault("threshold", 0.5)
     return AugmentEnv(generator=generator, executor=SandboxExecutor(sandbox),
                       embed=bag_of_words_embed, references=[SEED, OTHER], **kw)
+
+
+def test_a_seed_rephrased_by_a_scripted_llm_is_accepted_in_process():
+    # app.core.augmentation's module example, with stand-ins for the LLM, sandbox and embedder
+    env = AugmentEnv(generator=ScriptedGenerator({"question_rephraser": ["What is 2 plus 3?"],
+                                                  "answer_inferrer": ["ans = 2 + 3"]}),
+                     executor=PythonEvalExecutor(), embed=bag_of_words_embed, threshold=0.6)
+    report = augment_seed(env, Item("What is 2 + 3?", "ans = 2 + 3"), stages=(1,))
+    assert [(c.stage, c.item.question, c.item.output) for c in report.accepted] == [
+        (1, "What is 2 plus 3?", 5)]
 
 
 def test_stage1_accepts_a_rephrased_question_with_a_consistent_answer(sandbox):
