@@ -13,6 +13,11 @@ import typer
 
 from app.commands import augment, service, tune, worker
 
+try:  # typer >= 0.29 raises the errors of the click it vendors, not the click package's
+    from typer._click.exceptions import ClickException as TyperClickException
+except ImportError:  # pragma: no cover - older typer uses click itself
+    TyperClickException = click.ClickException
+
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Few-shot example store, augmentation, selection and safe execution.")
@@ -38,12 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = typer.main.get_command(cli).main(args=args, prog_name="exemplar",
                                                    standalone_mode=False)
-    except click.exceptions.Exit as exc:
+    except (click.exceptions.Exit, typer.Exit) as exc:
         return exc.exit_code
-    except click.ClickException as exc:
+    except (click.ClickException, TyperClickException) as exc:
         exc.show()
         return exc.exit_code
-    except click.exceptions.Abort:
+    except (click.exceptions.Abort, typer.Abort):
         print("aborted", file=sys.stderr)
         return 1
     except Exception as exc:

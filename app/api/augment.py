@@ -10,7 +10,7 @@ from starlette.concurrency import run_in_threadpool
 from app.api.deps import QueueDep, SessionDep, SettingsDep
 from app.augmentation import AUGMENT_KIND
 from app.augmentation.schemas import AugmentIn
-from app.augmentation.service import AugmentRequest, load_seeds
+from app.augmentation.service import check_limits, load_seeds
 from app.errors import InvalidInput
 from app.jobs.schemas import JobOut
 from app.jobs.service import get_job
@@ -33,15 +33,9 @@ async def augment(body: AugmentIn, session: SessionDep, settings: SettingsDep,
     accepted and rejected; the result lists the accepted examples and every rejection with the
     check that failed. Cancel with POST /v1/jobs/{id}/cancel. Running it again stores nothing
     twice."""
-    if body.iterations > settings.augment_max_iterations:
-        raise InvalidInput(f"iterations: at most {settings.augment_max_iterations} "
-                           "(EXEMPLAR_AUGMENT_MAX_ITERATIONS)", field="iterations")
-    if body.retries > settings.augment_max_retries:
-        raise InvalidInput(f"retries: at most {settings.augment_max_retries} "
-                           "(EXEMPLAR_AUGMENT_MAX_RETRIES)", field="retries")
+    check_limits(body, settings)
     # Fail now, with a 4xx, on an unknown pool or foreign example ids (not later in the job).
-    _, seeds, _ = await run_in_threadpool(
-        load_seeds, session, AugmentRequest(pool=body.pool, example_ids=body.example_ids))
+    _, seeds, _ = await run_in_threadpool(load_seeds, session, body)
     if not seeds:
         raise InvalidInput(f"pool {body.pool!r} has no seed examples to augment; add some or "
                            "pass example_ids", field="pool")

@@ -48,8 +48,7 @@ class LLMGenerator:
     demos is shown its demos rather than the caller's examples, unless those examples are some
     of its demos (the stages pick the demos closest to the query)."""
 
-    def __init__(self, llm: Any, *, temperature: float = 0.8, seed: int = 0,
-                 tag: str | None = None):
+    def __init__(self, llm: Any, *, temperature: float, seed: int, tag: str | None = None):
         self.llm = llm
         self.temperature = temperature
         self.seed = seed
@@ -122,9 +121,8 @@ class TabletopExecutor:
 
     domain = "tabletop"
 
-    def __init__(self, pool: Any, child_llm: Any, *, timeout_s: float = 60.0,
-                 max_actions: int = 200, scene_seeds: Sequence[int] = ROBOT_SCENE_SEEDS,
-                 tag: str | None = None):
+    def __init__(self, pool: Any, child_llm: Any, *, timeout_s: float, max_actions: int,
+                 scene_seeds: Sequence[int] = ROBOT_SCENE_SEEDS, tag: str | None = None):
         self.pool = pool
         self.child_llm = child_llm
         self.timeout_s = timeout_s

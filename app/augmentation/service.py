@@ -9,14 +9,28 @@ so the same examples are reported again (``stored: "existing"``) rather than wri
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.augmentation.adapters import AUGMENT_TEMPLATES, template_demos
-from app.core.augmentation import AugmentEnv, Candidate, Item, augment_seed
+from app.augmentation.adapters import (
+    AUGMENT_TEMPLATES,
+    LLMGenerator,
+    SandboxExecutor,
+    TabletopExecutor,
+    template_demos,
+)
+from app.augmentation.schemas import (
+    AcceptedOut,
+    AugmentCounts,
+    AugmentIn,
+    AugmentResult,
+    RejectedOut,
+    SkippedOut,
+)
+from app.core.augmentation import AugmentEnv, Candidate, Item, Rejection, augment_seed
 from app.errors import InvalidInput
 from app.examples.schemas import ExampleIn
 from app.examples.service import add_examples, get_pool
@@ -26,23 +40,12 @@ MAX_TEXT_IN_RESULT = 600
 
 
 @dataclass
-class AugmentRequest:
-    pool: str
-    example_ids: Sequence[int] | None = None
-    stages: Sequence[int] = (1, 2, 3)
-    iterations: int = 1
-    retries: int = 2
-    threshold: float = 0.6
-    seed: int = 0
-
-
-@dataclass
 class Seed:
     id: int
     item: Item
 
 
-def load_seeds(session: Session, request: AugmentRequest) -> tuple[Any, list[Seed], list[Item]]:
+def load_seeds(session: Session, request: AugmentIn) -> tuple[Any, list[Seed], list[Item]]:
     """The pool, the examples to augment (``example_ids``, else every seed example) and the
     references shown in prompts (the pool's seed examples)."""
     pool = get_pool(session, request.pool)
@@ -80,78 +83,123 @@ class Progress:
                 "llm_calls": self.llm_calls}
 
 
-@dataclass
-class AugmentResult:
-    accepted: list[dict[str, Any]] = field(default_factory=list)
-    rejected: list[dict[str, Any]] = field(default_factory=list)
-    skipped: list[dict[str, Any]] = field(default_factory=list)
-    attempts: int = 0
-    llm_calls: int = 0
+def check_limits(request: AugmentIn, settings: Any) -> None:
+    """The request's iterations and retries within the service's limits (InvalidInput)."""
+    if request.iterations > settings.augment_max_iterations:
+        raise InvalidInput(f"iterations: at most {settings.augment_max_iterations} "
+                           "(EXEMPLAR_AUGMENT_MAX_ITERATIONS)", field="iterations")
+    if request.retries > settings.augment_max_retries:
+        raise InvalidInput(f"retries: at most {settings.augment_max_retries} "
+                           "(EXEMPLAR_AUGMENT_MAX_RETRIES)", field="retries")
+
+
+def llm_generator(llm: Any, settings: Any, tag: str | None) -> LLMGenerator:
+    """The LLM as the stages' generator, sampling retries as the settings say."""
+    return LLMGenerator(llm, temperature=settings.augment_temperature, seed=settings.augment_seed,
+                        tag=tag)
+
+
+def build_executor(domain: str, services: Any, tag: str | None = None) -> Any:
+    """The executor that checks a candidate's program: the math sandbox, or the tabletop."""
+    if domain == "math":
+        return SandboxExecutor(services.math_pool)
+    settings = services.settings
+    return TabletopExecutor(services.tabletop_pool, services.llm.get,
+                            timeout_s=settings.tabletop_timeout_s,
+                            max_actions=settings.tabletop_max_actions, tag=tag)
+
+
+def run_augment(
+    services: Any,
+    request: AugmentIn,
+    *,
+    tag: str,
+    progress: Callable[[Mapping[str, Any]], None] = lambda p: None,
+    checkpoint: Callable[[], None] = lambda: None,
+) -> AugmentResult:
+    """`augment_pool` with a process's `Services` (the job and `exemplar augment`): its LLM,
+    the sandbox of the pool's domain, its embedder, and the settings' threshold and seed."""
+    settings = services.settings
+    with services.sessions() as session:
+        domain = get_pool(session, request.pool).domain
+    return augment_pool(
+        services.sessions, request, generator=llm_generator(services.llm.get(), settings, tag),
+        executor=build_executor(domain, services, tag), embedder=services.embedder,
+        threshold=settings.augment_similarity_threshold, seed=settings.augment_seed,
+        progress=progress, checkpoint=checkpoint)
 
 
 def augment_pool(
     sessions: sessionmaker,
-    request: AugmentRequest,
+    request: AugmentIn,
     *,
     generator: Any,
     executor: Any,
     embedder: Any,
+    threshold: float,
+    seed: int,
     progress: Callable[[Mapping[str, Any]], None] = lambda p: None,
     checkpoint: Callable[[], None] = lambda: None,
     templates: Mapping[str, str] | None = None,
-) -> dict[str, Any]:
+) -> AugmentResult:
     """Run the requested stages over the pool's seeds and store what passes; the job result."""
     with sessions() as session:
         pool, seeds, references = load_seeds(session, request)
         pool_id, domain = pool.id, pool.domain
     templates = templates or AUGMENT_TEMPLATES
     env = AugmentEnv(generator=generator, executor=executor, embed=embedder.encode,
-                     references=references, retries=request.retries,
-                     threshold=request.threshold, seed=request.seed, checkpoint=checkpoint,
-                     use_abs=False, templates=templates, demos=template_demos(templates))
+                     references=references, retries=request.retries, threshold=threshold,
+                     seed=seed, checkpoint=checkpoint, use_abs=False, templates=templates,
+                     demos=template_demos(templates))
     counts = Progress(total=len(seeds))
-    out = AugmentResult()
+    accepted: list[AcceptedOut] = []
+    rejected: list[RejectedOut] = []
+    skipped: list[SkippedOut] = []
+    attempts = 0
     progress(counts.as_dict())
-    for seed in seeds:
+    for seed_example in seeds:
         checkpoint()
-        report = augment_seed(env, seed.item, stages=tuple(request.stages),
+        report = augment_seed(env, seed_example.item, stages=tuple(request.stages),
                               iterations=request.iterations)
-        stored = store_accepted(sessions, pool_id, seed.id, report.accepted, embedder)
-        out.accepted.extend(stored)
-        out.rejected.extend({"seed_id": seed.id, **_clip(r.as_dict())} for r in report.rejected)
+        stored = store_accepted(sessions, pool_id, seed_example.id, report.accepted, embedder)
+        accepted.extend(stored)
+        rejected.extend(rejected_out(seed_example.id, r) for r in report.rejected)
         if report.skipped:
-            out.skipped.append({"seed_id": seed.id, "reason": report.skipped})
-        out.attempts += report.attempts
+            skipped.append(SkippedOut(seed_id=seed_example.id, reason=report.skipped))
+        attempts += report.attempts
         counts.done += 1
         counts.accepted += len(stored)
         counts.rejected += len(report.rejected)
         counts.skipped += bool(report.skipped)
         counts.llm_calls = env.llm_calls
         progress(counts.as_dict())
-    out.llm_calls = env.llm_calls
-    created = sum(1 for a in out.accepted if a["stored"] == "created")
-    return {
-        "pool": request.pool, "domain": domain, "stages": list(request.stages),
-        "iterations": request.iterations, "retries": request.retries,
-        "counts": {"seeds": len(seeds), "accepted": len(out.accepted), "created": created,
-                   "already_stored": len(out.accepted) - created, "rejected": len(out.rejected),
-                   "skipped": len(out.skipped), "attempts": out.attempts,
-                   "llm_calls": out.llm_calls},
-        "yield": round(len(out.accepted) / out.attempts, 4) if out.attempts else None,
-        "llm_calls_per_accepted": round(out.llm_calls / len(out.accepted), 2)
-        if out.accepted else None,
-        "accepted": out.accepted, "rejected": out.rejected, "skipped": out.skipped,
-    }
+    created = sum(1 for a in accepted if a.stored == "created")
+    return AugmentResult(
+        pool=request.pool, domain=domain, stages=list(request.stages),
+        iterations=request.iterations, retries=request.retries,
+        counts=AugmentCounts(seeds=len(seeds), accepted=len(accepted), created=created,
+                             already_stored=len(accepted) - created, rejected=len(rejected),
+                             skipped=len(skipped), attempts=attempts, llm_calls=env.llm_calls),
+        yield_=round(len(accepted) / attempts, 4) if attempts else None,
+        llm_calls_per_accepted=round(env.llm_calls / len(accepted), 2) if accepted else None,
+        accepted=accepted, rejected=rejected, skipped=skipped)
+
+
+def rejected_out(seed_id: int, rejection: Rejection) -> RejectedOut:
+    """core's Rejection -> the result's record: long texts clipped, empty fields left out."""
+    fields = {k: (v[:MAX_TEXT_IN_RESULT] if isinstance(v, str) else v)
+              for k, v in vars(rejection).items()}
+    return RejectedOut(seed_id=seed_id, **{k: (None if v == "" else v) for k, v in fields.items()})
 
 
 def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
-                   accepted: Sequence[Candidate], embedder: Any) -> list[dict[str, Any]]:
+                   accepted: Sequence[Candidate], embedder: Any) -> list[AcceptedOut]:
     """Write one seed's accepted examples in order (a parent before its children), each with
     origin ``augmented``, parent, stage and iteration; one transaction per seed."""
     from app.store.models import Pool
 
     ids: list[int] = []
-    out: list[dict[str, Any]] = []
+    out: list[AcceptedOut] = []
     if not accepted:
         return out
     with sessions() as session:
@@ -162,22 +210,23 @@ def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
                                      "similarity": candidate.similarity}}
             if candidate.operation:
                 meta["augmentation"]["operation"] = candidate.operation
+            expected = _jsonable(candidate.item.output)
             draft = ExampleIn(question=candidate.item.question, answer=candidate.item.answer,
                               passage=candidate.item.passage, metadata=meta, origin="augmented",
                               parent_id=parent_id, stage=candidate.stage,
                               iteration=candidate.iteration,
-                              expected_output=_jsonable(candidate.item.output))
+                              expected_output=expected)
             result = add_examples(session, pool, [draft], embedder)
             if result.created:
                 example_id, state = result.created[0].id, "created"
             else:
                 example_id, state = result.duplicates[0][1], "existing"
             ids.append(example_id)
-            out.append({"id": example_id, "parent_id": parent_id, "seed_id": seed_id,
-                        "stage": candidate.stage, "iteration": candidate.iteration,
-                        "question": candidate.item.question, "passage": candidate.item.passage,
-                        "answer": candidate.item.answer,
-                        "expected_output": _jsonable(candidate.item.output), "stored": state})
+            out.append(AcceptedOut(
+                id=example_id, parent_id=parent_id, seed_id=seed_id, stage=candidate.stage,
+                iteration=candidate.iteration, question=candidate.item.question,
+                passage=candidate.item.passage, answer=candidate.item.answer,
+                expected_output=expected, stored=state))
         session.commit()
     return out
 
@@ -186,7 +235,3 @@ def _jsonable(value: Any) -> Any:
     from app.sandbox.service import jsonable_answer
 
     return jsonable_answer(value)
-
-
-def _clip(record: dict[str, Any]) -> dict[str, Any]:
-    return {k: (v[:MAX_TEXT_IN_RESULT] if isinstance(v, str) else v) for k, v in record.items()}

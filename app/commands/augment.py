@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import Counter
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
@@ -25,38 +26,31 @@ def augment(
     pool: Annotated[str, typer.Option(help="the pool to augment")],
     example_ids: Annotated[Optional[str], typer.Option(
         help="comma-separated example ids (default: every seed example)")] = None,
-    stages: Annotated[str, typer.Option(help="comma-separated stages")] = "1,2,3",
-    iterations: Annotated[int, typer.Option(help="stage 3 iterations T")] = 1,
-    retries: Annotated[int, typer.Option(help="retries per stage")] = 2,
+    stages: Annotated[Optional[str], typer.Option(
+        help="comma-separated stages (default: all three)")] = None,
+    iterations: Annotated[Optional[int], typer.Option(
+        help="stage 3 iterations T (default: as POST /v1/augment)")] = None,
+    retries: Annotated[Optional[int], typer.Option(
+        help="retries per stage (default: as POST /v1/augment)")] = None,
     output: Annotated[Optional[Path], typer.Option("--output", "-o",
                                                    help="write the full report (JSON) here")] = None,
 ) -> None:
-    """Augment a pool's examples with the LLM (three stages, consistency-checked)."""
+    """Augment a pool's examples with the LLM (three stages, consistency-checked).
+
+    The options are POST /v1/augment's body (`AugmentIn`), checked the same way."""
     from tqdm import tqdm
 
-    from app.augmentation.adapters import LLMGenerator
-    from app.augmentation.jobs import build_executor
-    from app.augmentation.service import AugmentRequest, augment_pool
-    from app.examples.service import get_pool
+    from app.augmentation.service import check_limits, run_augment
+    from app.errors import InvalidInput
     from app.services import build_services
 
-    stage_list = _ints(stages, "--stages") or []
-    ids = _ints(example_ids, "--example-ids")
+    request = _request(pool=pool, example_ids=_ints(example_ids, "--example-ids"),
+                       stages=_ints(stages, "--stages"), iterations=iterations, retries=retries)
     with build_services() as services:
-        settings = services.settings
-        if any(s not in (1, 2, 3) for s in stage_list):
-            raise typer.BadParameter("each stage is 1, 2 or 3", param_hint="--stages")
-        if not 1 <= iterations <= settings.augment_max_iterations:
-            raise typer.BadParameter(f"1..{settings.augment_max_iterations}",
-                                     param_hint="--iterations")
-        if not 0 <= retries <= settings.augment_max_retries:
-            raise typer.BadParameter(f"0..{settings.augment_max_retries}", param_hint="--retries")
-        request = AugmentRequest(pool=pool, example_ids=ids, stages=tuple(sorted(set(stage_list))),
-                                 iterations=iterations, retries=retries,
-                                 threshold=settings.augment_similarity_threshold,
-                                 seed=settings.augment_seed)
-        with services.sessions() as session:
-            domain = get_pool(session, pool).domain
+        try:
+            check_limits(request, services.settings)
+        except InvalidInput as exc:
+            raise typer.BadParameter(exc.message, param_hint=_option(exc.field)) from None
         bar = tqdm(total=0, unit="example", desc=f"augment {pool}", file=sys.stderr)
 
         def progress(p: dict) -> None:
@@ -66,27 +60,39 @@ def augment(
             bar.refresh()
 
         try:
-            llm = services.llm.get()
-            result = augment_pool(
-                services.sessions, request, embedder=services.embedder, progress=progress,
-                executor=build_executor(domain, services, tag="cli:augment"),
-                generator=LLMGenerator(llm, temperature=settings.augment_temperature,
-                                       seed=settings.augment_seed, tag="cli:augment"))
+            result = run_augment(services, request, tag="cli:augment", progress=progress)
         finally:
             bar.close()
-    counts = result["counts"]
-    print(f"pool {pool}: {counts['accepted']} accepted ({counts['created']} new, "
-          f"{counts['already_stored']} already stored), {counts['rejected']} rejected tries, "
-          f"{counts['skipped']} seeds skipped; yield {result['yield']}, "
-          f"{counts['llm_calls']} LLM calls")
-    by_reason: dict[str, int] = {}
-    for r in result["rejected"]:
-        by_reason[r["reason"]] = by_reason.get(r["reason"], 0) + 1
+    counts = result.counts
+    print(f"pool {pool}: {counts.accepted} accepted ({counts.created} new, "
+          f"{counts.already_stored} already stored), {counts.rejected} rejected tries, "
+          f"{counts.skipped} seeds skipped; yield {result.yield_}, "
+          f"{counts.llm_calls} LLM calls")
+    by_reason = Counter(r.reason for r in result.rejected)
     if by_reason:
         print("rejections: " + ", ".join(f"{k} {v}" for k, v in sorted(by_reason.items())))
     if output:
-        output.write_text(json.dumps(result, indent=2, ensure_ascii=False))
+        output.write_text(json.dumps(result.as_json(), indent=2, ensure_ascii=False))
         print(f"wrote {output}")
+
+
+def _request(**fields: Any) -> Any:
+    """The options given, as the route's model (`AugmentIn`, which holds the defaults); a bad
+    value names its option."""
+    from pydantic import ValidationError
+
+    from app.augmentation.schemas import AugmentIn
+
+    try:
+        return AugmentIn.model_validate({k: v for k, v in fields.items() if v is not None})
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        field = str(error["loc"][0]) if error["loc"] else None
+        raise typer.BadParameter(error["msg"], param_hint=_option(field)) from None
+
+
+def _option(field: str | None) -> str | None:
+    return f"--{field.replace('_', '-')}" if field else None
 
 
 def bench_augment(
@@ -99,8 +105,8 @@ def bench_augment(
                                                    help="also write the results (JSON) here")] = None,
 ) -> None:
     """Table 2: two-shot PoT accuracy with each stage's augmentations."""
-    from app.augmentation.adapters import (AUGMENT_TEMPLATES, LLMGenerator, SandboxExecutor,
-                                           template_demos)
+    from app.augmentation.adapters import AUGMENT_TEMPLATES, SandboxExecutor, template_demos
+    from app.augmentation.service import llm_generator
     from app.evaluation.augment import format_table, run_augment_bench
     from app.services import build_services
     from app.store.migrate import upgrade
@@ -116,8 +122,7 @@ def bench_augment(
         result = run_augment_bench(
             data_dir=data_dir or Path(settings.data_dir), llm=llm, pool=services.math_pool,
             embed=services.embedder.encode,
-            generator=LLMGenerator(llm, temperature=settings.augment_temperature,
-                                   seed=settings.augment_seed, tag="bench:augment"),
+            generator=llm_generator(llm, settings, "bench:augment"),
             executor=SandboxExecutor(services.math_pool), limit=limit, iterations=iterations,
             retries=retries, threshold=settings.augment_similarity_threshold,
             seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True),

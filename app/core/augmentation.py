@@ -17,13 +17,15 @@ Every stage tries up to ``1 + retries`` times; each failed try is a :class:`Reje
 check that failed. :func:`augment_seed` runs the stages for one seed and returns a
 :class:`SeedReport`; a seed whose own program fails is reported (``skipped``), not raised.
 
->>> env = AugmentEnv(generator=ScriptedGenerator({"question_rephraser": ["What is 2 plus 3?"],
-...                                               "answer_inferrer": ["ans = 2 + 3"]}),
-...                  executor=PythonEvalExecutor(), embed=bag_of_words_embed)
->>> seed = Item("What is 2 + 3?", "ans = 2 + 3")
->>> report = augment_seed(env, seed, stages=(1,))
->>> [(c.stage, c.item.question, c.item.output) for c in report.accepted]
-[(1, 'What is 2 plus 3?', 5)]
+With the service's generator, executor and embedder (``app.augmentation``):
+
+    env = AugmentEnv(generator=LLMGenerator(llm), executor=SandboxExecutor(pool),
+                     embed=embedder.encode, threshold=settings.augment_similarity_threshold)
+    report = augment_seed(env, Item("What is 2 + 3?", "ans = 2 + 3"), stages=(1,))
+    [(c.stage, c.item.question, c.item.output) for c in report.accepted]
+    # [(1, 'What is 2 plus 3?', 5)]
+
+(tests/unit/augmentation/test_stages.py runs the same with scripted stand-ins.)
 """
 
 from __future__ import annotations
@@ -39,13 +41,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from app.core.consistency import (
-    DEFAULT_SIMILARITY_THRESHOLD,
     ORIGINAL_FAILED,
     RunOutcome,
     Verdict,
     check_program,
     check_robot,
 )
+from app.core.texts import embedded_text
 
 # Reasons a try is rejected before (or instead of) consistency checking.
 EMPTY_OUTPUT = "empty_output"
@@ -106,9 +108,9 @@ class AugmentEnv:
     generator: TextGenerator
     executor: Executor
     embed: Embed
+    threshold: float                      # consistency: least cosine of the answers' steps
     references: Sequence[Item] = ()       # other seed examples, shown as examples in prompts
     retries: int = 2
-    threshold: float = DEFAULT_SIMILARITY_THRESHOLD
     use_abs: bool = False
     max_references: int = 3
     seed: int = 0
@@ -211,10 +213,9 @@ def numbers_in(text: str) -> set[float]:
 
 
 def problem_text(item: Item, domain: str = "math") -> str:
-    """The whole word problem the LLM sees: a math passage belongs to the question."""
-    if item.passage and domain == "math":
-        return f"{item.passage.strip()} {item.question.strip()}"
-    return item.question.strip()
+    """The whole word problem the LLM sees and stages compare: a math passage belongs to the
+    question (`embedded_text`); a robot example's scene line stays out of it."""
+    return embedded_text(item.question.strip(), item.passage if domain == "math" else None)
 
 
 def split_problem(text: str, had_passage: bool) -> tuple[str | None, str]:
@@ -624,45 +625,3 @@ def _same_number(a: Any, b: float) -> bool:
 
 def _fmt(n: float) -> str:
     return str(int(n)) if float(n).is_integer() else str(n)
-
-
-# --- small stand-ins, for doctests and unit tests ----------------------------------------
-
-class ScriptedGenerator:
-    """Answers each template with the next scripted text (then repeats the last one)."""
-
-    def __init__(self, script: Mapping[str, Sequence[str]]):
-        self.script = {k: list(v) for k, v in script.items()}
-        self.calls: list[tuple[str, list[dict], dict]] = []
-
-    def generate(self, template, examples, query, *, attempt):
-        self.calls.append((template, [dict(e) for e in examples], dict(query)))
-        texts = self.script.get(template) or [""]
-        return texts.pop(0) if len(texts) > 1 else texts[0]
-
-
-class PythonEvalExecutor:
-    """Runs trusted test programs in this process (never LLM output: use the sandbox)."""
-
-    domain = "math"
-
-    def run(self, program: str, item: Item) -> list[RunOutcome]:
-        namespace: dict[str, Any] = {}
-        try:
-            exec(compile(program, "<program>", "exec"), namespace)  # noqa: S102 - tests only
-        except Exception as exc:  # noqa: BLE001
-            return [RunOutcome(error=f"{type(exc).__name__}: {exc}")]
-        return [RunOutcome(ans=namespace.get("ans"))]
-
-
-def bag_of_words_embed(texts: Sequence[str]) -> np.ndarray:
-    """A tiny deterministic embedding (hashed identifiers), for tests."""
-    dim = 64
-    out = np.zeros((len(texts), dim), dtype=np.float32)
-    for row, text in enumerate(texts):
-        for token in re.findall(r"[A-Za-z_]+|\d+", text):
-            out[row, sum(map(ord, token)) % dim] += 1.0
-        norm = np.linalg.norm(out[row])
-        if norm:
-            out[row] /= norm
-    return out

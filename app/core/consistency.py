@@ -16,10 +16,12 @@ Pure: execution results and embeddings come in, a :class:`Verdict` goes out.
 
 >>> import numpy as np
 >>> v = np.array([1.0, 0.0], dtype=np.float32)
->>> check_program(RunOutcome(ans=42), RunOutcome(ans=42.0), v, v).consistent
+>>> check_program(RunOutcome(ans=42), RunOutcome(ans=42.0), v, v, threshold=0.6).consistent
 True
->>> check_program(RunOutcome(ans=42), RunOutcome(ans=41), v, v).reason
+>>> check_program(RunOutcome(ans=42), RunOutcome(ans=41), v, v, threshold=0.6).reason
 'output_mismatch'
+
+The threshold is the caller's: the service passes ``Settings.augment_similarity_threshold``.
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ import numpy as np
 
 from app.core.answers import answers_match
 
-DEFAULT_SIMILARITY_THRESHOLD = 0.6
 DEFAULT_POSITION_TOLERANCE_M = 0.05
 
 # Why a candidate was judged inconsistent (and the two outcomes that are not about it).
@@ -108,7 +109,7 @@ def check_program(
     original_embedding: np.ndarray,
     candidate_embedding: np.ndarray,
     *,
-    threshold: float = DEFAULT_SIMILARITY_THRESHOLD,
+    threshold: float,
     use_abs: bool = False,
 ) -> Verdict:
     """A PoT-style program against the original: same output, then similar enough steps."""
@@ -141,7 +142,7 @@ def check_robot(
     original_embedding: np.ndarray,
     candidate_embedding: np.ndarray,
     *,
-    threshold: float = DEFAULT_SIMILARITY_THRESHOLD,
+    threshold: float,
     tolerance_m: float = DEFAULT_POSITION_TOLERANCE_M,
 ) -> Verdict:
     """Robot programs run pairwise in the same seeded scenes (``original_runs[i]`` and

@@ -103,8 +103,8 @@ def two_shot_accuracy(pair: Sequence[Item], questions: Sequence[Question], *, ll
 
 def run_augment_bench(
     *, data_dir: Path, llm: Any, generator: Any, executor: Any, pool: Any, embed: Any,
-    limit: int | None = None, iterations: int = 5, retries: int = 2, threshold: float = 0.6,
-    seed: int = 0, log: Callable[[str], None] = print, templates: dict | None = None,
+    threshold: float, seed: int, limit: int | None = None, iterations: int = 5,
+    retries: int = 2, log: Callable[[str], None] = print, templates: dict | None = None,
     demos: dict | None = None,
 ) -> BenchResult:
     started = time.monotonic()

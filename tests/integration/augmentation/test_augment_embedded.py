@@ -15,7 +15,8 @@ import pytest
 from sqlalchemy import select
 
 from app.augmentation.adapters import LLMGenerator, SandboxExecutor
-from app.augmentation.service import AugmentRequest, augment_pool
+from app.augmentation.schemas import AugmentIn
+from app.augmentation.service import augment_pool
 from app.config import PROJECT_ROOT, get_settings
 from app.core.answers import answers_match
 from app.core.augmentation import Item, problem_text
@@ -73,10 +74,10 @@ def run(embedded_llm_server, embedder, tmp_path_factory):
         for name in pools:
             generator = LLMGenerator(llm, temperature=0.8, seed=0, tag=f"test:{name}")
             results[name] = augment_pool(
-                sessions, AugmentRequest(pool=name, example_ids=chosen[name], stages=(1, 2, 3),
-                                         iterations=ITERATIONS,
-                                         retries=RETRIES, threshold=0.6),
-                generator=generator, executor=SandboxExecutor(sandbox), embedder=embedder)
+                sessions, AugmentIn(pool=name, example_ids=chosen[name], stages=[1, 2, 3],
+                                    iterations=ITERATIONS, retries=RETRIES),
+                generator=generator, executor=SandboxExecutor(sandbox), embedder=embedder,
+                threshold=0.6, seed=0).as_json()
         with sessions() as session:
             stored = list(session.scalars(select(Example).where(Example.origin == "augmented")))
             session.expunge_all()

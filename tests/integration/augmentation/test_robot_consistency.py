@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 
 from app.augmentation.adapters import TabletopExecutor, scene_objects
+from app.config import Settings
 from app.core.augmentation import Item
 from app.core.consistency import FINAL_STATE_MISMATCH, ORIGINAL_FAILED, check_robot
 
 ITEM = Item("objects = ['red block', 'blue bowl', 'green bowl']\n# put the red block in the blue bowl",
             "put_first_on_second('red block', 'blue bowl')")
 UNIT = np.array([1.0, 0.0], dtype=np.float32)
+THRESHOLD = Settings.model_fields["augment_similarity_threshold"].default
 
 
 class NoChildLLM:
@@ -26,7 +28,8 @@ def executor():
     from app.sandbox import SandboxPool
 
     with SandboxPool(SPEC, workers=1, timeout_s=90) as pool:
-        yield TabletopExecutor(pool, NoChildLLM, timeout_s=60, scene_seeds=(0, 1))
+        yield TabletopExecutor(pool, NoChildLLM, timeout_s=60, max_actions=200,
+                               scene_seeds=(0, 1))
 
 
 def test_scene_objects_come_from_the_objects_line():
@@ -38,15 +41,15 @@ def test_same_effect_by_other_steps_is_consistent_wrong_bowl_is_not(executor):
     assert all(o.ok for o in original) and len(original) == 2
     same = executor.run("target = 'blue bowl'\nblock = 'red block'\n"
                         "put_first_on_second(block, target)", ITEM)
-    assert check_robot(original, same, UNIT, UNIT).consistent
+    assert check_robot(original, same, UNIT, UNIT, threshold=THRESHOLD).consistent
     wrong = executor.run("put_first_on_second('red block', 'green bowl')", ITEM)
-    verdict = check_robot(original, wrong, UNIT, UNIT)
+    verdict = check_robot(original, wrong, UNIT, UNIT, threshold=THRESHOLD)
     assert verdict.reason == FINAL_STATE_MISMATCH and "red block" in verdict.detail
 
 
 def test_original_that_fails_in_its_scenes_is_reported(executor):
     broken = executor.run("put_first_on_second('red block', undefined_place)", ITEM)
     fine = executor.run(ITEM.answer, ITEM)
-    verdict = check_robot(broken, fine, UNIT, UNIT)
+    verdict = check_robot(broken, fine, UNIT, UNIT, threshold=THRESHOLD)
     assert verdict.reason == ORIGINAL_FAILED and len(verdict.skipped_scenes) == 2
     assert "NameError" in verdict.skipped_scenes[0]["error"]

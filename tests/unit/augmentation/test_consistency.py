@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from app.config import Settings
 from app.core.consistency import (
     CANDIDATE_FAILED,
     FINAL_STATE_MISMATCH,
@@ -19,21 +20,26 @@ from app.core.consistency import (
 SAME = np.array([1.0, 0.0, 0.0], dtype=np.float32)
 NEAR = np.array([0.9, 0.1, 0.0], dtype=np.float32)
 FAR = np.array([0.0, 1.0, 0.0], dtype=np.float32)
+# the service's threshold (Settings is the one place it is written)
+THRESHOLD = Settings.model_fields["augment_similarity_threshold"].default
 
 
 def test_equal_outputs_and_similar_steps_are_consistent():
-    verdict = check_program(RunOutcome(ans=18), RunOutcome(ans=18.0000000001), SAME, NEAR)
+    verdict = check_program(RunOutcome(ans=18), RunOutcome(ans=18.0000000001), SAME, NEAR,
+                            threshold=THRESHOLD)
     assert verdict.consistent and verdict.similarity == pytest.approx(cosine(SAME, NEAR))
 
 
 def test_different_output_is_inconsistent_whatever_the_steps():
-    verdict = check_program(RunOutcome(ans=12), RunOutcome(ans=13), SAME, SAME)
+    verdict = check_program(RunOutcome(ans=12), RunOutcome(ans=13), SAME, SAME,
+                            threshold=THRESHOLD)
     assert (verdict.consistent, verdict.reason) == (False, OUTPUT_MISMATCH)
     assert "13" in verdict.detail and "12" in verdict.detail
 
 
 def test_failed_candidate_is_inconsistent():
-    verdict = check_program(RunOutcome(ans=5), RunOutcome(error="NameError: x"), SAME, SAME)
+    verdict = check_program(RunOutcome(ans=5), RunOutcome(error="NameError: x"), SAME, SAME,
+                            threshold=THRESHOLD)
     assert verdict.reason == CANDIDATE_FAILED
 
 
@@ -44,12 +50,14 @@ def test_same_output_from_dissimilar_steps_is_rejected_below_threshold():
 
 
 def test_failing_original_is_reported_not_compared():
-    verdict = check_program(RunOutcome(error="ZeroDivisionError"), RunOutcome(ans=1), SAME, SAME)
+    verdict = check_program(RunOutcome(error="ZeroDivisionError"), RunOutcome(ans=1), SAME, SAME,
+                            threshold=THRESHOLD)
     assert verdict.reason == ORIGINAL_FAILED
 
 
 def test_use_abs_compares_magnitudes_as_pot_svamp():
-    assert check_program(RunOutcome(ans=5), RunOutcome(ans=-5), SAME, SAME, use_abs=True).consistent
+    assert check_program(RunOutcome(ans=5), RunOutcome(ans=-5), SAME, SAME, use_abs=True,
+                         threshold=THRESHOLD).consistent
 
 
 def _robot(x: float, success=None, error=None):
@@ -58,28 +66,30 @@ def _robot(x: float, success=None, error=None):
 
 
 def test_robot_same_final_state_in_every_scene_is_consistent():
-    verdict = check_robot([_robot(0.1), _robot(0.2)], [_robot(0.11), _robot(0.2)], SAME, SAME)
+    verdict = check_robot([_robot(0.1), _robot(0.2)], [_robot(0.11), _robot(0.2)], SAME, SAME,
+                          threshold=THRESHOLD)
     assert verdict.consistent
 
 
 def test_robot_object_left_elsewhere_is_final_state_mismatch():
-    verdict = check_robot([_robot(0.1)], [_robot(0.3)], SAME, SAME)
+    verdict = check_robot([_robot(0.1)], [_robot(0.3)], SAME, SAME, threshold=THRESHOLD)
     assert verdict.reason == FINAL_STATE_MISMATCH and "red block" in verdict.detail
 
 
 def test_robot_task_check_must_agree():
-    verdict = check_robot([_robot(0.1, success=True)], [_robot(0.1, success=False)], SAME, SAME)
+    verdict = check_robot([_robot(0.1, success=True)], [_robot(0.1, success=False)], SAME, SAME,
+                          threshold=THRESHOLD)
     assert verdict.reason == TASK_CHECK_MISMATCH
 
 
 def test_robot_scene_where_original_fails_is_skipped_and_reported():
     original = [_robot(0.1, error="ChildProgramError: x"), _robot(0.2)]
     candidate = [_robot(0.9), _robot(0.2)]
-    verdict = check_robot(original, candidate, SAME, SAME)
+    verdict = check_robot(original, candidate, SAME, SAME, threshold=THRESHOLD)
     assert verdict.consistent
     assert verdict.skipped_scenes == [{"scene": 0, "error": "ChildProgramError: x"}]
 
 
 def test_robot_original_failing_everywhere_is_original_failed():
-    verdict = check_robot([_robot(0, error="E")], [_robot(0)], SAME, SAME)
+    verdict = check_robot([_robot(0, error="E")], [_robot(0)], SAME, SAME, threshold=THRESHOLD)
     assert verdict.reason == ORIGINAL_FAILED and not verdict.consistent
