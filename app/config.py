@@ -10,7 +10,10 @@ from typing import Any, Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.core.selection import SelectionParams
+
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
+_SELECTION = SelectionParams()
 
 
 class Settings(BaseSettings):
@@ -103,13 +106,16 @@ class Settings(BaseSettings):
     tabletop_max_actions: int = Field(default=200, ge=1, description="Robot actions per program.")
 
     # --- selection (app/selection, app/core/selection.py) ------------------------------------
-    selection_weights: str | None = Field(
-        default=None, description="Default metric weights 'relevance,concept,complexity,similarity' "
-        "(a pool's tuned weights win); empty: 1.0,0.5,0.1,0.5")
-    selection_epsilon: float | None = Field(default=None, ge=0, description="Default epsilon; empty: 0.005")
-    selection_delta: float | None = Field(default=None, ge=0, description="Default delta; empty: 0.3")
-    selection_candidates: int | None = Field(default=None, ge=1, description="Default K; empty: 32")
-    selection_max_examples: int | None = Field(default=None, ge=1, description="Default |C| cap; empty: 8")
+    # The defaults are core's calibrated values (app.core.selection.SelectionParams).
+    selection_weights: str = Field(
+        default=",".join(str(w) for w in _SELECTION.weights),
+        description="Default metric weights 'relevance,concept,complexity,similarity' (a pool's "
+        "tuned weights win)")
+    selection_epsilon: float = Field(default=_SELECTION.epsilon, ge=0, description="Default epsilon")
+    selection_delta: float = Field(default=_SELECTION.delta, ge=0, description="Default delta")
+    selection_candidates: int = Field(default=_SELECTION.candidates, ge=1, description="Default K")
+    selection_max_examples: int = Field(default=_SELECTION.max_examples, ge=1,
+                                        description="Default |C| cap")
     selection_prompt_order: Literal["best_last", "best_first"] = "best_last"
     selection_pool_cache_pools: int = Field(default=16, ge=1, description="Pool matrices kept in memory")
     selection_feature_cache_size: int = Field(default=4096, ge=0, description="Questions' features kept")

@@ -6,7 +6,6 @@ from fastapi import APIRouter
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import SelectionDep
-from app.selection import result_out
 from app.selection.schemas import SelectIn, SelectOut
 
 router = APIRouter(prefix="/v1", tags=["select"])
@@ -14,7 +13,6 @@ router = APIRouter(prefix="/v1", tags=["select"])
 
 @router.post("/select", response_model=SelectOut, summary="Select the few-shot examples for a question")
 async def select_examples(body: SelectIn, selection: SelectionDep) -> SelectOut:
-    result = await run_in_threadpool(
+    return await run_in_threadpool(
         selection.select, body.pool, body.question, passage=body.passage, overrides=body.overrides(),
         strategy=body.strategy, order=body.order)
-    return result_out(result)

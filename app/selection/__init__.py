@@ -1,12 +1,13 @@
 """Example selection as a service: pool matrices cached by version, per-question features
-cached, the strategies of `app.core.selection`, prompt rendering. See service.py."""
+cached, the strategies of `app.core.selection`, prompt rendering; the result is the route's
+`SelectOut` (app/selection/schemas.py). See service.py."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from app.selection.features import FeatureSource, NoLlmFeatures, StaticFeatures
-from app.selection.service import SelectionService, SelectResult, params_from_settings
+from app.selection.service import SelectionService, params_from_settings
 
 
 def build_service(services: Any) -> SelectionService:
@@ -28,33 +29,5 @@ def build_service(services: Any) -> SelectionService:
     )
 
 
-def result_out(result: SelectResult):
-    """SelectResult -> the API's SelectOut."""
-    from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
-
-    p = result.params.as_dict()
-    return SelectOut(
-        pool=result.pool,
-        strategy=result.strategy,
-        examples=[ChosenOut(id=e.id, position=i, question=e.question, answer=e.answer, passage=e.passage,
-                            origin=e.origin, score=e.score, metrics=MetricsOut(**e.metrics))
-                  for i, e in enumerate(result.examples)],
-        prompt=result.prompt,
-        prompt_tokens=result.prompt_tokens,
-        params=ParamsOut(**p),
-        trace=[TraceStepOut(iteration=s.iteration, chosen=s.chosen, score=s.score, pruned=s.pruned,
-                            redundancy=list(s.redundancy) if s.redundancy else None,
-                            skipped_over_budget=s.skipped_over_budget, stop=s.stop)
-               for s in result.trace],
-        stop_reason=result.stop_reason,
-        candidates=result.candidates,
-        llm_calls=result.llm_calls,
-        concepts=result.concepts,
-        rough_answer=result.rough_answer,
-        llm_errors=result.llm_errors,
-        timings_ms=result.timings_ms,
-    )
-
-
-__all__ = ["FeatureSource", "NoLlmFeatures", "SelectResult", "SelectionService", "StaticFeatures",
-           "build_service", "params_from_settings", "result_out"]
+__all__ = ["FeatureSource", "NoLlmFeatures", "SelectionService", "StaticFeatures", "build_service",
+           "params_from_settings"]

@@ -4,19 +4,19 @@ benchmarks call.
 Per request: one small query for the pool row (its version tells whether the cached pool matrix
 is current), the question's features (cached), one matrix-vector product for relevance over the
 whole pool, then the other metrics only for the top candidates, a strategy from
-`app.core.selection`, and the few-shot prompt rendered in the pool's format.
+`app.core.selection`, and the few-shot prompt rendered in the pool's format. The result is the
+route's own `SelectOut`, built straight from core's `Selection` (`chosen_out`, `trace_out`):
 
->>> service = SelectionService(sessionmaker, embedder, NoLlmFeatures())   # doctest: +SKIP
->>> result = service.select("gsm8k-pot", "How many eggs are left?")       # doctest: +SKIP
->>> [e.id for e in result.examples], result.llm_calls                    # doctest: +SKIP
-([4, 1, 7], 0)
+    service = SelectionService(sessionmaker, embedder, NoLlmFeatures())
+    result = service.select("gsm8k-pot", "How many eggs are left?")
+    [e.id for e in result.examples], result.llm_calls     # ([4, 1, 7], 0)
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -28,6 +28,7 @@ from app.core.texts import embedded_text
 from app.core.selection import (
     STRATEGIES,
     PromptOrder,
+    Selection,
     SelectionInput,
     SelectionParams,
     get_strategy,
@@ -43,6 +44,7 @@ from app.selection.features import (
     feature_key,
 )
 from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens
+from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
 from app.store.models import Pool
 
 # pools.prompt_format -> the code-generation template in app/llm/prompts/
@@ -50,46 +52,6 @@ FORMAT_TEMPLATES: dict[str, str] = {"pot": "code_pot", "pot_passage": "code_pot_
 # Request/pool keys that override SelectionParams fields
 PARAM_KEYS = ("weights", "epsilon", "delta", "candidates", "max_examples", "exact_k", "token_budget",
               "mmr_lambda")
-
-
-@dataclass(frozen=True)
-class ChosenExample:
-    id: int
-    question: str
-    answer: str
-    passage: str | None
-    origin: str
-    score: float
-    metrics: dict[str, float]
-
-
-@dataclass(frozen=True)
-class TraceStep:
-    iteration: int
-    chosen: int | None  # example id
-    score: float | None
-    pruned: int | None  # example id
-    redundancy: tuple[float, float] | None
-    skipped_over_budget: list[int]
-    stop: str | None
-
-
-@dataclass
-class SelectResult:
-    pool: str
-    strategy: str
-    examples: list[ChosenExample]  # prompt order
-    prompt: str
-    prompt_tokens: int
-    params: SelectionParams
-    trace: list[TraceStep]
-    stop_reason: str
-    candidates: int
-    llm_calls: int
-    concepts: str | None
-    rough_answer: str | None
-    llm_errors: list[str] = field(default_factory=list)
-    timings_ms: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -104,15 +66,12 @@ class PoolInfo:
 
 
 def params_from_settings(settings: Any) -> SelectionParams:
-    """Service-wide defaults: SelectionParams' own, then any `selection_*` settings fields."""
-    overrides = {}
-    for key in PARAM_KEYS:
-        value = getattr(settings, f"selection_{key}", None)
-        if value is not None:
-            overrides[key] = value
-    if isinstance(overrides.get("weights"), str):
-        overrides["weights"] = [float(x) for x in overrides["weights"].split(",")]
-    return SelectionParams().merged(overrides)
+    """The service-wide defaults: the `selection_*` settings."""
+    return SelectionParams().merged({
+        "weights": [float(w) for w in settings.selection_weights.split(",")],
+        "epsilon": settings.selection_epsilon, "delta": settings.selection_delta,
+        "candidates": settings.selection_candidates,
+        "max_examples": settings.selection_max_examples})
 
 
 def resolve_params(defaults: SelectionParams, pool_params: dict | None, request: dict | None) -> SelectionParams:
@@ -211,7 +170,7 @@ class SelectionService:
         strategy: str = "scheme1",
         order: PromptOrder | None = None,
         session: Session | None = None,
-    ) -> SelectResult:
+    ) -> SelectOut:
         t0 = time.perf_counter()
         if strategy not in STRATEGIES:
             raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES)}", field="strategy")
@@ -239,28 +198,13 @@ class SelectionService:
         selection = get_strategy(strategy)(inputs, params_for_budget(params, self._fixed_tokens(info, question, passage)))
         t_sel = time.perf_counter()
 
-        ordered = selection.prompt_order(order or self.prompt_order)
-        score_of = dict(zip(selection.indices, selection.scores))
-        chosen = []
-        for pos in ordered:
-            r = int(rows[pos])
-            chosen.append(ChosenExample(
-                id=int(matrix.example_ids[r]), question=matrix.questions[r], answer=matrix.answers[r],
-                passage=matrix.passages[r], origin=matrix.origins[r], score=round(float(score_of[pos]), 6),
-                metrics={name: round(float(inputs.metrics[pos, j]), 6) for j, name in enumerate(m.METRIC_NAMES)},
-            ))
-        prompt = render_prompt(info, chosen, question, passage)
+        examples = chosen_out(selection, order or self.prompt_order, matrix, rows, inputs)
+        prompt = render_prompt(info, examples, question, passage)
         t_render = time.perf_counter()
-
-        def eid(pos: int | None) -> int | None:
-            return None if pos is None else int(matrix.example_ids[rows[pos]])
-
-        trace = [TraceStep(s.iteration, eid(s.chosen), None if s.score is None else round(s.score, 6),
-                           eid(s.pruned), s.redundancy, [eid(x) for x in s.skipped_over_budget], s.stop)
-                 for s in selection.trace]
-        return SelectResult(
-            pool=info.name, strategy=strategy, examples=chosen, prompt=prompt,
-            prompt_tokens=approx_tokens(prompt), params=params, trace=trace,
+        return SelectOut(
+            pool=info.name, strategy=strategy, examples=examples, prompt=prompt,
+            prompt_tokens=approx_tokens(prompt), params=ParamsOut(**params.as_dict()),
+            trace=trace_out(selection, matrix.example_ids[rows]),
             stop_reason=selection.stop_reason, candidates=len(selection.candidates),
             llm_calls=0 if _cached else feats.llm_calls, concepts=feats.concepts,
             rough_answer=feats.rough_answer, llm_errors=list(feats.errors),
@@ -303,6 +247,35 @@ class SelectionService:
         return approx_tokens(render_prompt(info, [], question, passage))
 
 
+def chosen_out(selection: Selection, order: PromptOrder, matrix: PoolMatrix, rows: np.ndarray,
+               inputs: SelectionInput) -> list[ChosenOut]:
+    """core's chosen positions (into ``rows``) -> the chosen examples, in prompt order."""
+    score_of = dict(zip(selection.indices, selection.scores))
+    out = []
+    for position, pos in enumerate(selection.prompt_order(order)):
+        r = int(rows[pos])
+        out.append(ChosenOut(
+            id=int(matrix.example_ids[r]), position=position, question=matrix.questions[r],
+            answer=matrix.answers[r], passage=matrix.passages[r], origin=matrix.origins[r],
+            score=round(float(score_of[pos]), 6),
+            metrics=MetricsOut(**{name: round(float(inputs.metrics[pos, j]), 6)
+                                  for j, name in enumerate(m.METRIC_NAMES)})))
+    return out
+
+
+def trace_out(selection: Selection, example_ids: np.ndarray) -> list[TraceStepOut]:
+    """core's trace (positions into the rows) -> the trace by example id."""
+    def eid(pos: int | None) -> int | None:
+        return None if pos is None else int(example_ids[pos])
+
+    return [TraceStepOut(iteration=s.iteration, chosen=eid(s.chosen),
+                         score=None if s.score is None else round(s.score, 6),
+                         pruned=eid(s.pruned),
+                         redundancy=list(s.redundancy) if s.redundancy else None,
+                         skipped_over_budget=[eid(x) for x in s.skipped_over_budget], stop=s.stop)
+            for s in selection.trace]
+
+
 def params_for_budget(params: SelectionParams, fixed_tokens: int) -> SelectionParams:
     """The request's budget is for the whole prompt; the strategy gets what examples may use."""
     if params.token_budget is None:
@@ -310,7 +283,7 @@ def params_for_budget(params: SelectionParams, fixed_tokens: int) -> SelectionPa
     return params.merged({"token_budget": max(0, params.token_budget - fixed_tokens)})
 
 
-def render_prompt(info: PoolInfo, examples: list[ChosenExample], question: str, passage: str | None) -> str:
+def render_prompt(info: PoolInfo, examples: list[ChosenOut], question: str, passage: str | None) -> str:
     """The few-shot prompt in the pool's format (app/llm/prompts/code_*.toml)."""
     from app.llm import prompts
 

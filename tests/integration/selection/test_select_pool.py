@@ -86,7 +86,7 @@ def test_question_features_are_computed_once(gsm8k_pool, embedder, test_question
     fresh = service.select(pool, test_questions[1], overrides={"weights": {"concept": 0, "similarity": 0}})
     assert fresh.llm_calls == 0 and source.calls == 2
     # the rough answer moves the similarity metric
-    assert any(e.metrics["similarity"] != 0 for e in first.examples)
+    assert any(e.metrics.similarity != 0 for e in first.examples)
 
 
 def test_prompt_is_rendered_in_pot_format_with_best_example_last(gsm8k_pool, embedder, test_questions):
@@ -101,7 +101,8 @@ def test_prompt_is_rendered_in_pot_format_with_best_example_last(gsm8k_pool, emb
         assert f"Question: {example.question}\n# Python code, return ans\n{example.answer.strip()}" in result.prompt
     scores = [e.score for e in result.examples]
     assert scores[-1] == max(scores)
-    assert all(set(e.metrics) == {"relevance", "concept", "complexity", "similarity"} for e in result.examples)
+    assert all(set(e.metrics.model_dump()) == {"relevance", "concept", "complexity", "similarity"}
+               for e in result.examples)
     chosen_in_trace = [s.chosen for s in result.trace]
     assert set(e.id for e in result.examples) <= set(chosen_in_trace)
 
