@@ -18,10 +18,7 @@ paths:
           content:
             application/json:
               schema:
-                additionalProperties:
-                  type: string
-                type: object
-                title: Response Healthz Healthz Get
+                $ref: '#/components/schemas/AliveOut'
   /readyz:
     get:
       tags:
@@ -34,9 +31,14 @@ paths:
           description: Successful Response
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/ReadyOut'
         '503':
           description: a dependency is not ready
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ReadyOut'
   /v1/pools:
     get:
       tags:
@@ -68,12 +70,30 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolOut'
-        '422':
-          description: Validation Error
+        '400':
+          description: The body is not valid JSON
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: a pool of that name exists
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}:
     get:
       tags:
@@ -86,7 +106,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       responses:
         '200':
           description: Successful Response
@@ -94,12 +117,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolOut'
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     delete:
       tags:
       - pools
@@ -111,16 +140,25 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       responses:
         '204':
           description: Successful Response
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/import:
     post:
       tags:
@@ -133,7 +171,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       - name: format
         in: query
         required: false
@@ -150,12 +191,30 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ImportOut'
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '503':
+          description: A dependency is not available yet; retry
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
       requestBody:
         required: true
         content:
@@ -177,18 +236,29 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       responses:
         '200':
           description: Successful Response
           content:
-            application/x-ndjson: {}
-        '422':
-          description: Validation Error
+            application/x-ndjson:
+              schema:
+                type: string
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/examples:
     post:
       tags:
@@ -201,7 +271,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       requestBody:
         required: true
         content:
@@ -215,12 +288,42 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/AddExamplesOut'
-        '422':
-          description: Validation Error
+        '400':
+          description: The body is not valid JSON
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: a concurrent request added some of these examples; retry
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '503':
+          description: A dependency is not available yet; retry
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     get:
       tags:
       - examples
@@ -232,7 +335,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       - name: origin
         in: query
         required: false
@@ -287,12 +393,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExamplePage'
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/examples/{example_id}:
     get:
       tags:
@@ -305,13 +417,20 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       - name: example_id
         in: path
         required: true
         schema:
           type: integer
+          maximum: 9223372036854775807
+          minimum: 1
+          description: The example's id
           title: Example Id
+        description: The example's id
       - name: include_embeddings
         in: query
         required: false
@@ -326,12 +445,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExampleOut'
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     delete:
       tags:
       - examples
@@ -343,22 +468,35 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       - name: example_id
         in: path
         required: true
         schema:
           type: integer
+          maximum: 9223372036854775807
+          minimum: 1
+          description: The example's id
           title: Example Id
+        description: The example's id
       responses:
         '204':
           description: Successful Response
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/execute:
     post:
       tags:
@@ -413,20 +551,36 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExecuteOut'
-        '503':
-          description: the sandbox could not be started
         '202':
           description: 'kind "tabletop": the job, queued or running; poll GET /v1/jobs/{id}'
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
-        '422':
-          description: Validation Error
+        '400':
+          description: The body is not valid JSON
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '503':
+          description: the sandbox could not be started
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/jobs/{job_id}:
     get:
       tags:
@@ -457,12 +611,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/jobs/{job_id}/images/{name}:
     get:
       tags:
@@ -486,13 +646,22 @@ paths:
         '200':
           description: The PNG
           content:
-            image/png: {}
-        '422':
-          description: Validation Error
+            image/png:
+              schema:
+                type: string
+                format: binary
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/jobs/{job_id}/cancel:
     post:
       tags:
@@ -513,12 +682,24 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
-        '422':
-          description: Validation Error
+        '404':
+          description: Not found
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: the job already finished
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/augment:
     post:
       tags:
@@ -555,10 +736,30 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: no such pool
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '422':
           description: bad stages, iterations, retries or example_ids
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/llm/stats:
     get:
       tags:
@@ -586,11 +787,11 @@ paths:
               schema:
                 $ref: '#/components/schemas/LLMStatsOut'
         '422':
-          description: Validation Error
+          description: A field is invalid (`field` names it)
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
   /v1/select:
     post:
       tags:
@@ -610,12 +811,36 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/SelectOut'
-        '422':
-          description: Validation Error
+        '400':
+          description: The body is not valid JSON
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ErrorOut'
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '503':
+          description: A dependency is not available yet; retry
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
 components:
   schemas:
     AddExamplesOut:
@@ -635,6 +860,16 @@ components:
       - created
       - duplicates
       title: AddExamplesOut
+    AliveOut:
+      properties:
+        status:
+          type: string
+          const: ok
+          title: Status
+      type: object
+      required:
+      - status
+      title: AliveOut
     AugmentIn:
       properties:
         pool:
@@ -646,6 +881,8 @@ components:
           anyOf:
           - items:
               type: integer
+              maximum: 9.223372036854776e+18
+              minimum: 1.0
             type: array
             minItems: 1
           - type: 'null'
@@ -783,6 +1020,32 @@ components:
       - model
       - dim
       title: EmbeddingInfo
+    ErrorOut:
+      properties:
+        detail:
+          type: string
+          title: Detail
+          description: What is wrong and what to do about it
+        field:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Field
+          description: The request field at fault (dotted path), or null
+        errors:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/FieldErrorOut'
+            type: array
+          - type: 'null'
+          title: Errors
+          description: '422 from request validation: every problem (first 50)'
+      type: object
+      required:
+      - detail
+      - field
+      title: ErrorOut
+      description: The body of every 4xx (and 5xx) answer.
     ExampleBatchIn:
       properties:
         examples:
@@ -826,6 +1089,8 @@ components:
         parent_id:
           anyOf:
           - type: integer
+            maximum: 9.223372036854776e+18
+            minimum: 1.0
           - type: 'null'
           title: Parent Id
         stage:
@@ -838,6 +1103,7 @@ components:
         iteration:
           anyOf:
           - type: integer
+            maximum: 2147483647.0
             minimum: 0.0
           - type: 'null'
           title: Iteration
@@ -1042,15 +1308,27 @@ components:
       - error
       - duration_ms
       title: ExecuteOut
-    HTTPValidationError:
+    FieldErrorOut:
       properties:
-        detail:
-          items:
-            $ref: '#/components/schemas/ValidationError'
-          type: array
-          title: Detail
+        field:
+          type: string
+          title: Field
+          description: Dotted path of the offending value, e.g. examples.0.question
+        message:
+          type: string
+          title: Message
+        type:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Type
+          description: pydantic's error type, e.g. missing, int_type
       type: object
-      title: HTTPValidationError
+      required:
+      - field
+      - message
+      - type
+      title: FieldErrorOut
     ImportOut:
       properties:
         format:
@@ -1361,6 +1639,26 @@ components:
       - example_count
       - created_at
       title: PoolOut
+    ReadyOut:
+      properties:
+        status:
+          type: string
+          enum:
+          - ready
+          - not ready
+          title: Status
+        checks:
+          additionalProperties:
+            additionalProperties: true
+            type: object
+          type: object
+          title: Checks
+          description: 'Each component: {ok: bool, ...} (database, embedder, llm, sandbox)'
+      type: object
+      required:
+      - status
+      - checks
+      title: ReadyOut
     RoleUsageOut:
       properties:
         role:
@@ -1685,32 +1983,6 @@ components:
       - skipped_over_budget
       - stop
       title: TraceStepOut
-    ValidationError:
-      properties:
-        loc:
-          items:
-            anyOf:
-            - type: string
-            - type: integer
-          type: array
-          title: Location
-        msg:
-          type: string
-          title: Message
-        type:
-          type: string
-          title: Error Type
-        input:
-          title: Input
-        ctx:
-          type: object
-          title: Context
-      type: object
-      required:
-      - loc
-      - msg
-      - type
-      title: ValidationError
     Weights:
       properties:
         relevance:

@@ -6,8 +6,8 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI, Request
-from fastapi.responses import JSONResponse
+from fastapi import FastAPI
+from fastapi_offline import FastAPIOffline
 
 from app import __version__
 from app.api import examples, health, pools
@@ -16,6 +16,8 @@ from app.api import jobs as jobs_api
 from app.api import augment as augment_api
 from app.api import llm as llm_api
 from app.api import select as select_api
+from app.api.body_limit import BodyLimitMiddleware
+from app.api.contract import install_contract
 from app.api.errors import install_error_handlers
 from app.config import Settings, get_settings
 from app.embeddings import get_embedder
@@ -47,7 +49,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.engine.dispose()
             app.state.sandbox_pool.close()
 
-    app = FastAPI(
+    # /docs and /redoc with Swagger UI's and ReDoc's assets served by the app (no CDN).
+    app = FastAPIOffline(
         title="exemplar",
         version=__version__,
         description="Stores few-shot code examples with precomputed embeddings, augments them "
@@ -65,17 +68,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.readiness_probes["llm"] = app.state.llm_provider.readiness
     sandbox_service.install(app, settings)
 
-    @app.middleware("http")
-    async def limit_body_size(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length and length.isdigit() and int(length) > settings.max_import_bytes:
-            return JSONResponse(
-                {"detail": f"request body is {int(length):,} bytes; the limit is "
-                           f"{settings.max_import_bytes:,} (EXEMPLAR_MAX_IMPORT_BYTES)"},
-                status_code=413)
-        return await call_next(request)
-
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_import_bytes)
     install_error_handlers(app)
+    install_contract(app)
     app.include_router(health.router)
     app.include_router(pools.router)
     app.include_router(examples.router)

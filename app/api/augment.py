@@ -8,6 +8,7 @@ from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import SessionDep, SettingsDep
+from app.api.errors import error_responses
 from app.api.jobs import get_job_queue
 from app.augmentation import AUGMENT_KIND
 from app.augmentation.schemas import AugmentIn
@@ -21,8 +22,8 @@ router = APIRouter(prefix="/v1", tags=["augment"])
 
 @router.post("/augment", status_code=202, response_model=JobOut,
              summary="Augment a pool's examples with the LLM (a job)",
-             responses={404: {"description": "no such pool"},
-                        422: {"description": "bad stages, iterations, retries or example_ids"}})
+             responses=error_responses(404, 422, s404="no such pool",
+                                       s422="bad stages, iterations, retries or example_ids"))
 async def augment(body: AugmentIn, request: Request, session: SessionDep,
                   settings: SettingsDep) -> JSONResponse:
     """Queues a job that runs the paper's three stages over the pool's seed examples (or

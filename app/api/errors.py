@@ -1,5 +1,6 @@
-"""Every error leaves as JSON ``{"detail": "<what is wrong and what to do>", ...}`` with a 4xx
-status; nothing a client sends can produce a 500."""
+"""Every error leaves as JSON ``{"detail": "<what is wrong and what to do>", "field": ...}`` (the
+``ErrorOut`` schema, documented for every 4xx in openapi.yaml); nothing a client sends can
+produce a 500."""
 
 from __future__ import annotations
 
@@ -9,11 +10,51 @@ import logging
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from sqlalchemy.exc import DataError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.errors import ExemplarError
 
 log = logging.getLogger("exemplar.api")
+
+
+class FieldErrorOut(BaseModel):
+    field: str = Field(description="Dotted path of the offending value, e.g. examples.0.question")
+    message: str
+    type: str | None = Field(description="pydantic's error type, e.g. missing, int_type")
+
+
+class ErrorOut(BaseModel):
+    """The body of every 4xx (and 5xx) answer."""
+
+    detail: str = Field(description="What is wrong and what to do about it")
+    field: str | None = Field(description="The request field at fault (dotted path), or null")
+    errors: list[FieldErrorOut] | None = Field(
+        default=None, description="422 from request validation: every problem (first 50)")
+
+
+# The description of each status in openapi.yaml; a route lists the ones it can return.
+ERROR_DESCRIPTIONS: dict[int, str] = {
+    400: "The body is not valid JSON",
+    404: "Not found",
+    409: "Conflicts with the current state",
+    413: "The body is larger than EXEMPLAR_MAX_IMPORT_BYTES",
+    422: "A field is invalid (`field` names it)",
+    503: "A dependency is not available yet; retry",
+}
+
+
+def error_responses(*codes: int, **descriptions: str) -> dict[int | str, dict]:
+    """``responses=`` for a route: each status with the ErrorOut body, e.g.
+    ``error_responses(404, 409, s404="no such pool")``."""
+    return {code: {"model": ErrorOut,
+                   "description": descriptions.get(f"s{code}", ERROR_DESCRIPTIONS[code])}
+            for code in codes}
+
+
+def error_body(detail: str, field: str | None = None) -> dict:
+    return {"detail": detail, "field": field}
 
 
 def _loc(parts: tuple | list) -> str:
@@ -34,13 +75,15 @@ def _describe(err: dict) -> str:
     return f"{loc}: {msg}"
 
 
+def _field(err: dict) -> str | None:
+    loc = [p for p in err.get("loc", ()) if p not in ("body", "query", "path", "header")]
+    return ".".join(str(p) for p in loc) or None
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ExemplarError)
     async def _domain_error(_request: Request, exc: ExemplarError) -> JSONResponse:
-        body = {"detail": exc.message}
-        if exc.field:
-            body["field"] = exc.field
-        return JSONResponse(body, status_code=exc.status_code)
+        return JSONResponse(error_body(exc.message, exc.field), status_code=exc.status_code)
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -50,24 +93,39 @@ def install_error_handlers(app: FastAPI) -> None:
                 ctx = err.get("ctx") or {}
                 where = err.get("loc", ("body", "?"))
                 return JSONResponse(
-                    {"detail": f"request body is not valid JSON (at position {where[-1]}): "
-                               f"{ctx.get('error', 'syntax error')}; send a JSON object"},
+                    error_body(f"request body is not valid JSON (at position {where[-1]}): "
+                               f"{ctx.get('error', 'syntax error')}; send a JSON object"),
                     status_code=400)
         problems = [_describe(e) for e in errors]
-        return JSONResponse(
-            {"detail": "; ".join(problems[:5]) + (" …" if len(problems) > 5 else ""),
-             "errors": [{"field": _loc(e.get("loc", ())), "message": _describe(e),
-                         "type": e.get("type")} for e in errors[:50]]},
-            status_code=422)
+        body = error_body("; ".join(problems[:5]) + (" …" if len(problems) > 5 else ""),
+                          _field(errors[0]) if errors else None)
+        body["errors"] = [{"field": _loc(e.get("loc", ())), "message": _describe(e),
+                           "type": e.get("type")} for e in errors[:50]]
+        return JSONResponse(body, status_code=422)
+
+    @app.exception_handler(DataError)
+    async def _data_error(_request: Request, exc: DataError) -> JSONResponse:
+        # The database refused a value the schemas let through (out of its range, a NUL in
+        # text on PostgreSQL): the client's value, so a 422, never a 500.
+        log.info("database refused a value: %s", str(exc.orig or exc)[:200])
+        reason = str(exc.orig or exc).splitlines()[0][:200]
+        return JSONResponse(error_body(f"the database cannot store a value of this request "
+                                       f"({reason}); send smaller numbers or plain text"),
+                            status_code=422)
+
+    @app.exception_handler(OverflowError)
+    async def _overflow(_request: Request, exc: OverflowError) -> JSONResponse:
+        return JSONResponse(error_body(f"a number in the request is out of range ({exc}); the "
+                                       "largest integer is 2**63-1"), status_code=422)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
         detail = exc.detail if isinstance(exc.detail, str) else json.dumps(exc.detail)
-        return JSONResponse({"detail": detail}, status_code=exc.status_code,
+        return JSONResponse(error_body(detail), status_code=exc.status_code,
                             headers=getattr(exc, "headers", None))
 
     @app.exception_handler(Exception)
     async def _unexpected(_request: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error", exc_info=exc)
-        return JSONResponse({"detail": "internal error; the server log has the details"},
+        return JSONResponse(error_body("internal error; the server log has the details"),
                             status_code=500)

@@ -7,6 +7,8 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response, status
 
 from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.api.errors import error_responses
+from app.api.params import ExampleId, PoolName
 from app.examples import service
 from app.examples.schemas import (
     AddExamplesOut,
@@ -20,8 +22,10 @@ from app.examples.schemas import (
 router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut)
-def add_examples(name: str, batch: ExampleBatchIn, session: SessionDep,
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut,
+             responses=error_responses(404, 409, 503, s409="a concurrent request added some of "
+                                       "these examples; retry"))
+def add_examples(name: PoolName, batch: ExampleBatchIn, session: SessionDep,
                  embedder: EmbedderDep) -> AddExamplesOut:
     pool = service.get_pool(session, name)
     result = service.add_examples(session, pool, batch.examples, embedder)
@@ -32,9 +36,9 @@ def add_examples(name: str, batch: ExampleBatchIn, session: SessionDep,
     )
 
 
-@router.get("", response_model=ExamplePage)
+@router.get("", response_model=ExamplePage, responses=error_responses(404))
 def list_examples(
-    name: str,
+    name: PoolName,
     session: SessionDep,
     settings: SettingsDep,
     origin: Origin | None = None,
@@ -51,16 +55,17 @@ def list_examples(
                               for e in rows], next_cursor=next_cursor)
 
 
-@router.get("/{example_id}", response_model=ExampleOut)
-def get_example(name: str, example_id: int, session: SessionDep,
+@router.get("/{example_id}", response_model=ExampleOut, responses=error_responses(404))
+def get_example(name: PoolName, example_id: ExampleId, session: SessionDep,
                 include_embeddings: bool = False) -> ExampleOut:
     pool = service.get_pool(session, name)
     return service.example_out(service.get_example(session, pool, example_id), name,
                                with_vectors=include_embeddings)
 
 
-@router.delete("/{example_id}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_example(name: str, example_id: int, session: SessionDep) -> Response:
+@router.delete("/{example_id}", status_code=status.HTTP_204_NO_CONTENT,
+               responses=error_responses(404))
+def delete_example(name: PoolName, example_id: ExampleId, session: SessionDep) -> Response:
     pool = service.get_pool(session, name)
     service.delete_example(session, pool, example_id)
     session.commit()

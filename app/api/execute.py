@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query, Request
 from pydantic import Discriminator, Tag
 from starlette.concurrency import run_in_threadpool
 
+from app.api.errors import error_responses
 from app.api.jobs import execute_tabletop
 from app.errors import InvalidInput, Unavailable
 from app.jobs.schemas import JobOut, TabletopExecuteIn
@@ -32,7 +33,7 @@ ExecuteBody = Annotated[
 
 @router.post("/execute", response_model=ExecuteOut, response_model_exclude_unset=True,
              summary="Run a Python program in the sandbox",
-             responses={503: {"description": "the sandbox could not be started"},
+             responses={**error_responses(503, s503="the sandbox could not be started"),
                         202: {"model": JobOut, "description": 'kind "tabletop": the job, queued '
                               "or running; poll GET /v1/jobs/{id}"}})
 async def execute(

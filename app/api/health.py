@@ -2,20 +2,34 @@
 
 from __future__ import annotations
 
+from typing import Any, Literal
+
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
 from sqlalchemy import text
 
 router = APIRouter(tags=["health"])
 
 
-@router.get("/healthz")
+class ReadyOut(BaseModel):
+    status: Literal["ready", "not ready"]
+    checks: dict[str, dict[str, Any]] = Field(
+        description="Each component: {ok: bool, ...} (database, embedder, llm, sandbox)")
+
+
+class AliveOut(BaseModel):
+    status: Literal["ok"]
+
+
+@router.get("/healthz", response_model=AliveOut)
 def healthz() -> dict[str, str]:
     """The process is alive (no dependency checked)."""
     return {"status": "ok"}
 
 
-@router.get("/readyz", responses={503: {"description": "a dependency is not ready"}})
+@router.get("/readyz", response_model=ReadyOut,
+            responses={503: {"model": ReadyOut, "description": "a dependency is not ready"}})
 def readyz(request: Request) -> JSONResponse:
     """Ready when the database answers and the embedder is loaded; lists each component."""
     state = request.app.state

@@ -9,6 +9,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 
 from app.api.deps import SettingsDep
+from app.api.errors import error_responses
 from app.jobs import service
 from app.jobs.queue import JobQueue
 from app.jobs.schemas import JobOut, TabletopExecuteIn
@@ -29,7 +30,7 @@ def get_job_queue(request: Request) -> JobQueue:
 QueueDep = Annotated[JobQueue, Depends(get_job_queue)]
 
 
-@router.get("/{job_id}", response_model=JobOut)
+@router.get("/{job_id}", response_model=JobOut, responses=error_responses(404))
 async def get_job(
     job_id: str,
     queue: QueueDep,
@@ -45,7 +46,8 @@ async def get_job(
 @router.get(
     "/{job_id}/images/{name}",
     response_class=Response,
-    responses={200: {"content": {"image/png": {}}, "description": "The PNG"}},
+    responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}},
+                     "description": "The PNG"}, **error_responses(404)},
 )
 def get_job_image(job_id: str, name: str, queue: QueueDep) -> Response:
     data, content_type = service.get_job_image(queue, job_id, name)
@@ -53,7 +55,8 @@ def get_job_image(job_id: str, name: str, queue: QueueDep) -> Response:
                     headers={"Cache-Control": "public, max-age=31536000, immutable"})
 
 
-@router.post("/{job_id}/cancel", response_model=JobOut)
+@router.post("/{job_id}/cancel", response_model=JobOut,
+             responses=error_responses(404, 409, s409="the job already finished"))
 def cancel_job(job_id: str, queue: QueueDep) -> JobOut:
     return service.cancel_job(queue, job_id)
 

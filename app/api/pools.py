@@ -8,6 +8,8 @@ from fastapi import APIRouter, Query, Request, Response, status
 from fastapi.responses import StreamingResponse
 
 from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.api.errors import error_responses
+from app.api.params import PoolName
 from app.errors import InvalidInput, TooLarge
 from app.examples import service
 from app.examples.importers import FORMATS
@@ -17,7 +19,8 @@ from app.store.db import session_scope
 router = APIRouter(prefix="/v1/pools", tags=["pools"])
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut)
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut,
+             responses=error_responses(409, s409="a pool of that name exists"))
 def create_pool(spec: PoolIn, session: SessionDep) -> PoolOut:
     pool = service.create_pool(session, spec)
     session.commit()
@@ -29,13 +32,13 @@ def list_pools(session: SessionDep) -> PoolList:
     return PoolList(items=service.list_pools(session))
 
 
-@router.get("/{name}", response_model=PoolOut)
-def get_pool(name: str, session: SessionDep) -> PoolOut:
+@router.get("/{name}", response_model=PoolOut, responses=error_responses(404))
+def get_pool(name: PoolName, session: SessionDep) -> PoolOut:
     return service.pool_out(session, service.get_pool(session, name))
 
 
-@router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT)
-def delete_pool(name: str, session: SessionDep) -> Response:
+@router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, responses=error_responses(404))
+def delete_pool(name: PoolName, session: SessionDep) -> Response:
     service.delete_pool(session, name)
     session.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
@@ -44,6 +47,7 @@ def delete_pool(name: str, session: SessionDep) -> Response:
 @router.post(
     "/{name}/import",
     response_model=ImportOut,
+    responses=error_responses(404, 503),
     openapi_extra={"requestBody": {"required": True, "content": {
         "text/plain": {"schema": {"type": "string"}},
         "application/x-ndjson": {"schema": {"type": "string"}},
@@ -51,7 +55,7 @@ def delete_pool(name: str, session: SessionDep) -> Response:
     summary="Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool",
 )
 async def import_file(
-    name: str,
+    name: PoolName,
     request: Request,
     session: SessionDep,
     embedder: EmbedderDep,
@@ -77,9 +81,10 @@ async def import_file(
 
 
 @router.get("/{name}/export", response_class=StreamingResponse,
-            responses={200: {"content": {"application/x-ndjson": {}}}},
+            responses={200: {"content": {"application/x-ndjson": {"schema": {"type": "string"}}}},
+                       **error_responses(404)},
             summary="Export a pool as JSONL (import reads it back)")
-def export_pool(name: str, request: Request, session: SessionDep) -> StreamingResponse:
+def export_pool(name: PoolName, request: Request, session: SessionDep) -> StreamingResponse:
     pool_id = service.get_pool(session, name).id
     factory = request.app.state.sessionmaker
 

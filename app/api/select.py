@@ -6,6 +6,7 @@ from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import EmbedderDep
+from app.api.errors import error_responses
 from app.selection.schemas import SelectIn, SelectOut
 from app.selection.service import SelectionService
 
@@ -24,7 +25,8 @@ def selection_service(request: Request, embedder) -> SelectionService:
     return service
 
 
-@router.post("/select", response_model=SelectOut, summary="Select the few-shot examples for a question")
+@router.post("/select", response_model=SelectOut, responses=error_responses(404, 503),
+             summary="Select the few-shot examples for a question")
 async def select_examples(body: SelectIn, request: Request, embedder: EmbedderDep) -> SelectOut:
     service = selection_service(request, embedder)
     result = await run_in_threadpool(

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.config import get_settings
+from app.schema_types import INT32_MAX, DbId, UTCDateTime
 
 Origin = Literal["seed", "augmented"]
 Domain = Literal["math", "tabletop"]
@@ -43,9 +43,9 @@ class ExampleIn(Strict):
     passage: str | None = Field(default=None, description="Optional passage/context (SVAMP).")
     metadata: dict[str, Any] = Field(default_factory=dict)
     origin: Origin = "seed"
-    parent_id: int | None = None
-    stage: int | None = Field(default=None, ge=1, le=3)
-    iteration: int | None = Field(default=None, ge=0)
+    parent_id: DbId | None = None
+    stage: int | None = Field(default=None, ge=1, le=3, strict=True)
+    iteration: int | None = Field(default=None, ge=0, le=INT32_MAX, strict=True)
     expected_output: Any = None
 
     @field_validator("question")
@@ -98,7 +98,7 @@ class ExampleOut(BaseModel):
     concepts: str | None
     expected_output: Any
     embedding: EmbeddingInfo
-    created_at: datetime
+    created_at: UTCDateTime
 
 
 class DuplicateOut(BaseModel):
@@ -130,7 +130,7 @@ class PoolOut(BaseModel):
     prompt_header: str | None
     selection_params: dict[str, Any]
     example_count: int
-    created_at: datetime
+    created_at: UTCDateTime
 
 
 class PoolList(BaseModel):

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from app.schema_types import UTCDateTime
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
@@ -31,9 +32,9 @@ class JobOut(BaseModel):
     max_attempts: int
     cancel_requested: bool
     images: list[JobImageRef] = Field(default_factory=list)
-    created_at: datetime | None = None
-    started_at: datetime | None = None
-    finished_at: datetime | None = None
+    created_at: UTCDateTime | None = None
+    started_at: UTCDateTime | None = None
+    finished_at: UTCDateTime | None = None
 
 
 def job_out(job: dict[str, Any]) -> JobOut:
@@ -72,8 +73,8 @@ class TabletopExecuteIn(BaseModel):
         default=None, description="A task {template, attributes, seed}: its scene is sampled "
         "and its success check decides `success`"
     )
-    timeout_s: float | None = Field(default=None, gt=0, le=600, description="Per program")
-    max_actions: int | None = Field(default=None, ge=1, le=10_000)
+    timeout_s: float | None = Field(default=None, gt=0, le=600, strict=True, description="Per program")
+    max_actions: int | None = Field(default=None, ge=1, le=10_000, strict=True)
 
     @model_validator(mode="after")
     def _one_scene_source(self) -> TabletopExecuteIn:

@@ -14,12 +14,12 @@ class ExecuteIn(BaseModel):
         default="python", description='"python": a program that sets `ans`, run in the sandbox')
     code: str = Field(min_length=1, max_length=100_000, description="the program")
     timeout_s: float | None = Field(
-        default=None, gt=0, description="wall-clock limit in seconds (default 5, as PoT)")
+        default=None, gt=0, strict=True, description="wall-clock limit in seconds (default 5, as PoT)")
     expected: float | bool | str | None = Field(
         default=None, description="the gold answer; when given, the response has `correct`")
     rel_tol: float | None = Field(
-        default=None, ge=0, le=1, description="also accept answers this relatively close")
-    use_abs: bool = Field(default=False, description="compare abs(ans), as PoT does for SVAMP")
+        default=None, ge=0, le=1, strict=True, description="also accept answers this relatively close")
+    use_abs: bool = Field(default=False, strict=True, description="compare abs(ans), as PoT does for SVAMP")
 
 
 class ExecuteError(BaseModel):

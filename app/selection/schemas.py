@@ -17,10 +17,10 @@ class Weights(BaseModel):
     """Weights of the four metrics; any left out keep the pool's (or the default) value."""
 
     model_config = ConfigDict(extra="forbid")
-    relevance: float | None = None
-    concept: float | None = None
-    complexity: float | None = None
-    similarity: float | None = None
+    relevance: float | None = Field(default=None, strict=True)
+    concept: float | None = Field(default=None, strict=True)
+    complexity: float | None = Field(default=None, strict=True)
+    similarity: float | None = Field(default=None, strict=True)
 
 
 class SelectIn(BaseModel):
@@ -31,17 +31,17 @@ class SelectIn(BaseModel):
     passage: str | None = Field(default=None, max_length=100_000,
                                 description="Context of the question (SVAMP passage, CaP `objects = [...]`).")
     strategy: StrategyName = Field(default="scheme1", description="scheme1 (the paper), top_k, mmr or fixed.")
-    max_examples: int | None = Field(default=None, ge=1, le=1000, description="Upper bound on |C|.")
-    exact_k: int | None = Field(default=None, ge=1, le=1000,
+    max_examples: int | None = Field(default=None, strict=True, ge=1, le=1000, description="Upper bound on |C|.")
+    exact_k: int | None = Field(default=None, strict=True, ge=1, le=1000,
                                 description="Return exactly k examples: no epsilon stop (pruning still applies).")
     weights: Weights | None = Field(default=None, description="Metric weights w.")
-    epsilon: float | None = Field(default=None, ge=0, le=100, description="Convergence threshold.")
-    delta: float | None = Field(default=None, ge=0, le=2, description="Acceptable redundancy difference.")
-    candidates: int | None = Field(default=None, ge=1, le=10_000,
+    epsilon: float | None = Field(default=None, strict=True, ge=0, le=100, description="Convergence threshold.")
+    delta: float | None = Field(default=None, strict=True, ge=0, le=2, description="Acceptable redundancy difference.")
+    candidates: int | None = Field(default=None, strict=True, ge=1, le=10_000,
                                    description="K: size of the candidate set C' (top-K by relevance).")
-    token_budget: int | None = Field(default=None, ge=0, le=10_000_000,
+    token_budget: int | None = Field(default=None, strict=True, ge=0, le=10_000_000,
                                      description="Upper bound on the rendered prompt's tokens (approximate count).")
-    mmr_lambda: float | None = Field(default=None, ge=0, le=1, description="Relevance/diversity trade-off for mmr.")
+    mmr_lambda: float | None = Field(default=None, strict=True, ge=0, le=1, description="Relevance/diversity trade-off for mmr.")
     order: Literal["best_last", "best_first"] | None = Field(
         default=None, description="Prompt order: best_last puts the best example right before the question.")
 

@@ -1,0 +1,36 @@
+"""Field types shared by the request and response schemas of every domain.
+
+- ``UTCDateTime``: every timestamp leaves as RFC 3339 with an offset, in UTC. SQLite hands back
+  naive datetimes (it has no time zone type); they were written as UTC, so they are read as UTC.
+- ``DbInt`` / ``DbId``: integers a client sends that reach a database column or a lookup. They are
+  bounded to the signed 64-bit range the databases can compare against (a larger value would be an
+  OverflowError in the driver, a 500) and strict, so ``true`` is not taken for ``1``.
+- ``ColumnInt``: a client integer stored in a 32-bit ``Integer`` column (PostgreSQL ``int4``).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from typing import Annotated
+
+from pydantic import AfterValidator, Field, StrictBool, StrictFloat, StrictInt
+
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+
+
+def as_utc(value: datetime) -> datetime:
+    """Naive values are UTC (that is how the service writes them); aware ones are converted."""
+    if value.tzinfo is None:
+        return value.replace(tzinfo=timezone.utc)
+    return value.astimezone(timezone.utc)
+
+
+UTCDateTime = Annotated[datetime, AfterValidator(as_utc)]
+
+DbInt = Annotated[StrictInt, Field(ge=INT64_MIN, le=INT64_MAX)]
+DbId = Annotated[StrictInt, Field(ge=1, le=INT64_MAX)]
+ColumnInt = Annotated[StrictInt, Field(ge=INT32_MIN, le=INT32_MAX)]
+
+__all__ = ["UTCDateTime", "DbInt", "DbId", "ColumnInt", "StrictBool", "StrictFloat", "StrictInt",
+           "INT64_MAX", "INT64_MIN", "INT32_MAX", "INT32_MIN", "as_utc"]
