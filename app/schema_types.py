@@ -2,10 +2,12 @@
 
 - ``UTCDateTime``: every timestamp leaves as RFC 3339 with an offset, in UTC. SQLite hands back
   naive datetimes (it has no time zone type); they were written as UTC, so they are read as UTC.
-- ``DbInt`` / ``DbId``: integers a client sends that reach a database column or a lookup. They are
-  bounded to the signed 64-bit range the databases can compare against (a larger value would be an
-  OverflowError in the driver, a 500) and strict, so ``true`` is not taken for ``1``.
-- ``ColumnInt``: a client integer stored in a 32-bit ``Integer`` column (PostgreSQL ``int4``).
+- ``DbInt``: an integer a client sends that reaches the database, bounded to the signed 64-bit
+  range (a larger value is an OverflowError in the SQLite driver, a 500) and strict, so ``true``
+  is not taken for ``1``.
+- ``DbId`` / ``ColumnInt``: ids and integers stored in ``Integer`` columns, which are 32-bit on
+  PostgreSQL (``int4``: a larger value is "integer out of range" there).
+- ``NoNulText``: text that reaches a text column: PostgreSQL's cannot hold NUL characters.
 """
 
 from __future__ import annotations
@@ -28,9 +30,18 @@ def as_utc(value: datetime) -> datetime:
 
 UTCDateTime = Annotated[datetime, AfterValidator(as_utc)]
 
+
+def no_nul(value: str | None) -> str | None:
+    if value is not None and "\x00" in value:
+        raise ValueError("must not contain NUL characters (\\u0000)")
+    return value
+
+
+NoNulText = Annotated[str, AfterValidator(no_nul)]
+
 DbInt = Annotated[StrictInt, Field(ge=INT64_MIN, le=INT64_MAX)]
-DbId = Annotated[StrictInt, Field(ge=1, le=INT64_MAX)]
+DbId = Annotated[StrictInt, Field(ge=1, le=INT32_MAX)]
 ColumnInt = Annotated[StrictInt, Field(ge=INT32_MIN, le=INT32_MAX)]
 
-__all__ = ["UTCDateTime", "DbInt", "DbId", "ColumnInt", "StrictBool", "StrictFloat", "StrictInt",
+__all__ = ["UTCDateTime", "NoNulText", "no_nul", "DbInt", "DbId", "ColumnInt", "StrictBool", "StrictFloat", "StrictInt",
            "INT64_MAX", "INT64_MIN", "INT32_MAX", "INT32_MIN", "as_utc"]

@@ -7,8 +7,8 @@ from typing import Annotated
 from fastapi import Path
 
 from app.examples.schemas import POOL_NAME_PATTERN
-from app.schema_types import INT64_MAX
+from app.schema_types import INT32_MAX
 
 PoolName = Annotated[str, Path(pattern=POOL_NAME_PATTERN, description="The pool's name")]
-# Bounded to what the database can look up: a larger id is a 422, never an OverflowError.
-ExampleId = Annotated[int, Path(ge=1, le=INT64_MAX, description="The example's id")]
+# Ids are 32-bit INTEGER columns (on PostgreSQL): a larger one is a 422, never a driver error.
+ExampleId = Annotated[int, Path(ge=1, le=INT32_MAX, description="The example's id")]

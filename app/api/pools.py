@@ -71,6 +71,9 @@ async def import_file(
     except UnicodeDecodeError as exc:
         raise InvalidInput(f"import file is not UTF-8 text (byte {exc.start}); re-encode it",
                            field="file") from None
+    if "\x00" in text:
+        raise InvalidInput(f"import file has a NUL character (at {text.index(chr(0))}); it must "
+                           "be text", field="file")
     pool = service.get_pool(session, name)
     from starlette.concurrency import run_in_threadpool
 

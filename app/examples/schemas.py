@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.config import get_settings
-from app.schema_types import INT32_MAX, DbId, UTCDateTime
+from app.schema_types import INT32_MAX, DbId, NoNulText, UTCDateTime, no_nul
 
 Origin = Literal["seed", "augmented"]
 Domain = Literal["math", "tabletop"]
@@ -28,6 +28,7 @@ def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None
         return None
     if required and not value.strip():
         raise ValueError(f"{name} must not be empty or only whitespace")
+    no_nul(value)
     limit = get_settings().max_text_chars
     if len(value) > limit:
         raise ValueError(
@@ -117,8 +118,8 @@ class PoolIn(Strict):
     domain: Domain
     prompt_format: PromptFormat | None = Field(
         default=None, description="Default: pot for math, cap for tabletop.")
-    description: str | None = Field(default=None, max_length=10_000)
-    prompt_header: str | None = Field(default=None, max_length=100_000)
+    description: NoNulText | None = Field(default=None, max_length=10_000)
+    prompt_header: NoNulText | None = Field(default=None, max_length=100_000)
     selection_params: dict[str, Any] = Field(default_factory=dict)
 
 

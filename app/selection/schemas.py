@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.core.metrics import METRIC_NAMES
 from app.core.selection import STRATEGIES
+from app.schema_types import NoNulText
 
 StrategyName = Literal["scheme1", "top_k", "mmr", "fixed"]
 assert set(StrategyName.__args__) == set(STRATEGIES)  # type: ignore[attr-defined]
@@ -27,8 +28,8 @@ class SelectIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     pool: str = Field(min_length=1, max_length=100, description="Name of the pool to select from.")
-    question: str = Field(min_length=1, max_length=100_000, description="The test question.")
-    passage: str | None = Field(default=None, max_length=100_000,
+    question: NoNulText = Field(min_length=1, max_length=100_000, description="The test question.")
+    passage: NoNulText | None = Field(default=None, max_length=100_000,
                                 description="Context of the question (SVAMP passage, CaP `objects = [...]`).")
     strategy: StrategyName = Field(default="scheme1", description="scheme1 (the paper), top_k, mmr or fixed.")
     max_examples: int | None = Field(default=None, strict=True, ge=1, le=1000, description="Upper bound on |C|.")

@@ -1,0 +1,53 @@
+"""The API holds to openapi.yaml under generated requests: schemathesis (4.x, its CLI, as a
+client would run it) against the app served by uvicorn on loopback, on SQLite and PostgreSQL.
+
+Every operation, all four phases (examples, coverage, fuzzing, stateful over the links it infers),
+and the checks below; any failure fails the test with schemathesis' report. The seed is random
+unless EXEMPLAR_FUZZ_SEED is set, and is printed (and in the failure message) to replay a run:
+``EXEMPLAR_FUZZ_SEED=<seed> pytest tests/integration/api/test_schemathesis.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.integration.api.serving import serve
+
+CHECKS = ("not_a_server_error", "status_code_conformance", "content_type_conformance",
+          "response_schema_conformance", "negative_data_rejection", "use_after_free",
+          "ensure_resource_availability")
+CONFIG = Path(__file__).with_name("schemathesis.toml")
+MIN_TEST_CASES = 2000  # per backend
+MAX_EXAMPLES = int(os.environ.get("EXEMPLAR_FUZZ_MAX_EXAMPLES", "90"))
+
+
+def test_schemathesis_finds_no_failure(settings, tmp_path):
+    seed = int(os.environ.get("EXEMPLAR_FUZZ_SEED") or random.randrange(2**32))
+    print(f"schemathesis seed: {seed} (replay with EXEMPLAR_FUZZ_SEED={seed})")
+    report = tmp_path / "schemathesis.json"
+    env = {"EXEMPLAR_JOB_WAIT_TIMEOUT_S": "0.2"}  # no worker runs: ?wait=true must not hang
+    with serve(settings.database_url, env=env) as server:
+        proc = subprocess.run(
+            [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",
+             "run", f"{server.base_url}/openapi.json", "--checks", ",".join(CHECKS),
+             "--max-examples", str(MAX_EXAMPLES), "--seed", str(seed), "--workers", "2",
+             "--request-timeout", "30", "--report", "json", "--report-json-path", str(report)],
+            capture_output=True, text=True, timeout=600, cwd=tmp_path)
+        server_log = server.log()
+    output = proc.stdout + proc.stderr
+    context = f"seed {seed}, backend {settings.database_url.split(':')[0]}\n{output[-12000:]}"
+    assert report.exists(), context
+    summary = json.loads(report.read_text())
+    print(f"schemathesis: {summary['test_cases']['generated']} test cases in "
+          f"{summary['running_time']:.0f} s, seed {seed}")
+    assert proc.returncode == 0 and summary["exit_code"] == 0, context
+    assert summary["complete"] and not summary["failures"] and not summary["errors"], context
+    assert summary["operations"]["tested"] == summary["operations"]["total"], context
+    assert summary["test_cases"]["generated"] >= MIN_TEST_CASES, context
+    assert summary["phases"]["stateful"]["status"] == "success", context
+    assert "Traceback" not in server_log, server_log[-8000:]
