@@ -426,7 +426,7 @@ paths:
         required: true
         schema:
           type: integer
-          maximum: 9223372036854775807
+          maximum: 2147483647
           minimum: 1
           description: The example's id
           title: Example Id
@@ -477,7 +477,7 @@ paths:
         required: true
         schema:
           type: integer
-          maximum: 9223372036854775807
+          maximum: 2147483647
           minimum: 1
           description: The example's id
           title: Example Id
@@ -881,7 +881,7 @@ components:
           anyOf:
           - items:
               type: integer
-              maximum: 9.223372036854776e+18
+              maximum: 2147483647.0
               minimum: 1.0
             type: array
             minItems: 1
@@ -1089,7 +1089,7 @@ components:
         parent_id:
           anyOf:
           - type: integer
-            maximum: 9.223372036854776e+18
+            maximum: 2147483647.0
             minimum: 1.0
           - type: 'null'
           title: Parent Id

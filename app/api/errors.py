@@ -75,9 +75,25 @@ def _describe(err: dict) -> str:
     return f"{loc}: {msg}"
 
 
-def _field(err: dict) -> str | None:
-    loc = [p for p in err.get("loc", ()) if p not in ("body", "query", "path", "header")]
-    return ".".join(str(p) for p in loc) or None
+def _field(err: dict, body: object) -> str | None:
+    """The dotted path of the value at fault in the request. pydantic's `loc` also names the
+    branch of a tagged union (e.g. "python" in ("body", "python", "use_abs")); a part that is
+    neither a key nor an index of the body sent, and not the last (a missing field), is such a
+    branch and is left out."""
+    loc = list(err.get("loc", ()))
+    source = loc.pop(0) if loc and loc[0] in ("body", "query", "path", "header", "cookie") else None
+    if source != "body":
+        return ".".join(str(p) for p in loc) or None
+    shown, node = [], body
+    for i, part in enumerate(loc):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            node = node[part]
+        elif i < len(loc) - 1:
+            continue
+        shown.append(str(part))
+    return ".".join(shown) or None
 
 
 def install_error_handlers(app: FastAPI) -> None:
@@ -98,7 +114,7 @@ def install_error_handlers(app: FastAPI) -> None:
                     status_code=400)
         problems = [_describe(e) for e in errors]
         body = error_body("; ".join(problems[:5]) + (" …" if len(problems) > 5 else ""),
-                          _field(errors[0]) if errors else None)
+                          _field(errors[0], exc.body) if errors else None)
         body["errors"] = [{"field": _loc(e.get("loc", ())), "message": _describe(e),
                            "type": e.get("type")} for e in errors[:50]]
         return JSONResponse(body, status_code=422)
