@@ -1,0 +1,198 @@
+"""HTTP load: /v1/execute and /v1/select under concurrent clients, against the sandbox pool alone.
+
+    .venv/bin/python bench/load.py [--seconds 60] [--clients 50] [--workers 1]
+
+In one run, on this machine:
+  1. baseline: the sandbox pool itself (app.sandbox, the settings' workers, fed by 2 threads per
+     warm parent) runs `ans = 12 * 5` for --pool-seconds: programs/s;
+  2. the service: uvicorn on a loopback port (--workers server processes) over a fresh SQLite
+     database with a small math pool, the LLM endpoint a closed port (no model runs; /v1/select's
+     LLM features report their error and selection goes on without them);
+  3. --clients concurrent httpx clients (async, one connection each) POST /v1/execute
+     (`ans = 12 * 5`, checked) for --seconds, then /v1/select for --seconds.
+Prints requests/s, p50/p99 latency and errors for each route, and /v1/execute's throughput as a
+ratio of the pool's programs/s (goal of issue 15: >= 0.60).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+EXECUTE_BODY = {"kind": "python", "code": "ans = 12 * 5", "expected": 60}
+SELECT_BODY = {"pool": "load", "question": "A shop sells 12 pens a day for 5 days. How many pens?"}
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))] if ordered else 0.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def pool_programs_per_s(seconds: float) -> tuple[float, int]:
+    """The sandbox pool's own rate on `ans = 12 * 5`, as the API builds it (app settings)."""
+    from app.config import Settings
+    from app.sandbox.service import make_pool
+
+    settings = Settings()
+    pool = make_pool(settings)
+    done = [0]
+    lock = threading.Lock()
+    with pool:
+        for _ in range(20):
+            pool.run(EXECUTE_BODY["code"])
+        deadline = time.perf_counter() + seconds
+
+        def feed() -> None:
+            n = 0
+            while time.perf_counter() < deadline:
+                result = pool.run(EXECUTE_BODY["code"])
+                assert result.error is None and result.ans == 60, result
+                n += 1
+            with lock:
+                done[0] += n
+
+        threads = [threading.Thread(target=feed) for _ in range(2 * settings.sandbox_workers)]
+        t0 = time.perf_counter()
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        elapsed = time.perf_counter() - t0
+    return done[0] / elapsed, settings.sandbox_workers
+
+
+def start_server(workers: int, tmp: Path) -> tuple[subprocess.Popen, str]:
+    from app.store.migrate import upgrade
+
+    url = f"sqlite:///{tmp / 'load.db'}"
+    upgrade(url)
+    port = free_port()
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "HF_HUB_OFFLINE": "1",
+           "EXEMPLAR_DATABASE_URL": url, "EXEMPLAR_LLM_BASE_URL": f"http://127.0.0.1:{free_port()}/v1",
+           "EXEMPLAR_LLM_START": "lazy", "EXEMPLAR_LLM_RETRIES": "0", "EXEMPLAR_SANDBOX_PRESTART": "1"}
+    log = open(tmp / "server.log", "wb")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app", "--host", "127.0.0.1",
+         "--port", str(port), "--workers", str(workers), "--log-level", "warning",
+         "--no-access-log", "--timeout-keep-alive", "120"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SystemExit(f"server exited:\n{(tmp / 'server.log').read_text()[-3000:]}")
+        try:
+            if httpx.get(f"{base}/readyz", timeout=2).status_code in (200, 503):
+                return proc, base
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.3)
+    proc.kill()
+    raise SystemExit("server did not start")
+
+
+def seed_pool(base: str) -> None:
+    with httpx.Client(base_url=base, timeout=60) as c:
+        r = c.post("/v1/pools", json={"name": "load", "domain": "math"})
+        assert r.status_code == 201, r.text
+        examples = [{"question": f"A farmer has {i + 3} cows and buys {i % 7 + 2} more. "
+                                 f"Then {i % 3} run away. How many cows are there?",
+                     "answer": f"cows = {i + 3}\nbought = {i % 7 + 2}\nans = cows + bought - {i % 3}"}
+                    for i in range(40)]
+        r = c.post("/v1/pools/load/examples", json={"examples": examples})
+        assert r.status_code == 201, r.text
+
+
+async def drive(base: str, path: str, body: dict, clients: int, seconds: float,
+                check) -> dict:
+    latencies: list[float] = []
+    errors: dict[str, int] = {}
+    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30) as client:
+        # Warm every server process (and its sandbox pool) before the clock starts.
+        await asyncio.gather(*(client.post(path, json=body) for _ in range(clients * 2)))
+        deadline = time.perf_counter() + seconds
+
+        async def one_client() -> None:
+            while time.perf_counter() < deadline:
+                t0 = time.perf_counter()
+                try:
+                    r = await client.post(path, json=body)
+                    ok = r.status_code == 200 and check(r.json())
+                    key = None if ok else f"HTTP {r.status_code}"
+                except httpx.HTTPError as exc:
+                    key = type(exc).__name__
+                latencies.append(time.perf_counter() - t0)
+                if key:
+                    errors[key] = errors.get(key, 0) + 1
+
+        t0 = time.perf_counter()
+        await asyncio.gather(*(one_client() for _ in range(clients)))
+        elapsed = time.perf_counter() - t0
+    return {"requests": len(latencies), "rps": len(latencies) / elapsed,
+            "p50_ms": percentile(latencies, 50) * 1000, "p99_ms": percentile(latencies, 99) * 1000,
+            "errors": errors}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="per route")
+    parser.add_argument("--clients", type=int, default=50)
+    parser.add_argument("--workers", type=int, default=1, help="uvicorn server processes")
+    parser.add_argument("--pool-seconds", type=float, default=None,
+                        help="baseline duration (default: --seconds / 3, at least 5)")
+    parser.add_argument("--routes", default="execute,select")
+    args = parser.parse_args()
+
+    pool_rate, pool_workers = pool_programs_per_s(args.pool_seconds or max(5.0, args.seconds / 3))
+    print(f"sandbox pool alone: {pool_rate:,.0f} programs/s ({pool_workers} warm parents)")
+
+    with tempfile.TemporaryDirectory(prefix="exemplar-load-") as tmp:
+        proc, base = start_server(args.workers, Path(tmp))
+        try:
+            seed_pool(base)
+            results = {}
+            routes = {"execute": ("/v1/execute", EXECUTE_BODY,
+                                  lambda b: b.get("ans") == 60 and b.get("correct") is True),
+                      "select": ("/v1/select", SELECT_BODY, lambda b: len(b.get("examples", [])) > 0)}
+            for name in args.routes.split(","):
+                path, body, check = routes[name]
+                r = asyncio.run(drive(base, path, body, args.clients, args.seconds, check))
+                results[name] = r
+                errs = sum(r["errors"].values())
+                print(f"POST {path:12s} {args.clients} clients, {args.seconds:g} s, "
+                      f"{args.workers} server process(es): {r['rps']:,.0f} req/s, "
+                      f"p50 {r['p50_ms']:.1f} ms, p99 {r['p99_ms']:.1f} ms, "
+                      f"errors {errs}{' ' + str(r['errors']) if errs else ''} "
+                      f"({r['requests']:,} requests)")
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    if "execute" in results:
+        ratio = results["execute"]["rps"] / pool_rate
+        print(f"/v1/execute over HTTP / sandbox pool alone: {ratio:.2f} (goal >= 0.60)")
+
+
+if __name__ == "__main__":
+    main()
