@@ -8,6 +8,7 @@ from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import QueueDep, SessionDep, SettingsDep
+from app.api.errors import error_responses
 from app.augmentation import AUGMENT_KIND
 from app.augmentation.schemas import AugmentIn
 from app.augmentation.service import check_limits, load_seeds
@@ -20,8 +21,8 @@ router = APIRouter(prefix="/v1", tags=["augment"])
 
 @router.post("/augment", status_code=202, response_model=JobOut,
              summary="Augment a pool's examples with the LLM (a job)",
-             responses={404: {"description": "no such pool"},
-                        422: {"description": "bad stages, iterations, retries or example_ids"}})
+             responses=error_responses(404, 422, s404="no such pool",
+                                       s422="bad stages, iterations, retries or example_ids"))
 async def augment(body: AugmentIn, session: SessionDep, settings: SettingsDep,
                   queue: QueueDep) -> JSONResponse:
     """Queues a job that runs the paper's three stages over the pool's seed examples (or

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Any, Literal
+
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
 
 from app.api.deps import ServicesDep
 from app.jobs.workers import recent_workers
@@ -11,13 +14,28 @@ from app.jobs.workers import recent_workers
 router = APIRouter(tags=["health"])
 
 
-@router.get("/healthz")
+class ReadyOut(BaseModel):
+    status: Literal["ready", "not ready"]
+    checks: dict[str, dict[str, Any]] = Field(
+        description="Each component: {ok: bool, ...} (database, embedder, llm with the endpoint "
+        "this process calls, sandbox)")
+    workers: list[dict[str, Any]] = Field(
+        default_factory=list, description="Workers seen lately: id, host, pid, kinds, "
+        "concurrency, llm_endpoint, seen_s_ago")
+
+
+class AliveOut(BaseModel):
+    status: Literal["ok"]
+
+
+@router.get("/healthz", response_model=AliveOut)
 def healthz() -> dict[str, str]:
     """The process is alive (no dependency checked)."""
     return {"status": "ok"}
 
 
-@router.get("/readyz", responses={503: {"description": "a dependency is not ready"}})
+@router.get("/readyz", response_model=ReadyOut,
+            responses={503: {"model": ReadyOut, "description": "a dependency is not ready"}})
 def readyz(services: ServicesDep) -> JSONResponse:
     """Ready when the database answers and the embedder is loaded; lists each component (the
     LLM with the endpoint this process calls) and the workers seen lately with theirs."""

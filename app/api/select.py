@@ -6,12 +6,14 @@ from fastapi import APIRouter
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import SelectionDep
+from app.api.errors import error_responses
 from app.selection.schemas import SelectIn, SelectOut
 
 router = APIRouter(prefix="/v1", tags=["select"])
 
 
-@router.post("/select", response_model=SelectOut, summary="Select the few-shot examples for a question")
+@router.post("/select", response_model=SelectOut, responses=error_responses(404, 503),
+             summary="Select the few-shot examples for a question")
 async def select_examples(body: SelectIn, selection: SelectionDep) -> SelectOut:
     return await run_in_threadpool(
         selection.select, body.pool, body.question, passage=body.passage, overrides=body.overrides(),

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.config import get_settings
+from app.schema_types import INT32_MAX, DbId, NoNulText, UTCDateTime, no_nul
 
 Origin = Literal["seed", "augmented"]
 Domain = Literal["math", "tabletop"]
@@ -28,6 +28,7 @@ def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None
         return None
     if required and not value.strip():
         raise ValueError(f"{name} must not be empty or only whitespace")
+    no_nul(value)
     limit = get_settings().max_text_chars
     if len(value) > limit:
         raise ValueError(
@@ -43,9 +44,9 @@ class ExampleIn(Strict):
     passage: str | None = Field(default=None, description="Optional passage/context (SVAMP).")
     metadata: dict[str, Any] = Field(default_factory=dict)
     origin: Origin = "seed"
-    parent_id: int | None = None
-    stage: int | None = Field(default=None, ge=1, le=3)
-    iteration: int | None = Field(default=None, ge=0)
+    parent_id: DbId | None = None
+    stage: int | None = Field(default=None, ge=1, le=3, strict=True)
+    iteration: int | None = Field(default=None, ge=0, le=INT32_MAX, strict=True)
     expected_output: Any = None
 
     @field_validator("question")
@@ -98,7 +99,7 @@ class ExampleOut(BaseModel):
     concepts: str | None
     expected_output: Any
     embedding: EmbeddingInfo
-    created_at: datetime
+    created_at: UTCDateTime
 
 
 class DuplicateOut(BaseModel):
@@ -117,8 +118,8 @@ class PoolIn(Strict):
     domain: Domain
     prompt_format: PromptFormat | None = Field(
         default=None, description="Default: pot for math, cap for tabletop.")
-    description: str | None = Field(default=None, max_length=10_000)
-    prompt_header: str | None = Field(default=None, max_length=100_000)
+    description: NoNulText | None = Field(default=None, max_length=10_000)
+    prompt_header: NoNulText | None = Field(default=None, max_length=100_000)
     selection_params: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -130,7 +131,7 @@ class PoolOut(BaseModel):
     prompt_header: str | None
     selection_params: dict[str, Any]
     example_count: int
-    created_at: datetime
+    created_at: UTCDateTime
 
 
 class PoolList(BaseModel):

@@ -21,8 +21,8 @@ class TabletopExecuteIn(BaseModel):
         default=None, description="A task {template, attributes, seed}: its scene is sampled "
         "and its success check decides `success`"
     )
-    timeout_s: float | None = Field(default=None, gt=0, le=600, description="Per program")
-    max_actions: int | None = Field(default=None, ge=1, le=10_000)
+    timeout_s: float | None = Field(default=None, gt=0, le=600, strict=True, description="Per program")
+    max_actions: int | None = Field(default=None, ge=1, le=10_000, strict=True)
 
     @model_validator(mode="after")
     def _one_scene_source(self) -> TabletopExecuteIn:
