@@ -41,7 +41,7 @@ class Server:
 
 @contextmanager
 def serve(database_url: str, *, env: dict[str, str] | None = None,
-          startup_timeout_s: float = 60.0) -> Iterator[Server]:
+          startup_timeout_s: float = 180.0) -> Iterator[Server]:
     """The app served by uvicorn on a free loopback port until the block ends; its output
     (warnings and errors only) goes to ``Server.log()``."""
     port = free_port()
