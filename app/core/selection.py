@@ -5,7 +5,8 @@ Every strategy is one callable with the same inputs and outputs,
     strategy(inputs: SelectionInput, params: SelectionParams) -> Selection
 
 so a benchmark or the API picks one by name from `STRATEGIES` ("scheme1", "top_k", "mmr",
-"fixed"). Pure numpy and stdlib: no I/O, no embedder, no LLM; the service computes the metric
+"fixed", "all"). "fixed" and "all" take every row they are given, in order: the service gives
+"fixed" the pool's seed examples (PoT's / CaP's fixed prompt) and "all" the whole pool. Pure numpy and stdlib: no I/O, no embedder, no LLM; the service computes the metric
 matrix (see `app.core.metrics.metric_matrix`) and passes it in.
 
 >>> import numpy as np
@@ -161,13 +162,17 @@ class Selection:
     candidates: tuple[int, ...]
     trace: tuple[Step, ...] = field(default=())
     stop_reason: str = "exhausted"
+    keep_order: bool = False  # a fixed prompt: the rows go into the prompt as given
 
     def prompt_order(self, order: PromptOrder = "best_last") -> list[int]:
         """Chosen rows in the order they go into the prompt.
 
         "best_last" puts the highest-scoring example right before the test question (the
-        nearest example in the context window is the one the model leans on most).
+        nearest example in the context window is the one the model leans on most). A fixed
+        prompt ("fixed", "all") keeps its own order.
         """
+        if self.keep_order:
+            return list(self.indices)
         ranked = sorted(zip(self.indices, self.scores), key=lambda p: (-_tie(p[1]), p[0]))
         rows = [i for i, _ in ranked]
         return rows[::-1] if order == "best_last" else rows
@@ -336,7 +341,7 @@ def scheme1(inputs: SelectionInput, params: SelectionParams) -> Selection:
 
 def _fill_in_order(
     name: str, order: np.ndarray, scores: np.ndarray, inputs: SelectionInput, params: SelectionParams,
-    limit: int | None,
+    limit: int | None, *, keep_order: bool = False,
 ) -> Selection:
     """Take rows in the given order until `limit`, skipping rows over the token budget."""
     budget_left = params.token_budget
@@ -357,7 +362,7 @@ def _fill_in_order(
             stop = "exact_k" if params.exact_k is not None else "max_examples"
             break
     return Selection(name, tuple(chosen), tuple(float(scores[i]) for i in chosen),
-                     tuple(int(r) for r in order), tuple(trace), stop)
+                     tuple(int(r) for r in order), tuple(trace), stop, keep_order)
 
 
 def top_k(inputs: SelectionInput, params: SelectionParams) -> Selection:
@@ -369,10 +374,16 @@ def top_k(inputs: SelectionInput, params: SelectionParams) -> Selection:
 
 
 def fixed(inputs: SelectionInput, params: SelectionParams) -> Selection:
-    """Every example in pool order (the PoT / CaP baseline prompt); exact_k truncates it."""
-    order = np.arange(len(inputs))
-    return _fill_in_order("fixed", order, weighted_scores(inputs.metrics, params.weights), inputs,
-                          params, params.exact_k)
+    """Every row given, in order, in the prompt's order: the fixed prompt of PoT / CaP (the
+    service passes the pool's seed examples). exact_k truncates it; the budget skips rows."""
+    return _fill_in_order("fixed", np.arange(len(inputs)), weighted_scores(inputs.metrics, params.weights),
+                          inputs, params, params.exact_k, keep_order=True)
+
+
+def all_examples(inputs: SelectionInput, params: SelectionParams) -> Selection:
+    """Every row given, in order (the service passes the whole pool: seeds and augmentations)."""
+    return _fill_in_order("all", np.arange(len(inputs)), weighted_scores(inputs.metrics, params.weights),
+                          inputs, params, params.exact_k, keep_order=True)
 
 
 def mmr(inputs: SelectionInput, params: SelectionParams) -> Selection:
@@ -425,7 +436,12 @@ STRATEGIES: dict[str, Strategy] = {
     "top_k": top_k,
     "mmr": mmr,
     "fixed": fixed,
+    "all": all_examples,
 }
+
+# The strategies that read the LLM-derived metrics (concept, similarity); the others never need
+# the question's concept list or rough answer, so selection makes no LLM call for them.
+USES_LLM_FEATURES = frozenset({"scheme1"})
 
 
 def get_strategy(name: str) -> Strategy:

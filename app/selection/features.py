@@ -24,11 +24,15 @@ import numpy as np
 
 @dataclass(frozen=True)
 class LlmText:
-    """A text the LLM produced, and how many LLM calls producing it took (0 on a cache hit)."""
+    """A text the LLM produced, and how many LLM calls producing it took (0 on a cache hit);
+    the tokens are the server's count of its prompt and answer (also for a cache hit)."""
 
     text: str | None
     llm_calls: int = 0
     error: str | None = None
+    cached_calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
 
 
 class FeatureSource(Protocol):
@@ -96,6 +100,9 @@ class QueryFeatures:
     rough_answer: str | None
     llm_calls: int
     errors: tuple[str, ...] = ()
+    cached_calls: int = 0  # answered from the LLM cache
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
 
 
 def feature_key(question: str, passage: str | None, domain: str, source: str, embedder: str,
@@ -174,4 +181,7 @@ def compute_query_features(
         rough_answer=rough.text,
         llm_calls=concepts.llm_calls + rough.llm_calls,
         errors=tuple(e for e in (concepts.error, rough.error) if e),
+        cached_calls=concepts.cached_calls + rough.cached_calls,
+        prompt_tokens=concepts.prompt_tokens + rough.prompt_tokens,
+        completion_tokens=concepts.completion_tokens + rough.completion_tokens,
     )

@@ -9,6 +9,7 @@ request asks again.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from typing import Any
 
 from app.selection.features import LlmText
@@ -49,11 +50,13 @@ class LlmFeatureSource:
         except LLMError as exc:
             log.warning("selection feature %s failed: %s", template, exc)
             return LlmText(None, 1, error=f"{template}: {exc}")
-        return LlmText(done.text, 0 if done.cached else 1)
+        return LlmText(done.text, 0 if done.cached else 1, cached_calls=int(done.cached),
+                       prompt_tokens=done.usage.prompt_tokens,
+                       completion_tokens=done.usage.completion_tokens)
 
     def concepts(self, text: str) -> LlmText:
         out = self._run("concept_extraction", {"text": text})
-        return out if out.text is None else LlmText(clean_concepts(out.text) or None, out.llm_calls)
+        return out if out.text is None else replace(out, text=clean_concepts(out.text) or None)
 
     def rough_answer(self, question: str, *, passage: str | None = None, domain: str = "math") -> LlmText:
         template = ROUGH_ANSWER_TEMPLATES.get(domain, "zero_shot_answer")
@@ -63,7 +66,7 @@ class LlmFeatureSource:
             query = {"question": f"{passage.strip()} {question}" if passage else question}
         out = self._run(template, query)
         if out.text is not None and not out.text.strip():
-            return LlmText(None, out.llm_calls)
+            return replace(out, text=None)
         return out
 
 

@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from app.core.metrics import METRIC_NAMES
 from app.core.selection import STRATEGIES
 
-StrategyName = Literal["scheme1", "top_k", "mmr", "fixed"]
+StrategyName = Literal["scheme1", "top_k", "mmr", "fixed", "all"]
 assert set(StrategyName.__args__) == set(STRATEGIES)  # type: ignore[attr-defined]
 
 
@@ -23,14 +23,12 @@ class Weights(BaseModel):
     similarity: float | None = None
 
 
-class SelectIn(BaseModel):
+class SelectKnobs(BaseModel):
+    """The knobs of a selection, any left out keep the pool's (or the service's) value; the
+    body of /v1/select adds the pool, question and strategy, /v1/solve takes them as `select`."""
+
     model_config = ConfigDict(extra="forbid")
 
-    pool: str = Field(min_length=1, max_length=100, description="Name of the pool to select from.")
-    question: str = Field(min_length=1, max_length=100_000, description="The test question.")
-    passage: str | None = Field(default=None, max_length=100_000,
-                                description="Context of the question (SVAMP passage, CaP `objects = [...]`).")
-    strategy: StrategyName = Field(default="scheme1", description="scheme1 (the paper), top_k, mmr or fixed.")
     max_examples: int | None = Field(default=None, ge=1, le=1000, description="Upper bound on |C|.")
     exact_k: int | None = Field(default=None, ge=1, le=1000,
                                 description="Return exactly k examples: no epsilon stop (pruning still applies).")
@@ -43,14 +41,8 @@ class SelectIn(BaseModel):
                                      description="Upper bound on the rendered prompt's tokens (approximate count).")
     mmr_lambda: float | None = Field(default=None, ge=0, le=1, description="Relevance/diversity trade-off for mmr.")
     order: Literal["best_last", "best_first"] | None = Field(
-        default=None, description="Prompt order: best_last puts the best example right before the question.")
-
-    @field_validator("question")
-    @classmethod
-    def _not_blank(cls, v: str) -> str:
-        if not v.strip():
-            raise ValueError("must not be blank")
-        return v
+        default=None, description="Prompt order: best_last puts the best example right before the question "
+        "(fixed and all keep pool order).")
 
     def overrides(self) -> dict:
         out = {k: getattr(self, k) for k in ("max_examples", "exact_k", "epsilon", "delta", "candidates",
@@ -59,6 +51,23 @@ class SelectIn(BaseModel):
             w = {k: v for k, v in self.weights.model_dump().items() if v is not None}
             out["weights"] = w or None
         return out
+
+
+class SelectIn(SelectKnobs):
+    pool: str = Field(min_length=1, max_length=100, description="Name of the pool to select from.")
+    question: str = Field(min_length=1, max_length=100_000, description="The test question.")
+    passage: str | None = Field(default=None, max_length=100_000,
+                                description="Context of the question (SVAMP passage, CaP `objects = [...]`).")
+    strategy: StrategyName = Field(
+        default="scheme1", description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples "
+        "in pool order: PoT's fixed prompt) or all (every example of the pool).")
+
+    @field_validator("question")
+    @classmethod
+    def _not_blank(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("must not be blank")
+        return v
 
 
 class MetricsOut(BaseModel):

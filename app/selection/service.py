@@ -26,6 +26,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.core import metrics as m
 from app.core.selection import (
     STRATEGIES,
+    USES_LLM_FEATURES,
     PromptOrder,
     SelectionInput,
     SelectionParams,
@@ -94,6 +95,12 @@ class SelectResult:
     rough_answer: str | None
     llm_errors: list[str] = field(default_factory=list)
     timings_ms: dict[str, float] = field(default_factory=dict)
+    # the feature calls' accounting (all 0 when the question's features were cached here)
+    feature_cached_calls: int = 0
+    feature_prompt_tokens: int = 0
+    feature_completion_tokens: int = 0
+    domain: str = "math"
+    prompt_format: str = "pot"
 
 
 @dataclass(frozen=True)
@@ -232,7 +239,8 @@ class SelectionService:
                 session.close()
         t_pool = time.perf_counter()
 
-        uses_llm = strategy in ("scheme1", "fixed")
+        # only Scheme 1 reads the concept and similarity metrics, and only with a weight on them
+        uses_llm = strategy in USES_LLM_FEATURES
         feats, _cached = self.query_features(
             question, passage, info.domain,
             want_concepts=uses_llm and params.weights[1] != 0,
@@ -271,21 +279,29 @@ class SelectionService:
             timings_ms={"pool": _ms(t0, t_pool), "features": _ms(t_pool, t_feat),
                         "select": _ms(t_feat, t_sel), "render": _ms(t_sel, t_render),
                         "total": _ms(t0, t_render)},
+            feature_cached_calls=0 if _cached else feats.cached_calls,
+            feature_prompt_tokens=0 if _cached else feats.prompt_tokens,
+            feature_completion_tokens=0 if _cached else feats.completion_tokens,
+            domain=info.domain, prompt_format=info.prompt_format,
         )
 
     def selection_inputs(self, matrix: PoolMatrix, feats: QueryFeatures, params: SelectionParams,
                          strategy: str) -> tuple[np.ndarray, SelectionInput]:
         """The rows a strategy may look at (pool order) and their metrics.
 
-        Every strategy but "fixed" only ever considers the top candidates by relevance, so
-        relevance is the one full pass over the pool; the other metrics are computed for those
-        rows alone.
+        "all" sees the whole pool and "fixed" its seed examples (the whole pool when it has
+        none), both in pool order. Every other strategy only ever considers the top candidates
+        by relevance, so relevance is the one full pass over the pool; the other metrics are
+        computed for those rows alone.
         """
         n = len(matrix)
         if n == 0:
             rows = np.zeros(0, dtype=np.int64)
-        elif strategy == "fixed":
+        elif strategy == "all":
             rows = np.arange(n)
+        elif strategy == "fixed":
+            seeds = np.flatnonzero(np.asarray(matrix.origins) == "seed")
+            rows = seeds if len(seeds) else np.arange(n)
         else:
             relevance = matrix.question_vectors @ feats.question_vector
             want = max(params.candidates, 4 * params.size_limit)
@@ -319,10 +335,24 @@ def render_prompt(info: PoolInfo, examples: list[ChosenExample], question: str, 
     from app.llm import prompts
 
     template = FORMAT_TEMPLATES.get(info.prompt_format, info.prompt_format)
-    shots = [{"question": e.question, "answer": e.answer, "context": e.passage or ""} for e in examples]
+    split = _split_cap_query if template == "code_cap" else _as_is
+    shots = [{**split(e.question, e.passage), "answer": e.answer} for e in examples]
     # code_* templates carry no built-in demos, so zero shots renders header + query only
-    return prompts.render(template, shots, {"question": question, "context": passage or ""},
-                          header=info.prompt_header).text
+    return prompts.render(template, shots, split(question, passage), header=info.prompt_header).text
+
+
+def _as_is(question: str, passage: str | None) -> dict[str, str]:
+    return {"question": question, "context": passage or ""}
+
+
+def _split_cap_query(question: str, passage: str | None) -> dict[str, str]:
+    """A CaP query stored whole ("objects = [...]\n# put ...") as the template's two fields,
+    the scene line as context and the instruction as question, so that it renders as CaP's
+    prompt does rather than as "# objects = [...]"."""
+    head, _, rest = question.strip().partition("\n")
+    if passage or not head.startswith("objects = [") or not rest.lstrip().startswith("#"):
+        return _as_is(question, passage)
+    return {"context": head, "question": rest.lstrip().lstrip("#").strip()}
 
 
 def _ms(a: float, b: float) -> float:

@@ -117,7 +117,8 @@ def test_budget_exact_k_and_strategies(gsm8k_pool, embedder, test_questions):
     for strategy in ("top_k", "mmr"):
         r = service.select(pool, question, strategy=strategy, overrides={"exact_k": 4})
         assert len(r.examples) == 4 and r.strategy == strategy
-    assert len(service.select(pool, question, strategy="fixed").examples) == 27
+    assert len(service.select(pool, question, strategy="fixed").examples) == 9  # the seeds
+    assert len(service.select(pool, question, strategy="all").examples) == 27
 
 
 def test_unknown_pool_and_bad_params_are_4xx(gsm8k_pool, embedder):
@@ -129,3 +130,31 @@ def test_unknown_pool_and_bad_params_are_4xx(gsm8k_pool, embedder):
         service.select("nope", "2 + 2?")
     with pytest.raises(InvalidInput):
         service.select("gsm8k-pot", "2 + 2?", overrides={"weights": [1, 2]})
+
+
+@pytest.mark.parametrize("strategy", ["fixed", "all", "top_k", "mmr"])
+def test_strategies_that_read_no_llm_metric_make_no_feature_call(gsm8k_pool, embedder, test_questions,
+                                                                  strategy):
+    sessions, pool, _ = gsm8k_pool
+    features = CountingFeatures()
+    service = SelectionService(sessions, embedder, features)
+    result = service.select(pool, test_questions[3], strategy=strategy)
+    assert features.calls == 0 and result.llm_calls == 0
+    assert result.concepts is None and result.rough_answer is None
+    service.select(pool, test_questions[3], strategy="scheme1")
+    assert features.calls == 2  # Scheme 1 with its default weights asks for both
+
+
+def test_fixed_is_the_seed_prompt_in_pool_order_and_all_the_whole_pool(gsm8k_pool, embedder,
+                                                                       test_questions):
+    sessions, pool, _ = gsm8k_pool
+    service = SelectionService(sessions, embedder, NoLlmFeatures())
+    fixed = service.select(pool, test_questions[0], strategy="fixed")
+    every = service.select(pool, test_questions[0], strategy="all")
+    ids = [e.id for e in fixed.examples]
+    assert ids == sorted(ids) and {e.origin for e in fixed.examples} == {"seed"}
+    assert [e.id for e in every.examples] == sorted(e.id for e in every.examples)
+    assert {e.origin for e in every.examples} == {"seed", "augmented"}
+    # best_last does not reorder a fixed prompt; question text is the same for both orders
+    again = service.select(pool, test_questions[0], strategy="fixed", order="best_first")
+    assert [e.id for e in again.examples] == ids

@@ -194,7 +194,7 @@ def test_every_strategy_has_the_same_interface(name):
     sel = get_strategy(name)(inputs, SelectionParams(max_examples=4, token_budget=1000))
     assert isinstance(sel, Selection) and sel.strategy == name
     assert len(sel.indices) == len(set(sel.indices)) == len(sel.scores)
-    assert name == "fixed" or 1 <= len(sel.indices) <= 4
+    assert name in ("fixed", "all") or 1 <= len(sel.indices) <= 4
     exact = get_strategy(name)(inputs, SelectionParams(exact_k=3))
     assert len(exact.indices) == 3
     budget = get_strategy(name)(inputs, SelectionParams(token_budget=25))
