@@ -17,6 +17,7 @@ from app.api import jobs as jobs_api
 from app.api import augment as augment_api
 from app.api import llm as llm_api
 from app.api import select as select_api
+from app.api import solve as solve_api
 from app.api.errors import install_error_handlers
 from app.config import Settings
 from app.services import Services, build_services
@@ -71,7 +72,8 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
 
     install_error_handlers(app)
     for router in (health.router, pools.router, examples.router, execute_api.router,
-                   jobs_api.router, augment_api.router, llm_api.router, select_api.router):
+                   jobs_api.router, augment_api.router, llm_api.router, select_api.router,
+                   solve_api.router):
         app.include_router(router)
     return app
 

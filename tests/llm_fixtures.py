@@ -99,7 +99,8 @@ class FakeOpenAIServer:
 
     ok, chat_ok, no_usage, 500, 429, 400, garbage (200 + not JSON), json_list (200 + a JSON
     list), no_choices, bytes (not HTTP), close (hang up at once), silent (never answers),
-    trickle (headers, then one byte every 0.3 s)."""
+    trickle (headers, then one byte every 0.3 s); or `reply(text)`'s entry: a completion with
+    that text, its usage counted in words of the request's prompt and of the text."""
 
     def __init__(self) -> None:
         self.script: deque[str] = deque()
@@ -116,6 +117,10 @@ class FakeOpenAIServer:
         self.base_url = f"http://127.0.0.1:{self.port}/v1"
         self._thread = threading.Thread(target=self._serve, daemon=True)
         self._thread.start()
+
+    def reply(self, *texts: str) -> None:
+        """Script the next completions' texts, one per request, in order."""
+        self.script.extend(("text", text) for text in texts)
 
     def close(self) -> None:
         self._stop.set()
@@ -162,7 +167,10 @@ class FakeOpenAIServer:
                     except OSError:
                         return
                 return
-            status, payload = _canned(behaviour)
+            if isinstance(behaviour, tuple):
+                status, payload = _text_reply(behaviour[1], self.bodies[-1] if body else {})
+            else:
+                status, payload = _canned(behaviour)
             data = payload.encode()
             head = (
                 f"HTTP/1.1 {status} X\r\nContent-Type: application/json\r\nContent-Length: {len(data)}\r\n"
@@ -172,6 +180,13 @@ class FakeOpenAIServer:
                 conn.sendall(head.encode() + data)
             except OSError:
                 pass
+
+
+def _text_reply(text: str, request: dict) -> tuple[int, str]:
+    prompt = request.get("prompt") or " ".join(m.get("content", "") for m in request.get("messages") or [])
+    usage = {"prompt_tokens": len(str(prompt).split()), "completion_tokens": len(text.split())}
+    usage["total_tokens"] = usage["prompt_tokens"] + usage["completion_tokens"]
+    return 200, json.dumps({"choices": [{"text": text, "finish_reason": "stop"}], "usage": usage})
 
 
 def _canned(behaviour: str) -> tuple[int, str]:

@@ -1,0 +1,58 @@
+"""POST /v1/solve: one call from a question to a checked answer (app.solve)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+from fastapi.encoders import jsonable_encoder
+from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
+
+from app.api.deps import ServicesDep
+from app.jobs.schemas import JobOut
+from app.solve import SolveIn, SolveOut, check_request, solve
+from app.solve.jobs import job_error_status, submit_solve
+from app.solve.service import TABLETOP_DOMAIN
+
+router = APIRouter(prefix="/v1", tags=["solve"])
+
+ERROR = {"description": "`{detail, field?}`", "content": {"application/json": {"example": {
+    "detail": "no pool named 'nope'; ...", "field": "pool"}}}}
+
+
+@router.post("/solve", response_model=SolveOut, summary="Solve a question: select, prompt, generate, run, retry",
+             responses={202: {"model": JobOut, "description": "tabletop: the `solve` job, queued or running; "
+                              "poll GET /v1/jobs/{id} (its result is this endpoint's 200 body)"},
+                        404: ERROR, 422: ERROR,
+                        502: {"description": "the LLM failed (bad answer, refused request) or the solve job failed"},
+                        503: {"description": "the LLM or the sandbox is not available"},
+                        504: {"description": "the LLM did not answer in time"}})
+async def solve_question(
+    body: SolveIn,
+    services: ServicesDep,
+    wait: Annotated[bool, Query(description="tabletop: wait for the solve job (up to wait_s) and answer "
+                                "200 with the finished solve")] = False,
+    wait_s: Annotated[float | None, Query(gt=0, description="longest wait (capped by "
+                                          "EXEMPLAR_JOB_WAIT_TIMEOUT_S)")] = None,
+) -> SolveOut:
+    """Selects the pool's examples for the question (`strategy`, `select` knobs), renders the
+    pool's prompt, asks the LLM for a program and runs it: math in the sandbox, now; robot code
+    in the simulator, as a `solve` job that a worker runs (202 + job, or `?wait=true`). With
+    `retries`, a program that crashes, times out, sets no `ans` or fails its task's check goes
+    back to the LLM with its error; every try is in `tries`, every step's cost in `steps`."""
+    domain, _problem = await run_in_threadpool(check_request, services, body)
+    if domain != TABLETOP_DOMAIN:
+        return (await run_in_threadpool(solve, services, body)).out
+    job = await submit_solve(services.queue, body, services.settings, wait=wait, wait_s=wait_s)
+    headers = {"Location": f"/v1/jobs/{job.id}"}
+    if job.status == "succeeded" and job.result is not None:
+        return JSONResponse(jsonable_encoder(SolveOut.model_validate(job.result)), headers=headers)
+    if job.status in ("failed", "cancelled"):
+        error = job.error or {}
+        detail = (f"the solve job {job.id} {job.status}: {error.get('type', 'error')}: "
+                  f"{error.get('message', '')}".rstrip(": "))
+        return JSONResponse({"detail": detail, "job_id": job.id},
+                            status_code=job_error_status(job.error) if job.status == "failed" else 409,
+                            headers=headers)
+    return JSONResponse(jsonable_encoder(job), status_code=202, headers=headers)
