@@ -618,6 +618,85 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/HTTPValidationError'
+  /v1/solve:
+    post:
+      tags:
+      - solve
+      summary: 'Solve a question: select, prompt, generate, run, retry'
+      description: 'Selects the pool''s examples for the question (`strategy`, `select` knobs), renders
+        the
+
+        pool''s prompt, asks the LLM for a program and runs it: math in the sandbox, now; robot code
+
+        in the simulator, as a `solve` job that a worker runs (202 + job, or `?wait=true`). With
+
+        `retries`, a program that crashes, times out, sets no `ans` or fails its task''s check goes
+
+        back to the LLM with its error; every try is in `tries`, every step''s cost in `steps`.'
+      operationId: solve_question_v1_solve_post
+      parameters:
+      - name: wait
+        in: query
+        required: false
+        schema:
+          type: boolean
+          description: 'tabletop: wait for the solve job (up to wait_s) and answer 200 with the finished
+            solve'
+          default: false
+          title: Wait
+        description: 'tabletop: wait for the solve job (up to wait_s) and answer 200 with the finished
+          solve'
+      - name: wait_s
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0
+          - type: 'null'
+          description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          title: Wait S
+        description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SolveIn'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SolveOut'
+        '202':
+          description: 'tabletop: the `solve` job, queued or running; poll GET /v1/jobs/{id} (its result
+            is this endpoint''s 200 body)'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '404':
+          description: '`{detail, field?}`'
+          content:
+            application/json:
+              example:
+                detail: no pool named 'nope'; ...
+                field: pool
+        '422':
+          description: '`{detail, field?}`'
+          content:
+            application/json:
+              example:
+                detail: no pool named 'nope'; ...
+                field: pool
+        '502':
+          description: the LLM failed (bad answer, refused request) or the solve job failed
+        '503':
+          description: the LLM or the sandbox is not available
+        '504':
+          description: the LLM did not answer in time
 components:
   schemas:
     AddExamplesOut:
@@ -946,6 +1025,33 @@ components:
       - items
       - next_cursor
       title: ExamplePage
+    ExampleUsed:
+      properties:
+        id:
+          type: integer
+          title: Id
+        position:
+          type: integer
+          title: Position
+          description: 0-based position in the prompt.
+        question:
+          type: string
+          title: Question
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+        origin:
+          type: string
+          title: Origin
+      type: object
+      required:
+      - id
+      - position
+      - question
+      - origin
+      title: ExampleUsed
     ExecuteError:
       properties:
         type:
@@ -1363,6 +1469,21 @@ components:
       - example_count
       - created_at
       title: PoolOut
+    RenderRef:
+      properties:
+        name:
+          type: string
+          title: Name
+        url:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Url
+          description: GET it for the PNG (set when the solve ran as a job).
+      type: object
+      required:
+      - name
+      title: RenderRef
     RoleUsageOut:
       properties:
         role:
@@ -1405,35 +1526,6 @@ components:
       title: RoleUsageOut
     SelectIn:
       properties:
-        pool:
-          type: string
-          maxLength: 100
-          minLength: 1
-          title: Pool
-          description: Name of the pool to select from.
-        question:
-          type: string
-          maxLength: 100000
-          minLength: 1
-          title: Question
-          description: The test question.
-        passage:
-          anyOf:
-          - type: string
-            maxLength: 100000
-          - type: 'null'
-          title: Passage
-          description: Context of the question (SVAMP passage, CaP `objects = [...]`).
-        strategy:
-          type: string
-          enum:
-          - scheme1
-          - top_k
-          - mmr
-          - fixed
-          title: Strategy
-          description: scheme1 (the paper), top_k, mmr or fixed.
-          default: scheme1
         max_examples:
           anyOf:
           - type: integer
@@ -1503,13 +1595,125 @@ components:
             - best_first
           - type: 'null'
           title: Order
-          description: 'Prompt order: best_last puts the best example right before the question.'
+          description: 'Prompt order: best_last puts the best example right before the question (fixed
+            and all keep pool order).'
+        pool:
+          type: string
+          maxLength: 100
+          minLength: 1
+          title: Pool
+          description: Name of the pool to select from.
+        question:
+          type: string
+          maxLength: 100000
+          minLength: 1
+          title: Question
+          description: The test question.
+        passage:
+          anyOf:
+          - type: string
+            maxLength: 100000
+          - type: 'null'
+          title: Passage
+          description: Context of the question (SVAMP passage, CaP `objects = [...]`).
+        strategy:
+          type: string
+          enum:
+          - scheme1
+          - top_k
+          - mmr
+          - fixed
+          - all
+          title: Strategy
+          description: 'scheme1 (the paper), top_k, mmr, fixed (the pool''s seed examples in pool order:
+            PoT''s fixed prompt) or all (every example of the pool).'
+          default: scheme1
       additionalProperties: false
       type: object
       required:
       - pool
       - question
       title: SelectIn
+    SelectKnobs:
+      properties:
+        max_examples:
+          anyOf:
+          - type: integer
+            maximum: 1000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Max Examples
+          description: Upper bound on |C|.
+        exact_k:
+          anyOf:
+          - type: integer
+            maximum: 1000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Exact K
+          description: 'Return exactly k examples: no epsilon stop (pruning still applies).'
+        weights:
+          anyOf:
+          - $ref: '#/components/schemas/Weights'
+          - type: 'null'
+          description: Metric weights w.
+        epsilon:
+          anyOf:
+          - type: number
+            maximum: 100.0
+            minimum: 0.0
+          - type: 'null'
+          title: Epsilon
+          description: Convergence threshold.
+        delta:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Delta
+          description: Acceptable redundancy difference.
+        candidates:
+          anyOf:
+          - type: integer
+            maximum: 10000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Candidates
+          description: 'K: size of the candidate set C'' (top-K by relevance).'
+        token_budget:
+          anyOf:
+          - type: integer
+            maximum: 10000000.0
+            minimum: 0.0
+          - type: 'null'
+          title: Token Budget
+          description: Upper bound on the rendered prompt's tokens (approximate count).
+        mmr_lambda:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Mmr Lambda
+          description: Relevance/diversity trade-off for mmr.
+        order:
+          anyOf:
+          - type: string
+            enum:
+            - best_last
+            - best_first
+          - type: 'null'
+          title: Order
+          description: 'Prompt order: best_last puts the best example right before the question (fixed
+            and all keep pool order).'
+      additionalProperties: false
+      type: object
+      title: SelectKnobs
+      description: 'The knobs of a selection, any left out keep the pool''s (or the service''s) value;
+        the
+
+        body of /v1/select adds the pool, question and strategy, /v1/solve takes them as `select`.'
     SelectOut:
       properties:
         pool:
@@ -1588,6 +1792,298 @@ components:
       - llm_errors
       - timings_ms
       title: SelectOut
+    SelectionSummary:
+      properties:
+        stop_reason:
+          type: string
+          title: Stop Reason
+        candidates:
+          type: integer
+          title: Candidates
+        concepts:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Concepts
+        rough_answer:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Rough Answer
+        llm_errors:
+          items:
+            type: string
+          type: array
+          title: Llm Errors
+        timings_ms:
+          additionalProperties:
+            type: number
+          type: object
+          title: Timings Ms
+      type: object
+      required:
+      - stop_reason
+      - candidates
+      - concepts
+      - rough_answer
+      - llm_errors
+      - timings_ms
+      title: SelectionSummary
+    SolveIn:
+      properties:
+        pool:
+          type: string
+          maxLength: 100
+          minLength: 1
+          title: Pool
+          description: Name of the pool whose examples prompt the LLM.
+        question:
+          anyOf:
+          - type: string
+            maxLength: 100000
+          - type: 'null'
+          title: Question
+          description: 'The question (math), or the instruction for a tabletop scene (a whole CaP query
+            `objects = [...]\n# ...` is taken as it is). With a task, leave it out: the task''s query
+            is used.'
+        passage:
+          anyOf:
+          - type: string
+            maxLength: 100000
+          - type: 'null'
+          title: Passage
+          description: Context of the question (SVAMP).
+        task:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Task
+          description: 'Tabletop: a task {template, attributes?, seed?}; its scene is sampled, its query
+            `objects = [...]\n# <instruction>.` is the question and its check decides success.'
+        scene:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Scene
+          description: 'Tabletop: an explicit scene {"objects": [...], "seed"?} (no check).'
+        strategy:
+          type: string
+          enum:
+          - scheme1
+          - top_k
+          - mmr
+          - fixed
+          - all
+          title: Strategy
+          description: 'scheme1 (the paper), top_k, mmr, fixed (the pool''s seed examples in pool order:
+            PoT''s fixed prompt) or all (every example of the pool).'
+          default: scheme1
+        select:
+          anyOf:
+          - $ref: '#/components/schemas/SelectKnobs'
+          - type: 'null'
+          description: The /v1/select knobs (weights, epsilon, ...).
+        retries:
+          type: integer
+          maximum: 3.0
+          minimum: 0.0
+          title: Retries
+          description: 'Tries after the first: a program that crashes, times out, sets no `ans` or (with
+            a task) fails its check goes back to the LLM with its error.'
+          default: 0
+        max_tokens:
+          anyOf:
+          - type: integer
+            maximum: 4096.0
+            minimum: 1.0
+          - type: 'null'
+          title: Max Tokens
+          description: 'Completion limit per try (default: the pool format''s).'
+        expected:
+          anyOf:
+          - type: number
+          - type: boolean
+          - type: string
+          - type: 'null'
+          title: Expected
+          description: 'Math: the gold answer; the response then has `correct` (never retried on).'
+        use_abs:
+          type: boolean
+          title: Use Abs
+          description: 'Math: compare abs(ans), as PoT does for SVAMP.'
+          default: false
+        timeout_s:
+          anyOf:
+          - type: number
+            maximum: 600.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Timeout S
+          description: 'Per program run (default: the sandbox''s / the tabletop''s).'
+      additionalProperties: false
+      type: object
+      required:
+      - pool
+      title: SolveIn
+      description: 'One question to a checked answer: select, prompt, generate, run, retry on failure.'
+    SolveOut:
+      properties:
+        pool:
+          type: string
+          title: Pool
+        domain:
+          type: string
+          title: Domain
+        strategy:
+          type: string
+          title: Strategy
+        model:
+          type: string
+          title: Model
+          description: The LLM that wrote the code.
+        question:
+          type: string
+          title: Question
+          description: 'The question as the prompt ends with it (tabletop: the CaP query).'
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+        ok:
+          type: boolean
+          title: Ok
+          description: The last try's program ran to an answer (math) or without error and, with a task,
+            passed its check.
+        ans:
+          title: Ans
+          description: 'Math: the last try''s `ans`.'
+        correct:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Correct
+          description: 'Math, with `expected`: the last try''s answer is right.'
+        success:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Success
+          description: 'Tabletop: the last try''s verdict (null without a task).'
+        error:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Error
+          description: The last try's error.
+        code:
+          type: string
+          title: Code
+          description: The last try's program.
+        renders:
+          items:
+            $ref: '#/components/schemas/RenderRef'
+          type: array
+          title: Renders
+          description: 'Tabletop: the last try''s images.'
+        tries:
+          items:
+            $ref: '#/components/schemas/TryOut'
+          type: array
+          title: Tries
+        examples:
+          items:
+            $ref: '#/components/schemas/ExampleUsed'
+          type: array
+          title: Examples
+          description: The examples in the prompt, in prompt order.
+        prompt:
+          type: string
+          title: Prompt
+          description: The few-shot prompt of the first try.
+        prompt_tokens:
+          type: integer
+          title: Prompt Tokens
+          description: The first try's prompt as the LLM counted it.
+        selection:
+          $ref: '#/components/schemas/SelectionSummary'
+        steps:
+          items:
+            $ref: '#/components/schemas/StepOut'
+          type: array
+          title: Steps
+          description: features, then per try generation (or retry) and execution.
+        totals:
+          $ref: '#/components/schemas/Totals'
+        job_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Job Id
+          description: Set when the solve ran as a job.
+      type: object
+      required:
+      - pool
+      - domain
+      - strategy
+      - model
+      - question
+      - ok
+      - code
+      - tries
+      - examples
+      - prompt
+      - prompt_tokens
+      - selection
+      - steps
+      - totals
+      title: SolveOut
+    StepOut:
+      properties:
+        step:
+          type: string
+          enum:
+          - features
+          - generation
+          - retry
+          - execution
+          title: Step
+        attempt:
+          type: integer
+          title: Attempt
+          description: The try the step belongs to (0 for features).
+        llm_calls:
+          type: integer
+          title: Llm Calls
+          description: Calls that reached the LLM (not the cache).
+        cached_calls:
+          type: integer
+          title: Cached Calls
+          description: Calls answered from the LLM cache.
+        prompt_tokens:
+          type: integer
+          title: Prompt Tokens
+        completion_tokens:
+          type: integer
+          title: Completion Tokens
+        seconds:
+          type: number
+          title: Seconds
+          description: Wall time of the step.
+      type: object
+      required:
+      - step
+      - attempt
+      - llm_calls
+      - cached_calls
+      - prompt_tokens
+      - completion_tokens
+      - seconds
+      title: StepOut
+      description: One step's cost, from the LLM layer's accounting (server-counted tokens).
     TabletopExecuteIn:
       properties:
         kind:
@@ -1637,6 +2133,31 @@ components:
       title: TabletopExecuteIn
       description: '`POST /v1/execute` with kind "tabletop": run a robot program in the simulator, as
         a job.'
+    Totals:
+      properties:
+        llm_calls:
+          type: integer
+          title: Llm Calls
+        cached_calls:
+          type: integer
+          title: Cached Calls
+        prompt_tokens:
+          type: integer
+          title: Prompt Tokens
+        completion_tokens:
+          type: integer
+          title: Completion Tokens
+        seconds:
+          type: number
+          title: Seconds
+      type: object
+      required:
+      - llm_calls
+      - cached_calls
+      - prompt_tokens
+      - completion_tokens
+      - seconds
+      title: Totals
     TraceStepOut:
       properties:
         iteration:
@@ -1687,6 +2208,91 @@ components:
       - skipped_over_budget
       - stop
       title: TraceStepOut
+    TryOut:
+      properties:
+        attempt:
+          type: integer
+          title: Attempt
+          description: 1 for the first try.
+        code:
+          type: string
+          title: Code
+          description: The program the LLM wrote.
+        prompt_added:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Prompt Added
+          description: 'Retries: what the follow-up added after `prompt` (each failed program, its `#
+            Error: ...` line and a fresh start of the answer).'
+        prompt_tokens:
+          type: integer
+          title: Prompt Tokens
+        completion_tokens:
+          type: integer
+          title: Completion Tokens
+        cached:
+          type: boolean
+          title: Cached
+          description: The completion came from the LLM cache.
+        finish_reason:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Finish Reason
+        failure:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Failure
+          description: 'Why this try is not an answer (null: it is).'
+        ans:
+          title: Ans
+          description: 'Math: `ans` as PoT normalises it.'
+        stdout:
+          type: string
+          title: Stdout
+          default: ''
+        error:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Error
+          description: 'The program''s error: type, message, line.'
+        correct:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Correct
+          description: Math, with `expected`.
+        success:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Success
+          description: 'Tabletop: the task''s check (null without a task).'
+        episode:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Episode
+          description: 'Tabletop: the episode (actions, final_poses, child_calls, duration_ms, ...).'
+        renders:
+          items:
+            $ref: '#/components/schemas/RenderRef'
+          type: array
+          title: Renders
+      type: object
+      required:
+      - attempt
+      - code
+      - prompt_tokens
+      - completion_tokens
+      - cached
+      - failure
+      title: TryOut
     ValidationError:
       properties:
         loc:
