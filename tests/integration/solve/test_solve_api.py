@@ -118,7 +118,7 @@ def test_errors_are_4xx_and_5xx_with_detail_and_field(fake_llm, client, monkeypa
     fake_llm.default = "500"
     r = client.post("/v1/solve", json={"pool": "m", "question": QUESTION, "strategy": "fixed"})
     assert r.status_code == 503, r.text
-    assert set(r.json()) == {"detail"} and fake_llm.base_url.split("/v1")[0] in r.json()["detail"]
+    assert set(r.json()) == {"detail", "field"} and fake_llm.base_url.split("/v1")[0] in r.json()["detail"]
 
 
 @pytest.mark.llm
