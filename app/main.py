@@ -17,6 +17,7 @@ from app.api import jobs as jobs_api
 from app.api import augment as augment_api
 from app.api import llm as llm_api
 from app.api import select as select_api
+from app.api import solve as solve_api
 from app.api.body_limit import BodyLimitMiddleware
 from app.api.contract import install_contract
 from app.api.errors import install_error_handlers
@@ -66,7 +67,8 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     install_error_handlers(app)
     install_contract(app)
     for router in (health.router, pools.router, examples.router, execute_api.router,
-                   jobs_api.router, augment_api.router, llm_api.router, select_api.router):
+                   jobs_api.router, augment_api.router, llm_api.router, select_api.router,
+                   solve_api.router):
         app.include_router(router)
     return app
 
