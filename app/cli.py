@@ -11,7 +11,7 @@ import sys
 import click
 import typer
 
-from app.commands import augment, service, tune, worker
+from app.commands import augment, keys, service, tune, worker
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
@@ -28,6 +28,12 @@ cli.command()(tune.tune)
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.")
 bench.command("augment")(augment.bench_augment)
 cli.add_typer(bench, name="bench")
+
+keys_cli = typer.Typer(no_args_is_help=True, help="API keys: create (printed once), list, revoke.")
+keys_cli.command("create")(keys.create)
+keys_cli.command("list")(keys.list_)
+keys_cli.command("revoke")(keys.revoke)
+cli.add_typer(keys_cli, name="keys")
 
 
 def main(argv: list[str] | None = None) -> int:

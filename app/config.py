@@ -80,6 +80,28 @@ class Settings(BaseSettings):
     page_size_default: int = 50
     page_size_max: int = 500
 
+    # --- API keys and per-key limits (app/keys, app/api/auth.py) ------------------------------
+    auth: Literal["auto", "on", "off"] = Field(
+        default="auto", description="API keys: auto = off when the server listens on loopback "
+        "(127.0.0.0/8, ::1, localhost; `make run`), on when it listens anywhere else")
+    rate_limit_per_minute: int = Field(
+        default=600, ge=0, description="Requests a minute per API key (token bucket; 0: no limit)")
+    rate_limit_anonymous_per_minute: int = Field(
+        default=0, ge=0, description="Requests a minute per client address when auth is off "
+        "(one shared bucket per address; 0: no limit)")
+    max_active_jobs_per_key: int = Field(
+        default=20, ge=0, description="Queued + running jobs one API key may have (0: no limit)")
+    metrics_require_key: bool = Field(
+        default=False, description="/metrics asks for a key (any scope) when auth is on")
+
+    # --- logs and metrics (app/logs.py, app/metrics.py) ------------------------------------
+    log_format: Literal["json", "text"] = Field(
+        default="json", description="json: one JSON object a line (request_id, job_id, ...)")
+    log_level: str = Field(default="INFO", description="DEBUG, INFO, WARNING, ...")
+    worker_metrics_port: int = Field(
+        default=0, ge=0, le=65535, description="`exemplar worker` serves its own /metrics on "
+        "this port of EXEMPLAR_HOST (0: none)")
+
     # --- jobs and workers ------------------------------------------------------------------
     worker_concurrency: int = Field(default=1, ge=1, description="Jobs one worker runs at once.")
     worker_lease_s: float = Field(

@@ -28,5 +28,9 @@ class TooLarge(ExemplarError):
     status_code = 413
 
 
+class TooManyRequests(ExemplarError):
+    status_code = 429
+
+
 class Unavailable(ExemplarError):
     status_code = 503

@@ -15,9 +15,13 @@ from app.api import examples, health, pools
 from app.api import execute as execute_api
 from app.api import jobs as jobs_api
 from app.api import augment as augment_api
+from app.api import keys as keys_api
 from app.api import llm as llm_api
+from app.api import metrics as metrics_api
 from app.api import select as select_api
+from app.api.auth import ADMIN, AUTH, AUTH_RESPONSES
 from app.api.errors import install_error_handlers
+from app.api.middleware import RequestContextMiddleware
 from app.config import Settings
 from app.services import Services, build_services
 
@@ -69,10 +73,17 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
                 status_code=413)
         return await call_next(request)
 
+    # Outermost: every answer gets its X-Request-ID and is timed.
+    app.add_middleware(RequestContextMiddleware)
     install_error_handlers(app)
-    for router in (health.router, pools.router, examples.router, execute_api.router,
-                   jobs_api.router, augment_api.router, llm_api.router, select_api.router):
+    # Open: health, readiness and metrics (docs and the schema are the app's own routes).
+    for router in (health.router, metrics_api.router):
         app.include_router(router)
+    # Behind an API key when auth is on (app/api/auth.py).
+    for router in (pools.router, examples.router, execute_api.router, jobs_api.router,
+                   augment_api.router, llm_api.router, select_api.router):
+        app.include_router(router, dependencies=AUTH, responses=AUTH_RESPONSES)
+    app.include_router(keys_api.router, dependencies=ADMIN, responses=AUTH_RESPONSES)
     return app
 
 

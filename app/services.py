@@ -36,7 +36,7 @@ class Services:
         self.settings = settings
         self.engine: Engine = make_engine(settings.database_url, echo=settings.database_echo)
         self.sessions: sessionmaker[Session] = make_sessionmaker(self.engine)
-        self.queue = JobQueue(self.engine)
+        self.queue = JobQueue(self.engine, max_active_per_key=settings.max_active_jobs_per_key)
         # `llm` replaces the configured provider (tests, benchmarks with a fixed endpoint).
         self.llm = llm if llm is not None else LLMProvider(settings, session_factory=self.sessions)
         self._parts: dict[str, Any] = {}

@@ -9,6 +9,7 @@ import logging
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.errors import ExemplarError
@@ -65,6 +66,19 @@ def install_error_handlers(app: FastAPI) -> None:
         detail = exc.detail if isinstance(exc.detail, str) else json.dumps(exc.detail)
         return JSONResponse({"detail": detail}, status_code=exc.status_code,
                             headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(OperationalError)
+    async def _database_unavailable(_request: Request, exc: OperationalError) -> JSONResponse:
+        # The database is down, restarting, unreachable or locked: the request may succeed
+        # later, and the engine's pool replaces the broken connections by itself.
+        from app.store.db import is_missing_schema
+
+        log.warning("database unavailable: %s", str(exc.orig)[:300])
+        detail = ("the database has no exemplar tables (or an old schema): run `exemplar migrate`"
+                  if is_missing_schema(exc) else
+                  "the database is unavailable (down, restarting or busy); retry in a few seconds")
+        return JSONResponse({"detail": detail, "field": None}, status_code=503,
+                            headers={"Retry-After": "5"})
 
     @app.exception_handler(Exception)
     async def _unexpected(_request: Request, exc: Exception) -> JSONResponse:

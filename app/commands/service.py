@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -28,9 +29,33 @@ def serve(
         seed()
     host = host or settings.host
     port = port or settings.port
+    # The app decides whether it needs API keys from the host it listens on (app/api/auth.py).
+    os.environ["EXEMPLAR_HOST"] = host
+    get_settings.cache_clear()
+    settings = get_settings()
+    from app.api.auth import auth_required
+    from app.logs import configure_logging
+
+    configure_logging(settings.log_format, settings.log_level)
+    print(isolation_banner(), flush=True)
+    keys = ("on: clients send `Authorization: Bearer <key>` (`exemplar keys create`)"
+            if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth}, loopback)")
     print(f"exemplar listening on http://{host}:{port} (docs: http://{host}:{port}/docs); "
-          "stop with Ctrl-C", flush=True)
-    uvicorn.run("app.main:create_app", factory=True, host=host, port=port, log_level="info")
+          f"API keys {keys}; stop with Ctrl-C", flush=True)
+    uvicorn.run("app.main:create_app", factory=True, host=host, port=port,
+                log_level=settings.log_level.lower(), log_config=None, access_log=False)
+
+
+def isolation_banner() -> str:
+    """What isolation the sandbox will give here, and how to get more when bubblewrap is missing."""
+    from app.sandbox import isolation_status
+
+    status = isolation_status()
+    line = f"sandbox isolation: {status['level']}"
+    if not status.get("bubblewrap"):
+        line += ("; bubblewrap is missing or does not work here, so programs run without "
+                 "namespaces or a read-only filesystem. Install it with: apt-get install -y bubblewrap")
+    return line
 
 
 def migrate() -> None:

@@ -12,7 +12,11 @@ def worker(
     concurrency: Annotated[Optional[int], typer.Option(
         min=1, help="jobs run at once (default EXEMPLAR_WORKER_CONCURRENCY)")] = None,
     migrate_first: Annotated[bool, typer.Option("--migrate", help="apply migrations first")] = False,
-    log_level: Annotated[str, typer.Option(help="DEBUG, INFO, WARNING, ...")] = "INFO",
+    log_level: Annotated[Optional[str], typer.Option(
+        help="DEBUG, INFO, WARNING, ... (default EXEMPLAR_LOG_LEVEL)")] = None,
+    metrics_port: Annotated[Optional[int], typer.Option(
+        min=0, max=65535, help="serve this worker's Prometheus metrics on this port of "
+        "EXEMPLAR_HOST (default EXEMPLAR_WORKER_METRICS_PORT; 0: none)")] = None,
 ) -> None:
     """Claim and run jobs (tabletop episodes, augmentation runs) until SIGTERM."""
     from app.config import get_settings
@@ -20,13 +24,21 @@ def worker(
     from app.jobs.worker import run_worker
     from app.services import build_services
 
-    logging.basicConfig(level=log_level.upper(),
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from app.logs import configure_logging
+
     settings = get_settings()
+    configure_logging(settings.log_format, log_level or settings.log_level)
     if migrate_first:
         from app.store.migrate import upgrade
 
         upgrade(settings.database_url)
     register_job_kinds()
     with build_services(settings) as services:
+        port = settings.worker_metrics_port if metrics_port is None else metrics_port
+        if port:
+            from app.metrics import serve_metrics
+
+            serve_metrics(port, settings.host, engine=services.engine)
+            logging.getLogger("exemplar.worker").info(
+                "worker metrics at http://%s:%d/metrics", settings.host, port)
         run_worker(services, concurrency=concurrency)

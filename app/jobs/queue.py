@@ -39,6 +39,8 @@ from typing import Any
 
 from sqlalchemy import Connection, Engine, and_, false, func, insert, or_, select, true, update
 
+from app import context
+from app.errors import TooManyRequests
 from app.store.models import Job, JobImage
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
@@ -70,6 +72,8 @@ class Lease:
     kind: str
     payload: dict[str, Any]
     max_attempts: int
+    request_id: str | None = None  # the request that enqueued it (the worker's logs carry it)
+    key_id: str | None = None
 
 
 class LeaseState(enum.Enum):
@@ -81,8 +85,10 @@ class LeaseState(enum.Enum):
 class JobQueue:
     """Enqueue, claim, heartbeat and finish jobs in the database behind `engine`."""
 
-    def __init__(self, engine: Engine):
+    def __init__(self, engine: Engine, *, max_active_per_key: int = 0):
         self.engine = engine
+        # Queued + running jobs one API key may have (0: no limit); see `enqueue`.
+        self.max_active_per_key = max_active_per_key
         self._sqlite = engine.dialect.name == "sqlite"
         self._postgres = engine.dialect.name == "postgresql"
 
@@ -121,11 +127,27 @@ class JobQueue:
         max_attempts: int = DEFAULT_MAX_ATTEMPTS,
         job_id: str | None = None,
     ) -> str:
-        """Add a queued job and return its id."""
+        """Add a queued job and return its id.
+
+        The job remembers the API key and request id of the context it is enqueued in
+        (app.context); a key that already has `max_active_per_key` jobs queued or running gets
+        TooManyRequests (429). On PostgreSQL two requests of one key racing may both pass.
+        """
         if max_attempts < 1:
             raise ValueError("max_attempts must be >= 1")
         job_id = job_id or str(uuid.uuid4())
+        key_id = context.current_key_id.get()
         with self._write() as conn:
+            if key_id is not None and self.max_active_per_key > 0:
+                active = conn.execute(
+                    select(func.count()).select_from(_jobs).where(
+                        _jobs.c.key_id == key_id, _jobs.c.status.in_(("queued", "running")))
+                ).scalar_one()
+                if active >= self.max_active_per_key:
+                    raise TooManyRequests(
+                        f"API key {key_id} has {active} jobs queued or running, the most it may "
+                        f"have (EXEMPLAR_MAX_ACTIVE_JOBS_PER_KEY); wait for one to finish or "
+                        "cancel one (POST /v1/jobs/{id}/cancel)")
             conn.execute(
                 insert(_jobs).values(
                     id=job_id,
@@ -137,6 +159,8 @@ class JobQueue:
                     max_attempts=max_attempts,
                     cancel_requested=False,
                     created_at=utcnow(),
+                    key_id=key_id,
+                    request_id=context.current_request_id.get(),
                 )
             )
         return job_id
@@ -233,7 +257,8 @@ class JobQueue:
                 started_at=func.coalesce(_jobs.c.started_at, now),
             )
             .returning(
-                _jobs.c.id, _jobs.c.kind, _jobs.c.payload, _jobs.c.attempts, _jobs.c.max_attempts
+                _jobs.c.id, _jobs.c.kind, _jobs.c.payload, _jobs.c.attempts, _jobs.c.max_attempts,
+                _jobs.c.request_id, _jobs.c.key_id,
             )
         )
         with self._write() as conn:
@@ -247,6 +272,8 @@ class JobQueue:
             kind=row.kind,
             payload=row.payload or {},
             max_attempts=row.max_attempts,
+            request_id=row.request_id,
+            key_id=row.key_id,
         )
 
     def expire_stale(self) -> int:

@@ -26,6 +26,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from app.context import bound
 from app.jobs.queue import JobQueue, Lease, LeaseState
 from app.jobs.registry import (
     JobCancelled,
@@ -169,13 +170,16 @@ class Worker:
         )
         with self._running_lock:
             self._running[lease.job_id] = running
-        log.info("worker %s: job %s (%s) attempt %d", self.worker_id, lease.job_id, lease.kind, lease.attempt)
+        log.info("worker %s: job %s (%s) attempt %d", self.worker_id, lease.job_id, lease.kind,
+                 lease.attempt, extra={"job_id": lease.job_id, "request_id": lease.request_id})
         running.thread.start()
 
     def _run_job(self, running: _Running) -> None:
         lease = running.lease
         try:
-            self._finish(running, *self._call_handler(running))
+            # The enqueuing request's id and key follow the job into this thread's log records.
+            with bound(request_id=lease.request_id, key_id=lease.key_id):
+                self._finish(running, *self._call_handler(running))
         except Exception:  # a database error while finishing: the lease expires, job retried
             log.exception("worker %s: could not record job %s", self.worker_id, lease.job_id)
         finally:

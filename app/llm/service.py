@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, replace
 from functools import partial
 from typing import Any, Literal
 
+from app import metrics
 from app.llm import prompts
 from app.llm.client import OpenAICompatClient
 from app.llm.errors import LLMBadResponse, LLMError
@@ -285,6 +286,10 @@ class LLM:
             log.exception("LLM cache write failed")
 
     def _account(self, call: CallRecord) -> None:
+        metrics.record_llm_call(call.role, ok=call.ok, cached=call.cached,
+                                prompt_tokens=call.prompt_tokens,
+                                completion_tokens=call.completion_tokens,
+                                latency_s=call.latency_ms / 1000.0)
         with self._counters_lock:
             c = self.counters
             if not call.ok:

@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from app import metrics
 from app.sandbox import isolation, protocol
 from app.sandbox.profiles import HEAVY_STDLIB, Profile, load_profile, profile_spec
 
@@ -188,6 +189,7 @@ class SandboxPool:
         host_handler: HostHandler | None = None,
     ) -> None:
         self.profile_spec = profile_spec(profile)
+        self.metrics_name = self.profile_spec.rpartition(":")[2].lower()  # math_lite, tabletop, ...
         self.workers = max(1, int(workers))
         self.timeout_s = timeout_s
         self.memory_mb = memory_mb
@@ -269,7 +271,11 @@ class SandboxPool:
         try:
             if not proc.alive:
                 proc = self._replace(proc)
+            started = time.perf_counter()
             result = proc.run(request, host_handler or self.host_handler)
+            # Counted here, in the host: the sandbox's own processes report nothing.
+            metrics.record_sandbox_run(self.metrics_name, result.error and result.error.type,
+                                       time.perf_counter() - started)
             if not proc.alive:
                 proc = self._replace(proc)
             return result
