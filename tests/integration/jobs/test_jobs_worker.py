@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import collections
+import json
 import signal
 
 from sqlalchemy import func, select
 
 from app.store.models import JobImage
+from app.context import bound
 from jobs_testing import wait_until
 
 
@@ -30,7 +32,8 @@ def test_two_workers_run_every_job_exactly_once(queue, workers, tmp_path):
 def test_sigkilled_worker_job_is_finished_by_another_with_one_result(engine, queue, workers, tmp_path):
     log = tmp_path / "runs.log"
     doomed = workers.start(lease_s=1.0)
-    job_id = queue.enqueue("sleep", {"seconds": 3.0, "steps": 30, "log": str(log)})
+    with bound(request_id="req-sigkill-1"):  # as the API does for the request that enqueues
+        job_id = queue.enqueue("sleep", {"seconds": 3.0, "steps": 30, "log": str(log)})
     wait_until(lambda: queue.get(job_id)["progress"].get("done", 0) >= 2)
     doomed.send_signal(signal.SIGKILL)
     doomed.wait(10)
@@ -45,6 +48,12 @@ def test_sigkilled_worker_job_is_finished_by_another_with_one_result(engine, que
         rows = conn.execute(select(func.count()).select_from(JobImage.__table__)
                             .where(JobImage.job_id == job_id)).scalar()
     assert rows == 1
+    # The request id followed the job into both workers' JSON logs.
+    for n in (0, 1):
+        records = [json.loads(line) for line in (tmp_path / f"worker-{n}.log").read_text().splitlines()
+                   if line.startswith("{")]
+        assert any(r.get("request_id") == "req-sigkill-1" and job_id in r["message"]
+                   for r in records), n
 
 
 def test_cancel_stops_a_running_job(queue, workers):
