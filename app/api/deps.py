@@ -6,6 +6,7 @@ from collections.abc import Iterator
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session
 
 from app.config import Settings
@@ -29,8 +30,13 @@ def get_session(services: ServicesDep) -> Iterator[Session]:
     try:
         yield session
     finally:
-        session.rollback()
-        session.close()
+        try:
+            session.rollback()
+            session.close()
+        except OperationalError:
+            # The database went away after the answer was sent (a restart): the answer stands,
+            # and the pool drops the dead connection.
+            session.invalidate()
 
 
 def get_embedder(services: ServicesDep) -> Embedder:
