@@ -39,6 +39,27 @@ paths:
               schema: {}
         '503':
           description: a dependency is not ready
+  /metrics:
+    get:
+      tags:
+      - health
+      summary: Get Metrics
+      description: 'Request latency by route and status, LLM calls, tokens and cache hits by role, sandbox
+
+        runs by outcome (this process), and jobs by kind and state with the oldest queued job''s age
+
+        (from the database). Open unless EXEMPLAR_METRICS_REQUIRE_KEY is set.'
+      operationId: get_metrics_metrics_get
+      responses:
+        '200':
+          description: Prometheus text exposition format 0.0.4
+          content:
+            text/plain:
+              schema:
+                type: string
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/pools:
     get:
       tags:
@@ -52,6 +73,16 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolList'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+      security:
+      - bearer: []
+      - apiKey: []
     post:
       tags:
       - pools
@@ -70,18 +101,31 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/HTTPValidationError'
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/pools/{name}:
     get:
       tags:
       - pools
       summary: Get Pool
       operationId: get_pool_v1_pools__name__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -96,6 +140,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -107,6 +158,9 @@ paths:
       - pools
       summary: Delete Pool
       operationId: delete_pool_v1_pools__name__delete
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -117,6 +171,13 @@ paths:
       responses:
         '204':
           description: Successful Response
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -129,6 +190,9 @@ paths:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
       operationId: import_file_v1_pools__name__import_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -152,6 +216,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ImportOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -173,6 +244,9 @@ paths:
       - pools
       summary: Export a pool as JSONL (import reads it back)
       operationId: export_pool_v1_pools__name__export_get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -185,6 +259,13 @@ paths:
           description: Successful Response
           content:
             application/x-ndjson: {}
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -197,6 +278,9 @@ paths:
       - examples
       summary: Add Examples
       operationId: add_examples_v1_pools__name__examples_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -217,6 +301,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/AddExamplesOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -228,6 +319,9 @@ paths:
       - examples
       summary: List Examples
       operationId: list_examples_v1_pools__name__examples_get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -289,6 +383,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExamplePage'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -301,6 +402,9 @@ paths:
       - examples
       summary: Get Example
       operationId: get_example_v1_pools__name__examples__example_id__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -328,6 +432,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExampleOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -339,6 +450,9 @@ paths:
       - examples
       summary: Delete Example
       operationId: delete_example_v1_pools__name__examples__example_id__delete
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -355,6 +469,13 @@ paths:
       responses:
         '204':
           description: Successful Response
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -377,6 +498,9 @@ paths:
 
         finished job when it finishes within the wait.'
       operationId: execute_v1_execute_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: wait
         in: query
@@ -415,6 +539,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExecuteOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '503':
           description: the sandbox could not be started
         '202':
@@ -435,6 +566,9 @@ paths:
       - jobs
       summary: Get Job
       operationId: get_job_v1_jobs__job_id__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: job_id
         in: path
@@ -459,6 +593,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -471,6 +612,9 @@ paths:
       - jobs
       summary: Get Job Image
       operationId: get_job_image_v1_jobs__job_id__images__name__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: job_id
         in: path
@@ -489,6 +633,13 @@ paths:
           description: The PNG
           content:
             image/png: {}
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -501,6 +652,9 @@ paths:
       - jobs
       summary: Cancel Job
       operationId: cancel_job_v1_jobs__job_id__cancel_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: job_id
         in: path
@@ -515,6 +669,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -557,10 +718,20 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '404':
           description: no such pool
         '422':
           description: bad stages, iterations, retries or example_ids
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/llm/stats:
     get:
       tags:
@@ -568,6 +739,9 @@ paths:
       summary: Llm Stats
       description: Token accounting and cache counters from the database (all replicas and workers).
       operationId: llm_stats_v1_llm_stats_get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: tag
         in: query
@@ -587,6 +761,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/LLMStatsOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '422':
           description: Validation Error
           content:
@@ -612,6 +793,125 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/SelectOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+      security:
+      - bearer: []
+      - apiKey: []
+  /v1/keys:
+    post:
+      tags:
+      - keys
+      summary: Create an API key (shown once)
+      operationId: create_v1_keys_post
+      security:
+      - bearer: []
+      - apiKey: []
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/KeyIn'
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/NewKeyOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+    get:
+      tags:
+      - keys
+      summary: List API keys (ids and scopes, never keys)
+      operationId: list_all_v1_keys_get
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: include_revoked
+        in: query
+        required: false
+        schema:
+          type: boolean
+          default: false
+          title: Include Revoked
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/KeyList'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/keys/{key_id}:
+    delete:
+      tags:
+      - keys
+      summary: Revoke an API key
+      operationId: revoke_v1_keys__key_id__delete
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: key_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Key Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/KeyOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+        '404':
+          description: no such key
         '422':
           description: Validation Error
           content:
@@ -1169,6 +1469,69 @@ components:
       - max_attempts
       - cancel_requested
       title: JobOut
+    KeyIn:
+      properties:
+        scope:
+          type: string
+          enum:
+          - read
+          - write
+          - admin
+          title: Scope
+          description: 'read: GET; write: read and changes; admin: write and key management'
+        name:
+          type: string
+          maxLength: 100
+          title: Name
+          description: who or what uses it
+          default: ''
+      additionalProperties: false
+      type: object
+      required:
+      - scope
+      title: KeyIn
+    KeyList:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/KeyOut'
+          type: array
+          title: Items
+      type: object
+      required:
+      - items
+      title: KeyList
+    KeyOut:
+      properties:
+        id:
+          type: string
+          title: Id
+          description: the key's id (its visible prefix); revoke with it
+        name:
+          type: string
+          title: Name
+        scope:
+          type: string
+          title: Scope
+        created_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Created At
+        revoked_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Revoked At
+      type: object
+      required:
+      - id
+      - name
+      - scope
+      - created_at
+      title: KeyOut
     LLMStatsOut:
       properties:
         model:
@@ -1221,6 +1584,42 @@ components:
       - complexity
       - similarity
       title: MetricsOut
+    NewKeyOut:
+      properties:
+        id:
+          type: string
+          title: Id
+          description: the key's id (its visible prefix); revoke with it
+        name:
+          type: string
+          title: Name
+        scope:
+          type: string
+          title: Scope
+        created_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Created At
+        revoked_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Revoked At
+        key:
+          type: string
+          title: Key
+          description: 'the key itself: shown this once, only its hash is kept'
+      type: object
+      required:
+      - id
+      - name
+      - scope
+      - created_at
+      - key
+      title: NewKeyOut
     ParamsOut:
       properties:
         weights:
@@ -1739,3 +2138,13 @@ components:
       type: object
       title: Weights
       description: Weights of the four metrics; any left out keep the pool's (or the default) value.
+  securitySchemes:
+    bearer:
+      type: http
+      description: '`Authorization: Bearer <key>`; create one with `exemplar keys create --scope read|write|admin`'
+      scheme: bearer
+    apiKey:
+      type: apiKey
+      description: the same key in an `X-API-Key` header
+      in: header
+      name: X-API-Key
