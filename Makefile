@@ -31,8 +31,11 @@ run: $(STAMP)
 	$(BIN)/exemplar seed
 	BIN=$(BIN) scripts/run-local.sh
 
-# The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432).
+# The docstrings' examples in app/ first (a run of their own: collecting tests/ as doctest
+# modules would import tests/data/hostile/*.py), then the whole suite; integration tests run
+# against SQLite and PostgreSQL (127.0.0.1:5432).
 test: $(STAMP)
+	$(BIN)/pytest -q -p no:cacheprovider --doctest-modules app
 	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} $(BIN)/pytest -q -p no:cacheprovider tests
 
 clean:

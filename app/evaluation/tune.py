@@ -7,10 +7,10 @@ and the trial's value is the fraction answered right (PoT's comparison rule). Th
 an Optuna RDB storage, so a stopped run resumes where it left off; identical prompts across
 trials cost nothing the second time because the LLM cache answers them.
 
->>> report = tune(service, "gsm8k-pot", load_dev_set(n=200), solve=solve, run=run,
-...               trials=30, storage="sqlite:///exemplar-optuna.sqlite3")      # doctest: +SKIP
->>> report.best_value, report.best_params["weights"]                          # doctest: +SKIP
-(0.41, {'relevance': 0.83, 'concept': 0.12, 'complexity': 0.31, 'similarity': 0.55})
+    report = tune(service, "gsm8k-pot", load_dev_set(n=200), solve=solve, run=run,
+                  trials=30, storage="sqlite:///exemplar-optuna.sqlite3")
+    report.best_value, report.best_params["weights"]
+    # (0.41, {'relevance': 0.83, 'concept': 0.12, 'complexity': 0.31, 'similarity': 0.55})
 
 Why the study is not in our own tables' schema: Optuna's storage keeps its schema revision in
 an `alembic_version` table, the same name our migrations use, so the two cannot share one schema.

@@ -19,11 +19,10 @@ Claiming is one atomic UPDATE of the oldest eligible row. On PostgreSQL the row 
 SQLite the UPDATE runs under `BEGIN IMMEDIATE` (one writer at a time), and `RETURNING` tells the
 claimer whether it won.
 
->>> queue = JobQueue(engine)                                             # doctest: +SKIP
->>> job_id = queue.enqueue("tabletop", {"code": "say('hi')"})            # doctest: +SKIP
->>> lease = queue.claim("worker-1", lease_s=30)                          # doctest: +SKIP
->>> queue.complete(lease, {"success": True})                             # doctest: +SKIP
-True
+    queue = JobQueue(engine)
+    job_id = queue.enqueue("tabletop", {"code": "say('hi')"})
+    lease = queue.claim("worker-1", lease_s=30)
+    queue.complete(lease, {"success": True})        # True: this attempt still owned the job
 """
 
 from __future__ import annotations

@@ -11,10 +11,10 @@ job) and registered when `exemplar worker` starts. Another package adds a kind w
 `register_handler` at import time (modules named in the `EXEMPLAR_WORKER_HANDLER_MODULES`
 setting are imported when the worker starts):
 
->>> @register_handler("echo")                                           # doctest: +SKIP
-... def run_echo(ctx: JobContext) -> dict:
-...     ctx.report_progress({"done": 1, "total": 1})
-...     return {"echo": ctx.payload}
+    @register_handler("echo")
+    def run_echo(ctx: JobContext) -> dict:
+        ctx.report_progress({"done": 1, "total": 1})
+        return {"echo": ctx.payload}
 """
 
 from __future__ import annotations

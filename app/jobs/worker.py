@@ -7,9 +7,9 @@ job was cancelled or its lease was lost. SIGTERM (or Ctrl-C) stops claiming, let
 finish for `shutdown_grace_s`, then asks them to stop and gives unfinished jobs back to the
 queue; a second signal skips the wait.
 
->>> worker = Worker(JobQueue(engine), concurrency=2, lease_s=30)         # doctest: +SKIP
->>> worker.install_signal_handlers()                                     # doctest: +SKIP
->>> worker.run()                                                         # doctest: +SKIP
+    worker = Worker(JobQueue(engine), concurrency=2, lease_s=30)
+    worker.install_signal_handlers()
+    worker.run()
 """
 
 from __future__ import annotations

@@ -37,9 +37,11 @@ class OpenAICompatClient:
     `http://127.0.0.1:8080/v1`, `https://api.openai.com/v1`, `http://localhost:11434/v1`,
     `https://generativelanguage.googleapis.com/v1beta/openai`.
 
-    >>> client = OpenAICompatClient("http://127.0.0.1:8080/v1", timeout_s=30)
-    >>> body = client.completions({"model": "m", "prompt": "1 + 1 =", "max_tokens": 3})
-    >>> body["choices"][0]["text"]                                   # doctest: +SKIP
+    With a server listening there:
+
+        client = OpenAICompatClient("http://127.0.0.1:8080/v1", timeout_s=30)
+        body = client.completions({"model": "m", "prompt": "1 + 1 =", "max_tokens": 3})
+        body["choices"][0]["text"]
     """
 
     def __init__(

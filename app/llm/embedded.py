@@ -14,9 +14,8 @@ processing from ~65 to ~147 tokens/s and memory from 2.4 GB to 490 MB. llama-cpp
 the tokens of the previous prompt evaluated, so consecutive prompts that share a few-shot
 prefix only pay for the part that differs.
 
->>> with EmbeddedServer() as server:                                   # doctest: +SKIP
-...     print(server.base_url, server.model)
-http://127.0.0.1:40123/v1 gemma-3-270m
+    with EmbeddedServer() as server:
+        print(server.base_url, server.model)    # http://127.0.0.1:40123/v1 gemma-3-270m
 """
 
 from __future__ import annotations

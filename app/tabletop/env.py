@@ -16,8 +16,12 @@ objects are created by ``set_scene`` and its initial state saved, so ``reset`` i
     >>> env = TabletopEnv()
     >>> env.set_scene([{"name": "red block", "position": [0.0, -0.5]},
     ...                {"name": "blue bowl", "position": [0.1, -0.4]}])
-    >>> env.pick_place(env.object_xy("red block"), env.object_xy("blue bowl"))
+    >>> env.pick_place(env.object_xy("red block"), env.object_xy("blue bowl")).held
+    'red block'
     >>> env.reset()          # back to the initial state of the scene
+    >>> [round(float(v), 2) for v in env.object_xy("red block")]
+    [0.0, -0.5]
+    >>> env.close()
 """
 
 from __future__ import annotations

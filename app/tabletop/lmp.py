@@ -17,8 +17,10 @@ Every LLM call goes through ``child_llm(role, prompt) -> completion`` with role 
 ``parse_obj_name``, ``parse_position``, ``parse_question``, ``transform_shape_pts``, ``fgen``,
 so the caller decides who answers (the worker, over the sandbox pipe).
 
-    >>> program = RobotProgram(api, child_llm=lambda role, prompt: "ret_val = 'red block'")
-    >>> program.run("put_first_on_second(parse_obj_name('the red one', ''), 'middle')")
+With ``api`` a `TabletopAPI` over a scene (see app.tabletop.primitives):
+
+    program = RobotProgram(api, child_llm=lambda role, prompt: "ret_val = 'red block'")
+    program.run("put_first_on_second(parse_obj_name('the red one', ''), 'middle')")
 """
 
 from __future__ import annotations

@@ -5,9 +5,11 @@ that CaP writes on demand through its function generator (``get_obj_positions_np
 ``make_line``, ...) are provided natively here. The child programs (``parse_obj_name`` and
 friends) are LLM calls and live in ``app.tabletop.lmp``.
 
-    >>> api = TabletopAPI(env, max_actions=10)
-    >>> api.put_first_on_second('red block', 'blue bowl')
-    >>> api.get_corner_name(api.get_obj_pos('red block'))
+With ``env`` a `TabletopEnv` holding a scene (see app.tabletop.env):
+
+    api = TabletopAPI(env, max_actions=10)
+    api.put_first_on_second('red block', 'blue bowl')
+    api.get_corner_name(api.get_obj_pos('red block'))
 """
 
 from __future__ import annotations

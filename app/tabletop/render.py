@@ -1,6 +1,6 @@
 """Small PNG renders of the scene with PyBullet's TinyRenderer (CPU, headless).
 
-    >>> png = render_png(env)          # bytes of a 320 x 240 PNG
+    png = render_png(env)          # bytes of a 320 x 240 PNG (env: a TabletopEnv)
 """
 
 from __future__ import annotations

@@ -6,9 +6,12 @@ the instruction impossible, ambiguous or already true, and resolves the referent
 to the left of the red bowl") from that initial state. ``check_success`` judges final poses.
 
     >>> task = make_task("stack_on_place", {"place": "bottom side"}, seed=4)
-    >>> task["query"]
-    "objects = ['gray block', ...]\\n# stack all the blocks on the bottom side."
-    >>> check_success(task, {name: pose["position"] for name, pose in final_poses.items()})
+    >>> task["objects"]
+    ['gray bowl', 'brown block', 'purple bowl', 'brown bowl', 'cyan block']
+    >>> task["query"].splitlines()[1]
+    '# stack all the blocks on the bottom side.'
+
+and after an episode, ``check_success(task, final_positions)`` ({name: [x, y, z]}).
 """
 
 from __future__ import annotations
