@@ -51,7 +51,7 @@ class OpenAICompatClient:
         api_key: str | None = None,
         timeout_s: float = 120.0,
         max_concurrency: int = 4,
-        retries: int = 2,
+        retries: int = 3,
         backoff_s: float = 0.5,
         transport: httpx.BaseTransport | None = None,
     ):

@@ -1,10 +1,10 @@
 """Running one robot program in the tabletop sandbox: the pool, the host-call handler, the run.
 
-Used by the `tabletop` job (app.tabletop.jobs), augmentation's robot executor and /v1/solve's
-robot path. The program runs in a warm sandbox that holds the PyBullet scene
-(`app.tabletop.sandbox_profile`); when it calls a child program (parse_obj_name, fgen, ...),
-the call comes back over the pipe and `host_calls` answers it through the LLM, so the sandbox
-never reaches the network.
+Used by the `tabletop` job (app.tabletop.jobs) and augmentation's robot executor
+(app.augmentation.adapters.TabletopExecutor). The program runs in a warm sandbox that holds the
+PyBullet scene (`app.tabletop.sandbox_profile`); when it calls a child program (parse_obj_name,
+fgen, ...), the call comes back over the pipe and `host_calls` answers it through the LLM, so
+the sandbox never reaches the network.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Job kind `tabletop`: run one robot program in the simulator, inside the sandbox; and its
-submission (what POST /v1/execute with kind "tabletop" and /v1/solve call).
+submission (what POST /v1/execute with kind "tabletop" calls).
 
 Payload: `TabletopExecuteIn` (``{"code", "scene" | "task", "timeout_s", "max_actions"}``, the
 limits filled from the settings when the job is queued). The episode runs in the worker's
