@@ -68,21 +68,6 @@ def _item(row: Example) -> Item:
     return Item(row.question, row.answer, row.passage, row.expected_output)
 
 
-@dataclass
-class Progress:
-    total: int
-    done: int = 0
-    accepted: int = 0
-    rejected: int = 0
-    skipped: int = 0
-    llm_calls: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return {"examples_done": self.done, "examples_total": self.total,
-                "accepted": self.accepted, "rejected": self.rejected, "skipped": self.skipped,
-                "llm_calls": self.llm_calls}
-
-
 def check_limits(request: AugmentIn, settings: Any) -> None:
     """The request's iterations and retries within the service's limits (InvalidInput)."""
     if request.iterations > settings.augment_max_iterations:
@@ -151,13 +136,18 @@ def augment_pool(
                      references=references, retries=request.retries, threshold=threshold,
                      seed=seed, checkpoint=checkpoint, use_abs=False, templates=templates,
                      demos=template_demos(templates))
-    counts = Progress(total=len(seeds))
     accepted: list[AcceptedOut] = []
     rejected: list[RejectedOut] = []
     skipped: list[SkippedOut] = []
     attempts = 0
-    progress(counts.as_dict())
-    for seed_example in seeds:
+
+    def report_progress(done: int) -> None:
+        progress({"examples_done": done, "examples_total": len(seeds),
+                  "accepted": len(accepted), "rejected": len(rejected), "skipped": len(skipped),
+                  "llm_calls": env.llm_calls})
+
+    report_progress(0)
+    for done, seed_example in enumerate(seeds, start=1):
         checkpoint()
         report = augment_seed(env, seed_example.item, stages=tuple(request.stages),
                               iterations=request.iterations)
@@ -167,12 +157,7 @@ def augment_pool(
         if report.skipped:
             skipped.append(SkippedOut(seed_id=seed_example.id, reason=report.skipped))
         attempts += report.attempts
-        counts.done += 1
-        counts.accepted += len(stored)
-        counts.rejected += len(report.rejected)
-        counts.skipped += bool(report.skipped)
-        counts.llm_calls = env.llm_calls
-        progress(counts.as_dict())
+        report_progress(done)
     created = sum(1 for a in accepted if a.stored == "created")
     return AugmentResult(
         pool=request.pool, domain=domain, stages=list(request.stages),

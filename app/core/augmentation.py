@@ -300,6 +300,28 @@ def _with_problem(item: Item, text: str, **changes: Any) -> Item:
     return replace(item, question=question, passage=passage, **changes)
 
 
+def rewording_fault(text: str, asked: str, original: str) -> tuple[str, str] | None:
+    """Why stage 1 refuses the rewording ``text`` of ``asked`` (the whole problem:
+    ``original``) before asking for its answer, as (reason, detail); None when it may go on.
+
+    >>> rewording_fault("How many pens are left?", "How many pens remain of 5?", "")
+    ('question_lost_numbers', "missing ['5']")
+    """
+    if not text:
+        return EMPTY_OUTPUT, "no question"
+    if _norm(text) == _norm(asked):
+        return QUESTION_UNCHANGED, ""
+    lost = numbers_in(asked) - numbers_in(text)
+    if lost:
+        return QUESTION_LOST_NUMBERS, f"missing {sorted(_fmt(n) for n in lost)}"
+    added = numbers_in(text) - numbers_in(original)
+    if added:
+        return QUESTION_ADDED_NUMBERS, f"new numbers {sorted(_fmt(n) for n in added)}"
+    if "?" in asked and "?" not in text:
+        return NOT_A_QUESTION, "the rewording asks nothing"
+    return None
+
+
 # --- stages ----------------------------------------------------------------------------------
 
 def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
@@ -316,27 +338,9 @@ def stage1(env: AugmentEnv, seed: Item, report: SeedReport) -> Candidate | None:
         report.attempts += 1
         text = clean_question(env.ask(env.templates["rephrase"], rephrase_shots,
                                       {"question": asked, "answer": seed.answer}, attempt))
-        if not text:
-            report.rejected.append(Rejection(1, 0, attempt, EMPTY_OUTPUT, "no question"))
-            continue
-        if _norm(text) == _norm(asked):
-            report.rejected.append(Rejection(1, 0, attempt, QUESTION_UNCHANGED, question=text))
-            continue
-        lost = numbers_in(asked) - numbers_in(text)
-        if lost:
-            report.rejected.append(Rejection(
-                1, 0, attempt, QUESTION_LOST_NUMBERS,
-                f"missing {sorted(_fmt(n) for n in lost)}", question=text))
-            continue
-        added = numbers_in(text) - numbers_in(original)
-        if added:
-            report.rejected.append(Rejection(
-                1, 0, attempt, QUESTION_ADDED_NUMBERS,
-                f"new numbers {sorted(_fmt(n) for n in added)}", question=text))
-            continue
-        if "?" in asked and "?" not in text:
-            report.rejected.append(Rejection(1, 0, attempt, NOT_A_QUESTION,
-                                             "the rewording asks nothing", question=text))
+        fault = rewording_fault(text, asked, original)
+        if fault is not None:
+            report.rejected.append(Rejection(1, 0, attempt, *fault, question=text or None))
             continue
         candidate = replace(seed, question=text) if keep_passage else _with_problem(seed, text)
         answer = clean_program(env.ask(env.templates["infer"], infer_shots, {

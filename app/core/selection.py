@@ -259,6 +259,29 @@ def _mean_pairwise(vectors: np.ndarray) -> float:
     return off / (n * (n - 1))
 
 
+class _TokenBudget:
+    """The prompt tokens left for examples; no limit without a budget or without token costs."""
+
+    def __init__(self, inputs: SelectionInput, params: SelectionParams) -> None:
+        self.costs = inputs.token_costs
+        self.left = params.token_budget if self.costs is not None else None
+
+    def fits(self, row: int) -> bool:
+        return self.left is None or self.costs[row] <= self.left
+
+    def take(self, row: int) -> bool:
+        """Spend ``row``'s tokens if they fit; whether they did."""
+        if not self.fits(row):
+            return False
+        if self.left is not None:
+            self.left -= int(self.costs[row])
+        return True
+
+    def give_back(self, row: int) -> None:
+        if self.left is not None:
+            self.left += int(self.costs[row])
+
+
 def scheme1(inputs: SelectionInput, params: SelectionParams) -> Selection:
     """The paper's Scheme 1: greedy by w . m over the top-K candidates, epsilon stop, delta pruning.
 
@@ -275,8 +298,7 @@ def scheme1(inputs: SelectionInput, params: SelectionParams) -> Selection:
     candidates = top_k_rows(inputs.metrics[:, 0], min(params.candidates, n))
     remaining = list(rank_desc(scores, candidates))  # best first; static scores, sort once
     baseline = _mean_pairwise(inputs.answer_vectors[candidates])
-    budget_left = params.token_budget
-    costs = inputs.token_costs
+    budget = _TokenBudget(inputs, params)
     limit = params.size_limit
 
     chosen: list[int] = []
@@ -290,7 +312,7 @@ def scheme1(inputs: SelectionInput, params: SelectionParams) -> Selection:
         pick = None
         while remaining:
             row = remaining.pop(0)
-            if budget_left is not None and costs is not None and costs[row] > budget_left:
+            if not budget.fits(row):
                 skipped.append(int(row))
                 continue
             pick = int(row)
@@ -301,14 +323,12 @@ def scheme1(inputs: SelectionInput, params: SelectionParams) -> Selection:
             break
         best = float(scores[pick])
         chosen.append(pick)
-        if budget_left is not None and costs is not None:
-            budget_left -= int(costs[pick])
+        budget.take(pick)
 
         pruned, r = redundancy_check(chosen, scores, inputs.answer_vectors, params.delta, baseline)
         if pruned is not None:
             chosen.remove(pruned)
-            if budget_left is not None and costs is not None:
-                budget_left += int(costs[pruned])
+            budget.give_back(pruned)
 
         step_stop = None
         if pruned != pick:
@@ -339,18 +359,15 @@ def _fill_in_order(
     limit: int | None,
 ) -> Selection:
     """Take rows in the given order until `limit`, skipping rows over the token budget."""
-    budget_left = params.token_budget
-    costs = inputs.token_costs
+    budget = _TokenBudget(inputs, params)
     chosen: list[int] = []
     trace: list[Step] = []
     stop = "exhausted"
     for it, row in enumerate(order, start=1):
         row = int(row)
-        if budget_left is not None and costs is not None:
-            if costs[row] > budget_left:
-                trace.append(Step(it, None, None, skipped_over_budget=(row,)))
-                continue
-            budget_left -= int(costs[row])
+        if not budget.take(row):
+            trace.append(Step(it, None, None, skipped_over_budget=(row,)))
+            continue
         chosen.append(row)
         trace.append(Step(it, row, float(scores[row])))
         if limit is not None and len(chosen) >= limit:
@@ -390,8 +407,7 @@ def mmr(inputs: SelectionInput, params: SelectionParams) -> Selection:
     cand_vecs = vectors[candidates]
     max_sim = np.full(len(candidates), -np.inf, dtype=np.float32)
     alive = np.ones(len(candidates), dtype=bool)
-    budget_left = params.token_budget
-    costs = inputs.token_costs
+    budget = _TokenBudget(inputs, params)
     chosen: list[int] = []
     picked_scores: list[float] = []
     trace: list[Step] = []
@@ -405,11 +421,9 @@ def mmr(inputs: SelectionInput, params: SelectionParams) -> Selection:
         pos = int(np.argmax(mscore))  # argmax returns the first maximum: lower rank wins ties
         alive[pos] = False
         row = int(candidates[pos])
-        if budget_left is not None and costs is not None:
-            if costs[row] > budget_left:
-                trace.append(Step(it, None, None, skipped_over_budget=(row,)))
-                continue
-            budget_left -= int(costs[row])
+        if not budget.take(row):
+            trace.append(Step(it, None, None, skipped_over_budget=(row,)))
+            continue
         chosen.append(row)
         picked_scores.append(float(mscore[pos]))
         max_sim = np.maximum(max_sim, cand_vecs @ vectors[row])
