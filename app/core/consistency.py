@@ -16,9 +16,9 @@ Pure: execution results and embeddings come in, a :class:`Verdict` goes out.
 
 >>> import numpy as np
 >>> v = np.array([1.0, 0.0], dtype=np.float32)
->>> check_program(RunOutcome(ans=42), RunOutcome(ans=42.0), v, v, threshold=0.6).consistent
+>>> check_program(RunOutcome(ans=42), RunOutcome(ans=42.0), v, v, threshold=0.5).consistent
 True
->>> check_program(RunOutcome(ans=42), RunOutcome(ans=41), v, v, threshold=0.6).reason
+>>> check_program(RunOutcome(ans=42), RunOutcome(ans=41), v, v, threshold=0.5).reason
 'output_mismatch'
 
 The threshold is the caller's: the service passes ``Settings.augment_similarity_threshold``.
