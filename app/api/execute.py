@@ -11,6 +11,7 @@ from pydantic import Discriminator, Tag
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import ServicesDep
+from app.api.params import WaitS
 from app.api.errors import error_responses
 from app.errors import InvalidInput, Unavailable
 from app.jobs.schemas import JobOut
@@ -45,8 +46,7 @@ async def execute(
     services: ServicesDep,
     wait: Annotated[bool, Query(description='kind "tabletop": wait for the job to finish '
                                 "(up to wait_s) and answer 200 with it")] = False,
-    wait_s: Annotated[float | None, Query(gt=0, description="longest wait (capped by "
-                                          "EXEMPLAR_JOB_WAIT_TIMEOUT_S)")] = None,
+    wait_s: WaitS = None,
 ) -> ExecuteOut:
     """Runs `code` in a fresh sandboxed process. A program that fails, times out or is stopped
     is still a 200, with `error` set: the request was fine, the program was not.

@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import ServicesDep
+from app.api.params import WaitS
 from app.jobs.schemas import JobOut
 from app.solve import SolveIn, SolveOut, check_request, solve
 from app.solve.jobs import job_error_status, submit_solve
@@ -33,8 +34,7 @@ async def solve_question(
     services: ServicesDep,
     wait: Annotated[bool, Query(description="tabletop: wait for the solve job (up to wait_s) and answer "
                                 "200 with the finished solve")] = False,
-    wait_s: Annotated[float | None, Query(gt=0, description="longest wait (capped by "
-                                          "EXEMPLAR_JOB_WAIT_TIMEOUT_S)")] = None,
+    wait_s: WaitS = None,
 ) -> SolveOut:
     """Selects the pool's examples for the question (`strategy`, `select` knobs), renders the
     pool's prompt, asks the LLM for a program and runs it: math in the sandbox, now; robot code
