@@ -1,5 +1,5 @@
-"""/metrics after a select (with LLM calls), executes with each kind of outcome and a tabletop
-job: the series of app/metrics.py, on both databases."""
+"""/metrics after a select (with LLM calls), a solve, executes with each kind of outcome and a
+tabletop job: the series of app/metrics.py, on both databases."""
 
 from __future__ import annotations
 
@@ -39,12 +39,12 @@ def metered(settings, embedder, fake_llm_server):
                                            "selection_feature_cache_size": 0})
     services = build_services(settings, embedder=embedder)
     with TestClient(create_app(services=services)) as client:
-        yield client, services
+        yield client, services, fake_llm_server
     services.close()
 
 
 def test_metrics_show_requests_llm_sandbox_and_jobs(metered):
-    client, services = metered
+    client, services, fake_llm = metered
     before = _samples(client)
 
     assert client.post("/v1/pools", json={"name": "pot", "domain": "math"}).status_code == 201
@@ -55,6 +55,9 @@ def test_metrics_show_requests_llm_sandbox_and_jobs(metered):
     question = {"pool": "pot", "question": "A shop sells 12 pens a day for 5 days. How many pens?"}
     for _ in range(2):  # the second time the LLM's answers come from the cache
         assert client.post("/v1/select", json=question).status_code == 200
+    fake_llm.reply("pens = 12 * 5\nans = pens")
+    solved = client.post("/v1/solve", json={**question, "strategy": "fixed"})
+    assert solved.status_code == 200 and solved.json()["ans"] == 60, solved.text
 
     programs = {"ok": {"code": "ans = 6 * 7"},
                 "error": {"code": "ans = 1 / 0"},
@@ -86,6 +89,8 @@ def test_metrics_show_requests_llm_sandbox_and_jobs(metered):
 
     hist = "exemplar_http_request_duration_seconds_count"
     assert grew(hist, route="/v1/select", status="200", method="POST") == 2
+    assert grew(hist, route="/v1/solve", status="200", method="POST") == 1
+    assert grew("exemplar_llm_calls_total", role="code_generation", outcome="ok") >= 1
     assert grew(hist, route="/v1/execute", status="200") == 4
     assert grew(hist, route="/v1/execute", status="202") == 1
     assert grew(hist, route="/v1/pools/{name}/examples", status="201") == 1
@@ -95,7 +100,8 @@ def test_metrics_show_requests_llm_sandbox_and_jobs(metered):
     assert grew("exemplar_llm_cache_hits_total") >= 1
     assert grew("exemplar_llm_tokens_total", type="prompt") > 0
     for outcome in programs:
-        assert grew("exemplar_sandbox_runs_total", pool="math_lite", outcome=outcome) == 1, outcome
+        expected = 2 if outcome == "ok" else 1  # the solve's program ran ok too
+        assert grew("exemplar_sandbox_runs_total", pool="math_lite", outcome=outcome) == expected, outcome
     assert grew("exemplar_sandbox_runs_total", pool="tabletop", outcome="ok") >= 1
     assert _sum(after, "exemplar_jobs", kind="tabletop", state="succeeded") == 1
     assert _sum(after, "exemplar_jobs", kind="tabletop", state="queued") == 0
