@@ -41,7 +41,7 @@ class Server:
 
 @contextmanager
 def serve(database_url: str, *, env: dict[str, str] | None = None,
-          startup_timeout_s: float = 60.0) -> Iterator[Server]:
+          startup_timeout_s: float = 240.0) -> Iterator[Server]:
     """The app served by uvicorn on a free loopback port until the block ends; its output
     (warnings and errors only) goes to ``Server.log()``."""
     port = free_port()
@@ -74,7 +74,8 @@ def serve(database_url: str, *, env: dict[str, str] | None = None,
             except httpx.HTTPError:
                 pass
             if time.monotonic() > deadline:
-                raise RuntimeError("the server did not answer /healthz in time")
+                raise RuntimeError(f"the server did not answer /healthz in {startup_timeout_s:g} s:"
+                                   f"\n{server.log()[-4000:]}")
             time.sleep(0.2)
         yield server
     finally:

@@ -23,7 +23,7 @@ CHECKS = ("not_a_server_error", "status_code_conformance", "content_type_conform
           "ensure_resource_availability")
 CONFIG = Path(__file__).with_name("schemathesis.toml")
 MIN_TEST_CASES = 2000  # per backend
-MAX_EXAMPLES = int(os.environ.get("EXEMPLAR_FUZZ_MAX_EXAMPLES", "90"))
+MAX_EXAMPLES = int(os.environ.get("EXEMPLAR_FUZZ_MAX_EXAMPLES", "100"))
 
 
 def test_schemathesis_finds_no_failure(settings, tmp_path):
