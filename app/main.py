@@ -50,6 +50,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.sandbox_pool.close()
 
     # /docs and /redoc with Swagger UI's and ReDoc's assets served by the app (no CDN).
+    # No default_response_class: for routes with a response model FastAPI writes JSON bytes
+    # with pydantic-core directly; ORJSONResponse turns that off and measured slower (bench/load.py).
     app = FastAPIOffline(
         title="exemplar",
         version=__version__,

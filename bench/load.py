@@ -41,14 +41,44 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))] if ordered else 0.0
 
 
+def tree_cpu_s(root: int, *, include_root: bool = True) -> float:
+    """CPU seconds of `root` and its descendants, with the children they reaped."""
+    parents: dict[int, list[int]] = {}
+    stats: dict[int, list[str]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        stats[int(entry)] = fields
+        parents.setdefault(int(fields[1]), []).append(int(entry))
+    total, todo = 0, [root] if include_root else list(parents.get(root, []))
+    while todo:
+        pid = todo.pop()
+        if pid not in stats:
+            continue
+        f = stats[pid]
+        total += int(f[11]) + int(f[12]) + int(f[13]) + int(f[14])  # utime stime cutime cstime
+        todo.extend(parents.get(pid, []))
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def own_cpu_s() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-def pool_programs_per_s(seconds: float) -> tuple[float, int]:
-    """The sandbox pool's own rate on `ans = 12 * 5`, as the API builds it (app settings)."""
+def pool_programs_per_s(seconds: float) -> tuple[float, int, float]:
+    """The sandbox pool's own rate on `ans = 12 * 5`, as the API builds it (app settings), and
+    the CPU it used per program (its processes and the feeding threads)."""
     from app.config import Settings
     from app.sandbox.service import make_pool
 
@@ -71,13 +101,15 @@ def pool_programs_per_s(seconds: float) -> tuple[float, int]:
                 done[0] += n
 
         threads = [threading.Thread(target=feed) for _ in range(2 * settings.sandbox_workers)]
+        cpu0 = tree_cpu_s(os.getpid(), include_root=False) + own_cpu_s()
         t0 = time.perf_counter()
         for t in threads:
             t.start()
         for t in threads:
             t.join()
         elapsed = time.perf_counter() - t0
-    return done[0] / elapsed, settings.sandbox_workers
+        cpu = tree_cpu_s(os.getpid(), include_root=False) + own_cpu_s() - cpu0
+    return done[0] / elapsed, settings.sandbox_workers, cpu / max(1, done[0])
 
 
 def start_server(workers: int, tmp: Path) -> tuple[subprocess.Popen, str]:
@@ -122,7 +154,7 @@ def seed_pool(base: str) -> None:
 
 
 async def drive(base: str, path: str, body: dict, clients: int, seconds: float,
-                check) -> dict:
+                check, server_pid: int) -> dict:
     latencies: list[float] = []
     errors: dict[str, int] = {}
     limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
@@ -144,10 +176,14 @@ async def drive(base: str, path: str, body: dict, clients: int, seconds: float,
                 if key:
                     errors[key] = errors.get(key, 0) + 1
 
+        server_cpu0, client_cpu0 = tree_cpu_s(server_pid), own_cpu_s()
         t0 = time.perf_counter()
         await asyncio.gather(*(one_client() for _ in range(clients)))
         elapsed = time.perf_counter() - t0
+        server_cpu, client_cpu = tree_cpu_s(server_pid) - server_cpu0, own_cpu_s() - client_cpu0
+    n = max(1, len(latencies))
     return {"requests": len(latencies), "rps": len(latencies) / elapsed,
+            "server_cpu_ms": server_cpu / n * 1000, "client_cpu_ms": client_cpu / n * 1000,
             "p50_ms": percentile(latencies, 50) * 1000, "p99_ms": percentile(latencies, 99) * 1000,
             "errors": errors}
 
@@ -162,8 +198,11 @@ def main() -> None:
     parser.add_argument("--routes", default="execute,select")
     args = parser.parse_args()
 
-    pool_rate, pool_workers = pool_programs_per_s(args.pool_seconds or max(5.0, args.seconds / 3))
-    print(f"sandbox pool alone: {pool_rate:,.0f} programs/s ({pool_workers} warm parents)")
+    pool_rate, pool_workers, pool_cpu = pool_programs_per_s(
+        args.pool_seconds or max(5.0, args.seconds / 3))
+    print(f"sandbox pool alone: {pool_rate:,.0f} programs/s ({pool_workers} warm parents), "
+          f"{pool_cpu * 1000:.2f} ms CPU per program; load average {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores")
 
     with tempfile.TemporaryDirectory(prefix="exemplar-load-") as tmp:
         proc, base = start_server(args.workers, Path(tmp))
@@ -175,14 +214,16 @@ def main() -> None:
                       "select": ("/v1/select", SELECT_BODY, lambda b: len(b.get("examples", [])) > 0)}
             for name in args.routes.split(","):
                 path, body, check = routes[name]
-                r = asyncio.run(drive(base, path, body, args.clients, args.seconds, check))
+                r = asyncio.run(drive(base, path, body, args.clients, args.seconds, check, proc.pid))
                 results[name] = r
                 errs = sum(r["errors"].values())
                 print(f"POST {path:12s} {args.clients} clients, {args.seconds:g} s, "
                       f"{args.workers} server process(es): {r['rps']:,.0f} req/s, "
                       f"p50 {r['p50_ms']:.1f} ms, p99 {r['p99_ms']:.1f} ms, "
                       f"errors {errs}{' ' + str(r['errors']) if errs else ''} "
-                      f"({r['requests']:,} requests)")
+                      f"({r['requests']:,} requests); CPU per request: server "
+                      f"{r['server_cpu_ms']:.2f} ms (sandbox included), client "
+                      f"{r['client_cpu_ms']:.2f} ms")
         finally:
             proc.terminate()
             try:
@@ -191,7 +232,9 @@ def main() -> None:
                 proc.kill()
     if "execute" in results:
         ratio = results["execute"]["rps"] / pool_rate
-        print(f"/v1/execute over HTTP / sandbox pool alone: {ratio:.2f} (goal >= 0.60)")
+        print(f"/v1/execute over HTTP / sandbox pool alone: {ratio:.2f} (goal >= 0.60); "
+              f"HTTP layer CPU per request (server, beyond the pool's): "
+              f"{results['execute']['server_cpu_ms'] - pool_cpu * 1000:.2f} ms")
 
 
 if __name__ == "__main__":
