@@ -9,7 +9,9 @@ In one run, on this machine:
      database with a small math pool, the LLM endpoint a closed port (no model runs; /v1/select's
      LLM features report their error and selection goes on without them);
   3. --clients concurrent httpx clients (async, one connection each) POST /v1/execute
-     (`ans = 12 * 5`, checked) for --seconds, then /v1/select for --seconds.
+     (`ans = 12 * 5`, checked) for --seconds, then /v1/select for --seconds. The client runs
+     on the same cores as the server; `--client raw` swaps httpx for a minimal keep-alive
+     HTTP/1.1 client to show how much of the machine httpx itself takes.
 Prints requests/s, p50/p99 latency and errors for each route, and /v1/execute's throughput as a
 ratio of the pool's programs/s (goal of issue 15: >= 0.60).
 """
@@ -153,6 +155,77 @@ def seed_pool(base: str) -> None:
         assert r.status_code == 201, r.text
 
 
+class RawClient:
+    """One keep-alive HTTP/1.1 connection that POSTs JSON: a load generator much cheaper than
+    httpx (as wrk is), to show how much of the machine the client itself takes."""
+
+    def __init__(self, base: str) -> None:
+        host, port = base.removeprefix("http://").split(":")
+        self.host, self.port = host, int(port)
+        self.reader = self.writer = None
+
+    async def post(self, path: str, json: dict) -> tuple[int, bytes]:
+        import json as json_lib
+
+        if self.writer is None:
+            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+        payload = json_lib.dumps(json).encode()
+        self.writer.write(b"POST %s HTTP/1.1\r\nHost: %s\r\nContent-Type: application/json\r\n"
+                          b"Content-Length: %d\r\n\r\n%s" % (path.encode(), self.host.encode(),
+                                                              len(payload), payload))
+        head = await self.reader.readuntil(b"\r\n\r\n")
+        status = int(head.split(b" ", 2)[1])
+        length = 0
+        for line in head.split(b"\r\n")[1:]:
+            if line[:15].lower() == b"content-length:":
+                length = int(line[15:])
+        return status, await self.reader.readexactly(length)
+
+    async def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
+async def drive_raw(base: str, path: str, body: dict, clients: int, seconds: float,
+                    check, server_pid: int) -> dict:
+    import json
+
+    latencies: list[float] = []
+    errors: dict[str, int] = {}
+    conns = [RawClient(base) for _ in range(clients)]
+    async def warm(conn: RawClient) -> None:
+        for _ in range(2):
+            await conn.post(path, body)
+
+    await asyncio.gather(*(warm(c) for c in conns))
+    deadline = time.perf_counter() + seconds
+
+    async def one_client(conn: RawClient) -> None:
+        while time.perf_counter() < deadline:
+            t0 = time.perf_counter()
+            try:
+                status, data = await conn.post(path, body)
+                key = None if status == 200 and check(json.loads(data)) else f"HTTP {status}"
+            except (OSError, asyncio.IncompleteReadError) as exc:
+                key, conn.writer = type(exc).__name__, None
+            latencies.append(time.perf_counter() - t0)
+            if key:
+                errors[key] = errors.get(key, 0) + 1
+
+    server_cpu0, client_cpu0 = tree_cpu_s(server_pid), own_cpu_s()
+    t0 = time.perf_counter()
+    await asyncio.gather(*(one_client(c) for c in conns))
+    elapsed = time.perf_counter() - t0
+    server_cpu, client_cpu = tree_cpu_s(server_pid) - server_cpu0, own_cpu_s() - client_cpu0
+    for c in conns:
+        await c.close()
+    n = max(1, len(latencies))
+    return {"requests": len(latencies), "rps": len(latencies) / elapsed,
+            "server_cpu_ms": server_cpu / n * 1000, "client_cpu_ms": client_cpu / n * 1000,
+            "p50_ms": percentile(latencies, 50) * 1000, "p99_ms": percentile(latencies, 99) * 1000,
+            "errors": errors}
+
+
 async def drive(base: str, path: str, body: dict, clients: int, seconds: float,
                 check, server_pid: int) -> dict:
     latencies: list[float] = []
@@ -196,6 +269,8 @@ def main() -> None:
     parser.add_argument("--pool-seconds", type=float, default=None,
                         help="baseline duration (default: --seconds / 3, at least 5)")
     parser.add_argument("--routes", default="execute,select")
+    parser.add_argument("--client", choices=["httpx", "raw"], default="httpx",
+                        help="httpx.AsyncClient, or a minimal keep-alive HTTP/1.1 client (cheaper)")
     args = parser.parse_args()
 
     pool_rate, pool_workers, pool_cpu = pool_programs_per_s(
@@ -214,11 +289,13 @@ def main() -> None:
                       "select": ("/v1/select", SELECT_BODY, lambda b: len(b.get("examples", [])) > 0)}
             for name in args.routes.split(","):
                 path, body, check = routes[name]
-                r = asyncio.run(drive(base, path, body, args.clients, args.seconds, check, proc.pid))
+                driver = drive if args.client == "httpx" else drive_raw
+                r = asyncio.run(driver(base, path, body, args.clients, args.seconds, check, proc.pid))
                 results[name] = r
                 errs = sum(r["errors"].values())
                 print(f"POST {path:12s} {args.clients} clients, {args.seconds:g} s, "
-                      f"{args.workers} server process(es): {r['rps']:,.0f} req/s, "
+                      f"{args.workers} server process(es), {args.client} client: "
+                      f"{r['rps']:,.0f} req/s, "
                       f"p50 {r['p50_ms']:.1f} ms, p99 {r['p99_ms']:.1f} ms, "
                       f"errors {errs}{' ' + str(r['errors']) if errs else ''} "
                       f"({r['requests']:,} requests); CPU per request: server "
