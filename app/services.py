@@ -69,12 +69,11 @@ class Services:
 
     @property
     def embedder(self) -> Any:
-        """The sentence-transformers encoder (~1 s and 90 MB to load)."""
-        from app.embeddings import load_embedder
+        """The encoder the settings name (local: ~1 s and 90 MB to load; see
+        `app.embeddings.embedder_from_settings`)."""
+        from app.embeddings import embedder_from_settings
 
-        s = self.settings
-        return self._part("embedder", lambda: load_embedder(
-            s.embedding_model, batch_size=s.embedding_batch_size, device=s.embedding_device))
+        return self._part("embedder", lambda: embedder_from_settings(self.settings))
 
     @property
     def math_pool(self) -> Any:

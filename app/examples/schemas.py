@@ -130,6 +130,10 @@ class PoolOut(BaseModel):
     prompt_header: str | None
     selection_params: dict[str, Any]
     example_count: int
+    embedding_model: str | None = Field(
+        default=None, description="The encoder the pool's vectors were made with (null until "
+        "its first write); another encoder's writes and selections get 409 until a reembed")
+    embedding_dim: int | None = None
     created_at: datetime
 
 

@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 from app.embeddings import Embedder
 from app.errors import Conflict, InvalidInput, NotFound
 from app.examples import importers
+from app.examples.pool_embedding import claim_for_write
 from app.examples.schemas import (
     DEFAULT_FORMAT,
     EmbeddingInfo,
@@ -57,6 +58,7 @@ def _pool_out(pool: Pool, count: int) -> PoolOut:
     return PoolOut(name=pool.name, domain=pool.domain, prompt_format=pool.prompt_format,
                    description=pool.description, prompt_header=pool.prompt_header,
                    selection_params=pool.selection_params or {}, example_count=count,
+                   embedding_model=pool.embedding_model, embedding_dim=pool.embedding_dim,
                    created_at=pool.created_at)
 
 
@@ -142,6 +144,7 @@ def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
     if not fresh:
         return AddResult([], duplicates)
 
+    claim_for_write(session, pool, embedder)
     texts = [question_text(i.question, i.passage) for _, i, _ in fresh]
     texts += [i.answer for _, i, _ in fresh]
     vectors = embedder.encode(texts)

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
+from app.examples.pool_embedding import claim_for_write
 from app.selection.features import FeatureSource
 from app.store.models import Example, Pool
 from app.store.vectors import to_blob
@@ -37,6 +38,7 @@ def fill_example_concepts(
         if progress:
             progress(i, len(rows))
     if texts:
+        claim_for_write(session, session.get(Pool, pool_id), embedder)
         vectors = embedder.encode([t for _, t in texts])
         for (example_id, text), vec in zip(texts, vectors):
             session.execute(update(Example).where(Example.id == example_id)

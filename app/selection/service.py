@@ -33,6 +33,7 @@ from app.core.selection import (
     top_k_rows,
 )
 from app.errors import InvalidInput, NotFound
+from app.examples.pool_embedding import check_selectable
 from app.selection.features import (
     FeatureSource,
     NoLlmFeatures,
@@ -105,6 +106,8 @@ class PoolInfo:
     prompt_header: str | None
     selection_params: dict[str, Any]
     stamp: tuple
+    embedding_model: str | None = None
+    embedding_dim: int | None = None
 
 
 def params_from_settings(settings: Any) -> SelectionParams:
@@ -166,13 +169,15 @@ class SelectionService:
     def pool_info(self, session: Session, name: str) -> PoolInfo:
         row = session.execute(
             select(Pool.id, Pool.name, Pool.domain, Pool.prompt_format, Pool.prompt_header,
-                   Pool.selection_params, Pool.version, Pool.created_at).where(Pool.name == name)
+                   Pool.selection_params, Pool.version, Pool.created_at, Pool.embedding_model,
+                   Pool.embedding_dim).where(Pool.name == name)
         ).first()
         if row is None:
             raise NotFound(f"no pool named {name!r}; create it with POST /v1/pools or list them "
                            "with GET /v1/pools", field="pool")
         return PoolInfo(row.id, row.name, row.domain, row.prompt_format, row.prompt_header,
-                        dict(row.selection_params or {}), (int(row.version), str(row.created_at)))
+                        dict(row.selection_params or {}), (int(row.version), str(row.created_at)),
+                        row.embedding_model, row.embedding_dim)
 
     def pool_matrix(self, session: Session, info: PoolInfo) -> PoolMatrix:
         return self.pool_cache.get_or_load(session, info.id, info.stamp)
@@ -225,6 +230,7 @@ class SelectionService:
         session = session or self.sessions()
         try:
             info = self.pool_info(session, pool)
+            check_selectable(info.name, info.embedding_model, info.embedding_dim, self.embedder)
             params = resolve_params(self.defaults, info.selection_params, overrides)
             matrix = self.pool_matrix(session, info)
         finally:

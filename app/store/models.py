@@ -44,6 +44,10 @@ class Pool(Base):
     selection_params: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
     # Bumped on every write to the pool's examples so in-memory caches can tell they are stale.
     version: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
+    # The encoder its vectors were made with (NULL until the first write); writing or
+    # selecting with another is a 409 until `exemplar reembed` (app/examples/pool_embedding.py).
+    embedding_model: Mapped[str | None] = mapped_column(String(200))
+    embedding_dim: Mapped[int | None] = mapped_column(Integer)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(
         DateTime(timezone=True), default=utcnow, onupdate=utcnow
