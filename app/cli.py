@@ -11,7 +11,7 @@ import sys
 import click
 import typer
 
-from app.commands import augment, service, tune, worker
+from app.commands import augment, reembed, service, tune, worker
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
@@ -24,6 +24,7 @@ cli.command("llm-server")(service.llm_server)
 cli.command()(worker.worker)
 cli.command()(augment.augment)
 cli.command()(tune.tune)
+cli.command()(reembed.reembed)
 
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.")
 bench.command("augment")(augment.bench_augment)

@@ -45,8 +45,10 @@ class Settings(BaseSettings):
         default=None, description="Where exported encoders are kept; empty: "
         "$XDG_CACHE_HOME/exemplar/embedders (~/.cache/exemplar/embedders).")
     embedding_microbatch: bool = Field(
-        default=True, description="Concurrent encode calls (single-example writes from many "
-        "requests) are merged into one encoder call while another is running.")
+        default=False, description="Merge concurrent encode calls (single-example writes from "
+        "many requests) into one encoder call while another is running. Off by default: with "
+        "the OpenVINO encoder, merged batches pad short texts to long ones and measured slower "
+        "(bench/store.py --concurrent 8); it can pay off with a remote endpoint or a slow one.")
     embedding_microbatch_max_texts: int = Field(default=256, ge=1)
     embedding_base_url: str | None = Field(
         default=None, description="An OpenAI-compatible /v1 base URL whose /embeddings "

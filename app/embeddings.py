@@ -78,7 +78,7 @@ def load_embedder(model: str = "", *, batch_size: int = 64, device: str = "cpu")
 def embedder_from_settings(settings: Any) -> Any:
     """The encoder the settings describe: a remote endpoint when `embedding_base_url` is set,
     else the local model on `embedding_backend` (auto: OpenVINO when installed, else torch),
-    wrapped in a `MicroBatcher` unless `embedding_microbatch` is off."""
+    wrapped in a `MicroBatcher` when `embedding_microbatch` is on."""
     s = settings
     if s.embedding_base_url:
         from app.embedders.remote import RemoteEmbedder

@@ -7,6 +7,7 @@ from app.jobs.registry import register_handler
 JOB_KINDS: dict[str, str] = {
     "tabletop": "app.tabletop.jobs:run_tabletop_job",
     "augment": "app.augmentation.jobs:run_augment_job",
+    "reembed": "app.examples.reembed:run_reembed_job",
 }
 
 

@@ -5,13 +5,18 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response, status
-from fastapi.responses import StreamingResponse
+from fastapi.encoders import jsonable_encoder
+from fastapi.responses import JSONResponse, StreamingResponse
+from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep, SettingsDep
 from app.errors import InvalidInput, TooLarge
 from app.examples import service
 from app.examples.importers import FORMATS
+from app.examples.reembed import submit_reembed
 from app.examples.schemas import ImportOut, PoolIn, PoolList, PoolOut
+from app.jobs.schemas import JobOut
+from app.jobs.service import get_job
 from app.store.db import session_scope
 
 router = APIRouter(prefix="/v1/pools", tags=["pools"])
@@ -68,8 +73,6 @@ async def import_file(
         raise InvalidInput(f"import file is not UTF-8 text (byte {exc.start}); re-encode it",
                            field="file") from None
     pool = service.get_pool(session, name)
-    from starlette.concurrency import run_in_threadpool
-
     result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
                                      settings.max_batch_examples)
     session.commit()
@@ -91,3 +94,19 @@ def export_pool(name: str, session: SessionDep, services: ServicesDep) -> Stream
 
     return StreamingResponse(lines(), media_type="application/x-ndjson",
                              headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})
+
+
+@router.post("/{name}/reembed", status_code=202, response_model=JobOut,
+             summary="Rebuild a pool's vectors with this service's encoder (a job)",
+             responses={404: {"description": "no such pool"}})
+async def reembed(name: str, session: SessionDep, settings: SettingsDep,
+                  queue: QueueDep) -> JSONResponse:
+    """Queues a job (kind `reembed`) that recomputes every example's question, answer and
+    concepts vectors with the workers' encoder, then in one transaction writes them and records
+    the encoder's model and dimension on the pool: selections see the old vectors or the new
+    ones, never a mix. Poll GET /v1/jobs/{id} (progress `done` / `total`)."""
+    job_id = await run_in_threadpool(submit_reembed, session, queue, name,
+                                     max_attempts=settings.job_max_attempts)
+    job = await run_in_threadpool(get_job, queue, job_id)
+    return JSONResponse(jsonable_encoder(job), status_code=202,
+                        headers={"Location": f"/v1/jobs/{job_id}"})
