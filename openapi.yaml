@@ -191,6 +191,41 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/HTTPValidationError'
+  /v1/pools/{name}/reembed:
+    post:
+      tags:
+      - pools
+      summary: Rebuild a pool's vectors with this service's encoder (a job)
+      description: 'Queues a job (kind `reembed`) that recomputes every example''s question, answer and
+
+        concepts vectors with the workers'' encoder, then in one transaction writes them and records
+
+        the encoder''s model and dimension on the pool: selections see the old vectors or the new
+
+        ones, never a mix. Poll GET /v1/jobs/{id} (progress `done` / `total`).'
+      operationId: reembed_v1_pools__name__reembed_post
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '202':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '404':
+          description: no such pool
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
   /v1/pools/{name}/examples:
     post:
       tags:
@@ -1348,6 +1383,18 @@ components:
         example_count:
           type: integer
           title: Example Count
+        embedding_model:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Embedding Model
+          description: The encoder the pool's vectors were made with (null until its first write); another
+            encoder's writes and selections get 409 until a reembed
+        embedding_dim:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Embedding Dim
         created_at:
           type: string
           format: date-time

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import openvino as ov  # ImportError here is how app.embeddings learns it is not installed
 
 log = logging.getLogger("exemplar.embeddings")
 
@@ -40,8 +41,6 @@ def default_cache_dir() -> Path:
 
 
 def cpu_has_bf16() -> bool:
-    import openvino as ov
-
     return "BF16" in ov.Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
 
 
@@ -62,7 +61,6 @@ class OpenVINOEmbedder:
     @classmethod
     def load(cls, path: str, *, name: str, batch_size: int = 64, precision: str = "auto",
              cache_dir: Path | None = None) -> OpenVINOEmbedder:
-        import openvino as ov
         from sentence_transformers import SentenceTransformer
 
         st = SentenceTransformer(path, device="cpu", local_files_only=True)
@@ -120,7 +118,6 @@ def _pipeline_of(st: Any) -> tuple[str, int]:
 
 def _cache_key(path: str) -> str:
     """Changes when the weights, the config, the exporter or the runtime do."""
-    import openvino as ov
     import torch
     import transformers
 
@@ -138,7 +135,6 @@ def _exported(st: Any, path: str, cache_dir: Path) -> Path:
     xml = target / "model.xml"
     if xml.exists():
         return xml
-    import openvino as ov
     import torch
 
     log.info("exporting the embedding model to OpenVINO in %s (once)", target)
