@@ -57,8 +57,9 @@ def test_pool_records_its_encoder_and_refuses_another(client, remote_client):
     r = remote_client.post("/v1/pools/p/examples", json={"examples": [
         {"question": "Another question?", "answer": "ans = 1"}]})
     assert r.status_code == 409, r.text
-    message = r.json()["detail"] if "detail" in r.json() else r.text
-    assert "all-MiniLM-L6-v2" in r.text and "fake-embed" in r.text and "reembed" in r.text, message
+    detail = r.json()["detail"]
+    assert "'all-MiniLM-L6-v2' (dim 384)" in detail and "'fake-embed' (dim 8)" in detail
+    assert "exemplar reembed --pool p" in detail and r.json()["field"] == "pool"
     r = remote_client.post("/v1/select", json={"pool": "p", "question": "How many pens?",
                                                "weights": NO_LLM})
     assert r.status_code == 409 and "all-MiniLM-L6-v2" in r.text and "fake-embed" in r.text
