@@ -342,6 +342,51 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+  /v1/pools/{name}/reembed:
+    post:
+      tags:
+      - pools
+      summary: Rebuild a pool's vectors with this service's encoder (a job)
+      description: 'Queues a job (kind `reembed`) that recomputes every example''s question, answer and
+
+        concepts vectors with the workers'' encoder, then in one transaction writes them and records
+
+        the encoder''s model and dimension on the pool: selections see the old vectors or the new
+
+        ones, never a mix. Poll GET /v1/jobs/{id} (progress `done` / `total`).'
+      operationId: reembed_v1_pools__name__reembed_post
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Name
+      responses:
+        '202':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: no such pool
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/pools/{name}/examples:
     post:
       tags:
@@ -2164,6 +2209,18 @@ components:
         example_count:
           type: integer
           title: Example Count
+        embedding_model:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Embedding Model
+          description: The encoder the pool's vectors were made with (null until its first write); another
+            encoder's writes and selections get 409 until a reembed
+        embedding_dim:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Embedding Dim
         created_at:
           type: string
           format: date-time

@@ -11,7 +11,7 @@ import sys
 import typer
 from typer.exceptions import TyperException
 
-from app.commands import augment, keys, service, tune, worker
+from app.commands import augment, keys, reembed, service, tune, worker
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
@@ -24,6 +24,7 @@ cli.command("llm-server", short_help="serve the embedded LLM for the host")(serv
 cli.command(short_help="claim and run jobs until SIGTERM")(worker.worker)
 cli.command(short_help="augment a pool's examples with the LLM")(augment.augment)
 cli.command(short_help="tune a pool's selection weights")(tune.tune)
+cli.command(short_help="rebuild a pool's vectors with the current encoder")(reembed.reembed)
 
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.",
                     short_help="the paper's tables as benchmarks")

@@ -8,6 +8,7 @@ JOB_KINDS: dict[str, str] = {
     "tabletop": "app.tabletop.jobs:run_tabletop_job",
     "augment": "app.augmentation.jobs:run_augment_job",
     "solve": "app.solve.jobs:run_solve_job",
+    "reembed": "app.examples.reembed:run_reembed_job",
 }
 
 

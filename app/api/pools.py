@@ -5,15 +5,20 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response, status
-from fastapi.responses import StreamingResponse
+from fastapi.encoders import jsonable_encoder
+from fastapi.responses import JSONResponse, StreamingResponse
+from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep, SettingsDep
 from app.api.errors import error_responses
 from app.api.params import PoolName
 from app.errors import InvalidInput, TooLarge
 from app.examples import service
 from app.examples.importers import FORMATS
+from app.examples.reembed import submit_reembed
 from app.examples.schemas import ImportOut, PoolIn, PoolList, PoolOut
+from app.jobs.schemas import JobOut
+from app.jobs.service import get_job
 from app.store.db import session_scope
 
 router = APIRouter(prefix="/v1/pools", tags=["pools"])
@@ -75,8 +80,6 @@ async def import_file(
         raise InvalidInput(f"import file has a NUL character (at {text.index(chr(0))}); it must "
                            "be text", field="file")
     pool = service.get_pool(session, name)
-    from starlette.concurrency import run_in_threadpool
-
     result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
                                      settings.max_batch_examples)
     session.commit()
@@ -99,3 +102,19 @@ def export_pool(name: PoolName, session: SessionDep, services: ServicesDep) -> S
 
     return StreamingResponse(lines(), media_type="application/x-ndjson",
                              headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})
+
+
+@router.post("/{name}/reembed", status_code=202, response_model=JobOut,
+             summary="Rebuild a pool's vectors with this service's encoder (a job)",
+             responses={404: {"description": "no such pool"}})
+async def reembed(name: str, session: SessionDep, settings: SettingsDep,
+                  queue: QueueDep) -> JSONResponse:
+    """Queues a job (kind `reembed`) that recomputes every example's question, answer and
+    concepts vectors with the workers' encoder, then in one transaction writes them and records
+    the encoder's model and dimension on the pool: selections see the old vectors or the new
+    ones, never a mix. Poll GET /v1/jobs/{id} (progress `done` / `total`)."""
+    job_id = await run_in_threadpool(submit_reembed, session, queue, name,
+                                     max_attempts=settings.job_max_attempts)
+    job = await run_in_threadpool(get_job, queue, job_id)
+    return JSONResponse(jsonable_encoder(job), status_code=202,
+                        headers={"Location": f"/v1/jobs/{job_id}"})
