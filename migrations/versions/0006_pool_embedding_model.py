@@ -5,7 +5,7 @@ dimension is the question vector's length in float32s). An empty pool stays NULL
 encoder of its first write.
 
 Revision ID: 20261216_pool_embedding_model
-Revises: 0004_workers
+Revises: 20261216_api_keys
 Create Date: 2026-12-16
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "20261216_pool_embedding_model"
-down_revision = "0004_workers"
+down_revision = "20261216_api_keys"
 branch_labels = None
 depends_on = None
 
