@@ -16,6 +16,14 @@ PROJECT_ROOT = Path(__file__).resolve().parent.parent
 _SELECTION = SelectionParams()
 
 
+def default_reports_dir() -> Path:
+    """<checkout>/reports where `exemplar bench` writes them, or ./reports for an installed
+    package (no pyproject.toml beside it)."""
+    if (PROJECT_ROOT / "pyproject.toml").exists():
+        return PROJECT_ROOT / "reports"
+    return Path("reports")
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="EXEMPLAR_", env_file=".env", extra="ignore")
 
@@ -134,6 +142,12 @@ class Settings(BaseSettings):
     data_dir: Path = Field(
         default=PROJECT_ROOT.parent / "shared" / "data",
         description="The public data sets (GSM8K, SVAMP, PoT and CaP prompts) for benchmarks.",
+    )
+
+    reports_dir: Path = Field(
+        default_factory=default_reports_dir,
+        description="The bench reports the console lists (reports/<bench>/<llm>/<date>/report.md "
+        "and its plots): the checkout's reports/ when run from one, else ./reports.",
     )
 
     # --- server ----------------------------------------------------------------------------

@@ -42,6 +42,8 @@ def list_examples(
     session: SessionDep,
     settings: SettingsDep,
     origin: Origin | None = None,
+    q: Annotated[str | None, Query(max_length=1000, description="Only examples whose question "
+                                   "contains this text (case-insensitive)")] = None,
     metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],  # noqa: B006
     cursor: str | None = None,
     limit: Annotated[int | None, Query(ge=1, le=500)] = None,
@@ -50,7 +52,7 @@ def list_examples(
     pool = service.get_pool(session, name)
     rows, next_cursor = service.list_examples(
         session, pool, origin=origin, metadata=service.parse_metadata_filters(metadata),
-        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max))
+        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max), q=q)
     return ExamplePage(items=[service.example_out(e, name, with_vectors=include_embeddings)
                               for e in rows], next_cursor=next_cursor)
 

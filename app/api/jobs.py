@@ -1,4 +1,4 @@
-"""/v1/jobs: a job's status, progress and result, its images, and cancellation."""
+"""/v1/jobs: the queue's recent jobs; a job's status, progress and result, its images, and cancellation."""
 
 from __future__ import annotations
 
@@ -9,9 +9,19 @@ from fastapi import APIRouter, Query, Response
 from app.api.deps import QueueDep, SettingsDep
 from app.api.errors import error_responses
 from app.jobs import service
-from app.jobs.schemas import JobOut
+from app.jobs.schemas import JobList, JobOut, JobStatus
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+
+
+@router.get("", response_model=JobList, summary="The newest jobs, and how many are in each state")
+def list_jobs(
+    queue: QueueDep,
+    status: JobStatus | None = None,
+    kind: Annotated[str | None, Query(max_length=40, description="e.g. tabletop, augment, solve")] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+) -> JobList:
+    return service.list_jobs(queue, status=status, kind=kind, limit=limit)
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=error_responses(404))

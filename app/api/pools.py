@@ -10,7 +10,6 @@ from fastapi.responses import StreamingResponse
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
 from app.api.errors import error_responses
 from app.api.params import PoolName
-from app.errors import InvalidInput, TooLarge
 from app.examples import service
 from app.examples.importers import FORMATS
 from app.examples.schemas import ImportOut, PoolIn, PoolList, PoolOut
@@ -62,18 +61,7 @@ async def import_file(
     settings: SettingsDep,
     format: Annotated[str, Query(description=f"one of {', '.join(FORMATS)}")] = "auto",
 ) -> ImportOut:
-    raw = await request.body()
-    if len(raw) > settings.max_import_bytes:
-        raise TooLarge(f"import file is {len(raw):,} bytes; the limit is "
-                       f"{settings.max_import_bytes:,} (EXEMPLAR_MAX_IMPORT_BYTES)")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InvalidInput(f"import file is not UTF-8 text (byte {exc.start}); re-encode it",
-                           field="file") from None
-    if "\x00" in text:
-        raise InvalidInput(f"import file has a NUL character (at {text.index(chr(0))}); it must "
-                           "be text", field="file")
+    text = service.decode_import(await request.body(), settings.max_import_bytes)
     pool = service.get_pool(session, name)
     from starlette.concurrency import run_in_threadpool
 

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from app.core.texts import embedded_text
 from app.embeddings import Embedder
-from app.errors import Conflict, InvalidInput, NotFound
+from app.errors import Conflict, InvalidInput, NotFound, TooLarge
 from app.examples import importers
 from app.examples.schemas import (
     DEFAULT_FORMAT,
@@ -82,6 +82,17 @@ def list_pools(session: Session) -> list[PoolOut]:
         select(Example.pool_id, func.count()).group_by(Example.pool_id)).all())
     pools = session.scalars(select(Pool).order_by(Pool.name)).all()
     return [_pool_out(p, counts.get(p.id, 0)) for p in pools]
+
+
+def origin_counts(session: Session) -> dict[str, dict[str, int]]:
+    """{pool name: {origin: examples}} for every pool that has examples."""
+    rows = session.execute(select(Pool.name, Example.origin, func.count())
+                           .join(Example, Example.pool_id == Pool.id)
+                           .group_by(Pool.name, Example.origin)).all()
+    counts: dict[str, dict[str, int]] = {}
+    for name, origin, count in rows:
+        counts.setdefault(name, {})[origin] = count
+    return counts
 
 
 def get_pool(session: Session, name: str) -> Pool:
@@ -212,10 +223,14 @@ def parse_metadata_filters(pairs: Sequence[str]) -> dict[str, str]:
 
 def list_examples(session: Session, pool: Pool, *, origin: str | None = None,
                   metadata: dict[str, str] | None = None, cursor: str | None = None,
-                  limit: int = 50) -> tuple[list[Example], str | None]:
+                  limit: int = 50, q: str | None = None) -> tuple[list[Example], str | None]:
+    """A page of the pool's examples in id order; `q` keeps those whose question contains it
+    (case-insensitive, taken literally: % and _ match themselves)."""
     stmt = select(Example).where(Example.pool_id == pool.id)
     if origin:
         stmt = stmt.where(Example.origin == origin)
+    if q:
+        stmt = stmt.where(Example.question.icontains(q, autoescape=True))
     for key, value in (metadata or {}).items():
         stmt = stmt.where(Example.meta[key].as_string() == value)
     if cursor:
@@ -231,6 +246,39 @@ def get_example(session: Session, pool: Pool, example_id: int) -> Example:
     if example is None:
         raise NotFound(f"example {example_id} not found in pool {pool.name!r}", field="example_id")
     return example
+
+
+@dataclass
+class LineageNode:
+    example: Example
+    children: list[LineageNode]
+
+
+def lineage(session: Session, pool: Pool, example: Example, *, max_nodes: int = 2000) -> LineageNode:
+    """The augmentation tree `example` belongs to: from its seed (the root of its parent chain)
+    down through every descendant (stage 1 rephrasings, stage 2 answers, stage 3 iterations),
+    children in id order. Stops adding nodes after `max_nodes` (a pool grown without bound)."""
+    root, seen = example, {example.id}
+    while root.parent_id is not None and root.parent_id not in seen:
+        parent = session.get(Example, root.parent_id)
+        if parent is None or parent.pool_id != pool.id:
+            break
+        seen.add(parent.id)
+        root = parent
+    top = LineageNode(root, [])
+    level, count = [top], 1
+    while level and count < max_nodes:
+        by_id = {node.example.id: node for node in level}
+        rows = session.scalars(select(Example).where(
+            Example.pool_id == pool.id, Example.parent_id.in_(list(by_id)))
+            .order_by(Example.id).limit(max_nodes - count)).all()
+        level = []
+        for row in rows:
+            node = LineageNode(row, [])
+            by_id[row.parent_id].children.append(node)
+            level.append(node)
+        count += len(rows)
+    return top
 
 
 def delete_example(session: Session, pool: Pool, example_id: int) -> None:
@@ -283,6 +331,22 @@ class ImportResult:
     created: int
     duplicates: int
     header_set: bool
+
+
+def decode_import(raw: bytes, max_bytes: int) -> str:
+    """An uploaded import file as text: at most `max_bytes`, UTF-8 (a BOM is dropped), no NUL."""
+    if len(raw) > max_bytes:
+        raise TooLarge(f"import file is {len(raw):,} bytes; the limit is {max_bytes:,} "
+                       "(EXEMPLAR_MAX_IMPORT_BYTES)")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InvalidInput(f"import file is not UTF-8 text (byte {exc.start}); re-encode it",
+                           field="file") from None
+    if "\x00" in text:
+        raise InvalidInput(f"import file has a NUL character (at {text.index(chr(0))}); it must "
+                           "be text", field="file")
+    return text
 
 
 def import_text(session: Session, pool: Pool, text: str, fmt: str,

@@ -45,6 +45,9 @@ STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled"})
 DEFAULT_MAX_ATTEMPTS = 3
 
+_SUMMARY_COLUMNS = ("id", "kind", "status", "progress", "attempts", "max_attempts",
+                    "cancel_requested", "created_at", "started_at", "finished_at")
+
 _jobs = Job.__table__
 _images = JobImage.__table__
 
@@ -155,6 +158,30 @@ class JobQueue:
         for key in ("created_at", "started_at", "finished_at", "lease_expires_at"):
             view[key] = as_utc(view[key])
         return view
+
+    def list_recent(self, *, status: str | None = None, kind: str | None = None,
+             limit: int = 50) -> list[dict[str, Any]]:
+        """The newest jobs first (optionally of one status and kind), without their results,
+        payloads or images: what a listing shows."""
+        columns = [_jobs.c[name] for name in _SUMMARY_COLUMNS]
+        stmt = select(*columns).order_by(_jobs.c.created_at.desc(), _jobs.c.id).limit(limit)
+        if status is not None:
+            stmt = stmt.where(_jobs.c.status == status)
+        if kind is not None:
+            stmt = stmt.where(_jobs.c.kind == kind)
+        with self.engine.connect() as conn:
+            rows = [dict(row) for row in conn.execute(stmt).mappings()]
+        for row in rows:
+            for key in ("created_at", "started_at", "finished_at"):
+                row[key] = as_utc(row[key])
+        return rows
+
+    def counts(self) -> dict[str, int]:
+        """Jobs per status, every status listed (0 when none)."""
+        with self.engine.connect() as conn:
+            found = dict(conn.execute(select(_jobs.c.status, func.count())
+                                      .group_by(_jobs.c.status)).all())
+        return {status: found.get(status, 0) for status in STATUSES}
 
     def get_image(self, job_id: str, name: str) -> tuple[bytes, str] | None:
         """(data, content type) of one stored image of a job, or None."""

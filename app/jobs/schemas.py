@@ -57,3 +57,23 @@ def job_out(job: dict[str, Any]) -> JobOut:
         started_at=job.get("started_at"),
         finished_at=job.get("finished_at"),
     )
+
+
+class JobSummary(BaseModel):
+    """A job in a listing: its state, without payload, result or images (GET the job for them)."""
+
+    id: str
+    kind: str
+    status: JobStatus
+    progress: dict[str, Any] = Field(default_factory=dict)
+    attempts: int
+    max_attempts: int
+    cancel_requested: bool
+    created_at: UTCDateTime | None = None
+    started_at: UTCDateTime | None = None
+    finished_at: UTCDateTime | None = None
+
+
+class JobList(BaseModel):
+    items: list[JobSummary] = Field(description="Newest first")
+    counts: dict[str, int] = Field(description="Jobs per status, over the whole queue")

@@ -9,7 +9,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.errors import Conflict, NotFound
 from app.jobs.queue import TERMINAL_STATUSES, JobQueue
-from app.jobs.schemas import JobOut, job_out
+from app.jobs.schemas import JobList, JobOut, JobSummary, job_out
 
 
 def get_job(queue: JobQueue, job_id: str, *, wait_s: float = 0.0) -> JobOut:
@@ -31,6 +31,15 @@ async def wait_for_job(queue: JobQueue, job_id: str, wait_s: float, *,
         if job.status in TERMINAL_STATUSES or left <= 0:
             return job
         await asyncio.sleep(min(poll_s, left))
+
+
+def list_jobs(queue: JobQueue, *, status: str | None = None, kind: str | None = None,
+              limit: int = 50) -> JobList:
+    """The newest `limit` jobs (of one status and kind, when given) and the queue's counts."""
+    rows = queue.list_recent(status=status, kind=kind, limit=limit)
+    return JobList(items=[JobSummary(**{**row, "progress": row["progress"] or {},
+                                        "cancel_requested": bool(row["cancel_requested"])})
+                          for row in rows], counts=queue.counts())
 
 
 def get_job_image(queue: JobQueue, job_id: str, name: str) -> tuple[bytes, str]:

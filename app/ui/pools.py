@@ -1,0 +1,85 @@
+"""Console pages of pools: the list (counts by origin), create, a pool's examples (searchable),
+one example with its augmentation lineage, import and export."""
+
+from __future__ import annotations
+
+from typing import Annotated
+from urllib.parse import urlencode
+
+from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
+from starlette.concurrency import run_in_threadpool
+
+from app.api import pools as pools_api
+from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.examples import service
+from app.examples.importers import FORMATS
+from app.examples.schemas import PoolIn
+from app.ui.access import ui_read, ui_write
+from app.ui.rendering import UIRoute, is_htmx, parse_form, redirect, render
+
+router = APIRouter(prefix="/ui/pools", route_class=UIRoute, include_in_schema=False)
+PAGE = 50
+
+
+@router.get("", dependencies=[Depends(ui_read)])
+def pools_page(request: Request, session: SessionDep):
+    return render(request, "pools.html", pools=service.list_pools(session),
+                  origins=service.origin_counts(session))
+
+
+@router.post("", dependencies=[Depends(ui_write)])
+def create_pool(request: Request, session: SessionDep, name: Annotated[str, Form()],
+                domain: Annotated[str, Form()], description: Annotated[str, Form()] = ""):
+    spec = parse_form(PoolIn, {"name": name.strip(), "domain": domain,
+                               "description": description.strip() or None})
+    service.create_pool(session, spec)
+    session.commit()
+    return redirect(request, f"/ui/pools/{spec.name}")
+
+
+@router.get("/{name}", dependencies=[Depends(ui_read)])
+def pool_page(request: Request, name: str, session: SessionDep, settings: SettingsDep,
+              q: Annotated[str, Query(max_length=1000)] = "",
+              origin: Annotated[str, Query(pattern="^(|seed|augmented)$")] = "",
+              cursor: str | None = None):
+    pool = service.get_pool(session, name)
+    rows, next_cursor = service.list_examples(session, pool, origin=origin or None, q=q or None,
+                                              cursor=cursor, limit=PAGE)
+    next_url = None
+    if next_cursor:
+        next_url = f"/ui/pools/{name}?" + urlencode({"q": q, "origin": origin, "cursor": next_cursor})
+    context = dict(pool=service.pool_out(session, pool), examples=rows, q=q, origin=origin,
+                   next_url=next_url, imported=request.query_params.get("imported"))
+    if is_htmx(request) and request.headers.get("HX-Target") == "examples":
+        return render(request, "_examples.html", **context)
+    return render(request, "pool.html", formats=FORMATS,
+                  counts=service.origin_counts(session).get(pool.name, {}), **context)
+
+
+@router.get("/{name}/examples/{example_id}", dependencies=[Depends(ui_read)])
+def example_page(request: Request, name: str, example_id: int, session: SessionDep):
+    pool = service.get_pool(session, name)
+    example = service.get_example(session, pool, example_id)
+    return render(request, "example.html", pool=pool, example=example,
+                  tree=service.lineage(session, pool, example))
+
+
+@router.post("/{name}/import", dependencies=[Depends(ui_write)])
+async def import_file(request: Request, name: str, session: SessionDep, embedder: EmbedderDep,
+                      settings: SettingsDep, file: Annotated[UploadFile, File()],
+                      format: Annotated[str, Form()] = "auto"):
+    text = service.decode_import(await file.read(settings.max_import_bytes + 1),
+                                 settings.max_import_bytes)
+    pool = service.get_pool(session, name)
+    result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
+                                     settings.max_batch_examples)
+    session.commit()
+    summary = (f"{file.filename}: {result.records} records ({result.format}), {result.created} "
+               f"added, {result.duplicates} duplicates" + (", prompt header set" if result.header_set else ""))
+    return redirect(request, f"/ui/pools/{name}?" + urlencode({"imported": summary}))
+
+
+@router.get("/{name}/export", dependencies=[Depends(ui_read)])
+def export_pool(name: str, session: SessionDep, services: ServicesDep):
+    """The API's export (GET /v1/pools/{name}/export), reachable with the console's cookie."""
+    return pools_api.export_pool(name, session, services)

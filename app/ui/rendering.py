@@ -1,0 +1,101 @@
+"""Templates and the console's route class: every error of a page becomes a page.
+
+The API answers errors as JSON (app/api/errors.py); a person in a browser should see the same
+message on a page instead, or be sent to the login form when the server needs a key. `UIRoute`
+wraps each console route's handler (its dependencies included) to do that, so the routes stay
+as thin as the API's: parse the form, call the service, render.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Coroutine
+from pathlib import Path
+from typing import Any
+from urllib.parse import quote
+
+from fastapi import Request, Response
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, RedirectResponse
+from fastapi.routing import APIRoute
+from fastapi.templating import Jinja2Templates
+from pydantic import BaseModel, ValidationError
+from starlette.exceptions import HTTPException
+
+from app.errors import ExemplarError, InvalidInput
+
+HERE = Path(__file__).resolve().parent
+templates = Jinja2Templates(directory=HERE / "templates")
+
+
+def _pretty_json(value: Any) -> str:
+    return json.dumps(value, indent=2, ensure_ascii=False, default=str)
+
+
+def _short(text: Any, limit: int = 120) -> str:
+    text = " ".join(str(text or "").split())
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+templates.env.filters["pretty_json"] = _pretty_json
+templates.env.filters["short"] = _short
+
+
+def is_htmx(request: Request) -> bool:
+    return request.headers.get("HX-Request") == "true"
+
+
+def render(request: Request, name: str, status_code: int = 200, **context: Any) -> HTMLResponse:
+    """`name` with `context`, plus what every page shows: who is signed in."""
+    context.setdefault("principal", getattr(request.state, "principal", None))
+    context.setdefault("auth_on", getattr(request.state, "ui_auth_on", False))
+    return templates.TemplateResponse(request, name, context, status_code=status_code)
+
+
+def redirect(request: Request, url: str) -> Response:
+    """A 303 to `url` (htmx: an HX-Redirect, so the whole page changes, not a fragment)."""
+    if is_htmx(request):
+        return Response(status_code=204, headers={"HX-Redirect": url})
+    return RedirectResponse(url, status_code=303)
+
+
+def parse_form(model: type[BaseModel], data: dict[str, Any]) -> Any:
+    """`model` from form fields, or InvalidInput naming the first bad field (a 422 page)."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or None
+        message = err["msg"].removeprefix("Value error, ")
+        raise InvalidInput(f"{field}: {message}" if field else message, field=field) from None
+
+
+def _error_page(request: Request, status: int, message: str, field: str | None = None) -> Response:
+    if status == 401:
+        target = quote(request.url.path + (f"?{request.url.query}" if request.url.query else ""))
+        return redirect(request, f"/ui/login?next={target}")
+    template = "_error.html" if is_htmx(request) else "error.html"
+    return render(request, template, status_code=status, status=status, message=message,
+                  field=field)
+
+
+class UIRoute(APIRoute):
+    """An APIRoute whose errors (domain errors, form validation, 401/403 of the API key check)
+    render as pages; a 401 goes to the login form."""
+
+    def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
+        handler = super().get_route_handler()
+
+        async def handle(request: Request) -> Response:
+            try:
+                return await handler(request)
+            except ExemplarError as exc:
+                return _error_page(request, exc.status_code, exc.message, exc.field)
+            except RequestValidationError as exc:
+                err = exc.errors()[0] if exc.errors() else {}
+                loc = ".".join(str(p) for p in err.get("loc", ())[1:]) or None
+                return _error_page(request, 422, f"{loc}: {err.get('msg', 'invalid')}", loc)
+            except HTTPException as exc:
+                return _error_page(request, exc.status_code, str(exc.detail))
+
+        return handle
