@@ -41,6 +41,27 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ReadyOut'
+  /metrics:
+    get:
+      tags:
+      - health
+      summary: Get Metrics
+      description: 'Request latency by route and status, LLM calls, tokens and cache hits by role, sandbox
+
+        runs by outcome (this process), and jobs by kind and state with the oldest queued job''s age
+
+        (from the database). Open unless EXEMPLAR_METRICS_REQUIRE_KEY is set.'
+      operationId: get_metrics_metrics_get
+      responses:
+        '200':
+          description: Prometheus text exposition format 0.0.4
+          content:
+            text/plain:
+              schema:
+                type: string
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/pools:
     get:
       tags:
@@ -54,6 +75,16 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolList'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+      security:
+      - bearer: []
+      - apiKey: []
     post:
       tags:
       - pools
@@ -78,6 +109,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '409':
           description: a pool of that name exists
           content:
@@ -96,12 +131,21 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/pools/{name}:
     get:
       tags:
       - pools
       summary: Get Pool
       operationId: get_pool_v1_pools__name__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -119,6 +163,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PoolOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -131,11 +179,17 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
     delete:
       tags:
       - pools
       summary: Delete Pool
       operationId: delete_pool_v1_pools__name__delete
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -149,6 +203,10 @@ paths:
       responses:
         '204':
           description: Successful Response
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -161,12 +219,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/pools/{name}/import:
     post:
       tags:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
       operationId: import_file_v1_pools__name__import_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -193,6 +257,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ImportOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -211,6 +279,9 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '503':
           description: A dependency is not available yet; retry
           content:
@@ -232,6 +303,9 @@ paths:
       - pools
       summary: Export a pool as JSONL (import reads it back)
       operationId: export_pool_v1_pools__name__export_get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -249,6 +323,10 @@ paths:
             application/x-ndjson:
               schema:
                 type: string
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -261,12 +339,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/pools/{name}/examples:
     post:
       tags:
       - examples
       summary: Add Examples
       operationId: add_examples_v1_pools__name__examples_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -296,6 +380,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -320,6 +408,9 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '503':
           description: A dependency is not available yet; retry
           content:
@@ -331,6 +422,9 @@ paths:
       - examples
       summary: List Examples
       operationId: list_examples_v1_pools__name__examples_get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -395,6 +489,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExamplePage'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -407,12 +505,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/pools/{name}/examples/{example_id}:
     get:
       tags:
       - examples
       summary: Get Example
       operationId: get_example_v1_pools__name__examples__example_id__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -447,6 +551,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExampleOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -459,11 +567,17 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
     delete:
       tags:
       - examples
       summary: Delete Example
       operationId: delete_example_v1_pools__name__examples__example_id__delete
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: name
         in: path
@@ -487,6 +601,10 @@ paths:
       responses:
         '204':
           description: Successful Response
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -499,6 +617,9 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/execute:
     post:
       tags:
@@ -515,6 +636,9 @@ paths:
 
         finished job when it finishes within the wait.'
       operationId: execute_v1_execute_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: wait
         in: query
@@ -565,6 +689,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '413':
           description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
           content:
@@ -577,6 +705,9 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '503':
           description: the sandbox could not be started
           content:
@@ -589,6 +720,9 @@ paths:
       - jobs
       summary: Get Job
       operationId: get_job_v1_jobs__job_id__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: job_id
         in: path
@@ -613,6 +747,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -625,12 +763,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/jobs/{job_id}/images/{name}:
     get:
       tags:
       - jobs
       summary: Get Job Image
       operationId: get_job_image_v1_jobs__job_id__images__name__get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: job_id
         in: path
@@ -652,6 +796,10 @@ paths:
               schema:
                 type: string
                 format: binary
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -664,12 +812,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/jobs/{job_id}/cancel:
     post:
       tags:
       - jobs
       summary: Cancel Job
       operationId: cancel_job_v1_jobs__job_id__cancel_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: job_id
         in: path
@@ -684,6 +838,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -702,6 +860,9 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/augment:
     post:
       tags:
@@ -744,6 +905,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: no such pool
           content:
@@ -762,6 +927,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/llm/stats:
     get:
       tags:
@@ -769,6 +940,9 @@ paths:
       summary: Llm Stats
       description: Token accounting and cache counters from the database (all replicas and workers).
       operationId: llm_stats_v1_llm_stats_get
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: tag
         in: query
@@ -788,12 +962,19 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/LLMStatsOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '422':
           description: A field is invalid (`field` names it)
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/select:
     post:
       tags:
@@ -819,6 +1000,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: Not found
           content:
@@ -837,12 +1022,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '503':
           description: A dependency is not available yet; retry
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+      security:
+      - bearer: []
+      - apiKey: []
   /v1/solve:
     post:
       tags:
@@ -859,6 +1050,9 @@ paths:
 
         back to the LLM with its error; every try is in `tries`, every step''s cost in `steps`.'
       operationId: solve_question_v1_solve_post
+      security:
+      - bearer: []
+      - apiKey: []
       parameters:
       - name: wait
         in: query
@@ -908,6 +1102,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
         '404':
           description: '`{detail, field?}`'
           content:
@@ -927,12 +1125,136 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
         '502':
           description: the LLM failed (bad answer, refused request) or the solve job failed
         '503':
           description: the LLM or the sandbox is not available
         '504':
           description: the LLM did not answer in time
+  /v1/keys:
+    post:
+      tags:
+      - keys
+      summary: Create an API key (shown once)
+      operationId: create_v1_keys_post
+      security:
+      - bearer: []
+      - apiKey: []
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/KeyIn'
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/NewKeyOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+    get:
+      tags:
+      - keys
+      summary: List API keys (ids and scopes, never keys)
+      operationId: list_all_v1_keys_get
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: include_revoked
+        in: query
+        required: false
+        schema:
+          type: boolean
+          default: false
+          title: Include Revoked
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/KeyList'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+  /v1/keys/{key_id}:
+    delete:
+      tags:
+      - keys
+      summary: Revoke an API key
+      operationId: revoke_v1_keys__key_id__delete
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: key_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Key Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/KeyOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: no such key
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
 components:
   schemas:
     AddExamplesOut:
@@ -1564,6 +1886,69 @@ components:
       - max_attempts
       - cancel_requested
       title: JobOut
+    KeyIn:
+      properties:
+        scope:
+          type: string
+          enum:
+          - read
+          - write
+          - admin
+          title: Scope
+          description: 'read: GET; write: read and changes; admin: write and key management'
+        name:
+          type: string
+          maxLength: 100
+          title: Name
+          description: who or what uses it
+          default: ''
+      additionalProperties: false
+      type: object
+      required:
+      - scope
+      title: KeyIn
+    KeyList:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/KeyOut'
+          type: array
+          title: Items
+      type: object
+      required:
+      - items
+      title: KeyList
+    KeyOut:
+      properties:
+        id:
+          type: string
+          title: Id
+          description: the key's id (its visible prefix); revoke with it
+        name:
+          type: string
+          title: Name
+        scope:
+          type: string
+          title: Scope
+        created_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Created At
+        revoked_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Revoked At
+      type: object
+      required:
+      - id
+      - name
+      - scope
+      - created_at
+      title: KeyOut
     LLMStatsOut:
       properties:
         model:
@@ -1616,6 +2001,42 @@ components:
       - complexity
       - similarity
       title: MetricsOut
+    NewKeyOut:
+      properties:
+        id:
+          type: string
+          title: Id
+          description: the key's id (its visible prefix); revoke with it
+        name:
+          type: string
+          title: Name
+        scope:
+          type: string
+          title: Scope
+        created_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Created At
+        revoked_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Revoked At
+        key:
+          type: string
+          title: Key
+          description: 'the key itself: shown this once, only its hash is kept'
+      type: object
+      required:
+      - id
+      - name
+      - scope
+      - created_at
+      - key
+      title: NewKeyOut
     ParamsOut:
       properties:
         weights:
@@ -2662,3 +3083,13 @@ components:
       type: object
       title: Weights
       description: Weights of the four metrics; any left out keep the pool's (or the default) value.
+  securitySchemes:
+    bearer:
+      type: http
+      description: '`Authorization: Bearer <key>`; create one with `exemplar keys create --scope read|write|admin`'
+      scheme: bearer
+    apiKey:
+      type: apiKey
+      description: the same key in an `X-API-Key` header
+      in: header
+      name: X-API-Key

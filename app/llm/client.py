@@ -37,9 +37,11 @@ class OpenAICompatClient:
     `http://127.0.0.1:8080/v1`, `https://api.openai.com/v1`, `http://localhost:11434/v1`,
     `https://generativelanguage.googleapis.com/v1beta/openai`.
 
-    >>> client = OpenAICompatClient("http://127.0.0.1:8080/v1", timeout_s=30)
-    >>> body = client.completions({"model": "m", "prompt": "1 + 1 =", "max_tokens": 3})
-    >>> body["choices"][0]["text"]                                   # doctest: +SKIP
+    With a server listening there:
+
+        client = OpenAICompatClient("http://127.0.0.1:8080/v1", timeout_s=30)
+        body = client.completions({"model": "m", "prompt": "1 + 1 =", "max_tokens": 3})
+        body["choices"][0]["text"]
     """
 
     def __init__(
@@ -49,7 +51,7 @@ class OpenAICompatClient:
         api_key: str | None = None,
         timeout_s: float = 120.0,
         max_concurrency: int = 4,
-        retries: int = 2,
+        retries: int = 3,
         backoff_s: float = 0.5,
         transport: httpx.BaseTransport | None = None,
     ):
