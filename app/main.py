@@ -27,6 +27,7 @@ from app.api.errors import install_error_handlers
 from app.api.middleware import RequestContextMiddleware
 from app.config import Settings
 from app.services import Services, build_services
+from app.ui import install_ui
 
 log = logging.getLogger("exemplar")
 
@@ -80,6 +81,8 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
                    augment_api.router, llm_api.router, select_api.router, solve_api.router):
         app.include_router(router, dependencies=AUTH, responses=AUTH_RESPONSES)
     app.include_router(keys_api.router, dependencies=ADMIN, responses=AUTH_RESPONSES)
+    # The console at /ui (its pages check keys themselves: read to browse, write to change).
+    install_ui(app)
     return app
 
 

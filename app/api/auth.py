@@ -37,6 +37,7 @@ _bearer = HTTPBearer(auto_error=False, scheme_name="bearer",
 _api_key = APIKeyHeader(name="X-API-Key", auto_error=False, scheme_name="apiKey",
                         description="the same key in an `X-API-Key` header")
 
+CONSOLE_COOKIE = "exemplar_key"
 _READ_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 _CHALLENGE = {"WWW-Authenticate": 'Bearer realm="exemplar"'}
 
@@ -66,6 +67,10 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+def is_console_path(path: str) -> bool:
+    return path == "/ui" or path.startswith("/ui/")
 
 
 def auth_required(settings: Settings, server_host: str | None = None) -> bool:
@@ -112,6 +117,10 @@ async def _authenticate(request: Request, need: str | None, bearer, api_key) -> 
         bucket, per_minute = f"client:{client}", settings.rate_limit_anonymous_per_minute
     else:
         key = bearer.credentials if bearer is not None else api_key
+        if not key and is_console_path(request.url.path):
+            # A browser cannot send the headers: the console's login form stores the key in an
+            # HttpOnly cookie, honoured for the console's own routes only (never for /v1).
+            key = request.cookies.get(CONSOLE_COOKIE)
         if not key:
             raise HTTPException(401, "this server needs an API key: send `Authorization: Bearer "
                                 "<key>` or `X-API-Key: <key>` (an operator creates one with "
@@ -174,6 +183,23 @@ async def authorize_metrics(
     if not request.app.state.services.settings.metrics_require_key:
         return None
     return await _authenticate(request, "read", bearer, api_key)
+
+
+async def authorize_read(
+    request: Request,
+    bearer: HTTPAuthorizationCredentials | None = Security(_bearer),
+    api_key: str | None = Security(_api_key),
+) -> Principal:
+    """read whatever the method: the console's forms that only look (select, solve) POST."""
+    return await _authenticate(request, "read", bearer, api_key)
+
+
+async def authorize_write(
+    request: Request,
+    bearer: HTTPAuthorizationCredentials | None = Security(_bearer),
+    api_key: str | None = Security(_api_key),
+) -> Principal:
+    return await _authenticate(request, "write", bearer, api_key)
 
 
 AUTH = [Depends(authorize)]

@@ -61,7 +61,7 @@ def example_page(request: Request, name: str, example_id: int, session: SessionD
     pool = service.get_pool(session, name)
     example = service.get_example(session, pool, example_id)
     return render(request, "example.html", pool=pool, example=example,
-                  tree=service.lineage(session, pool, example))
+                  root=service.lineage(session, pool, example))
 
 
 @router.post("/{name}/import", dependencies=[Depends(ui_write)])

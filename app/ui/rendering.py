@@ -47,8 +47,10 @@ def is_htmx(request: Request) -> bool:
 
 def render(request: Request, name: str, status_code: int = 200, **context: Any) -> HTMLResponse:
     """`name` with `context`, plus what every page shows: who is signed in."""
+    from app.ui.access import auth_on
+
     context.setdefault("principal", getattr(request.state, "principal", None))
-    context.setdefault("auth_on", getattr(request.state, "ui_auth_on", False))
+    context.setdefault("auth_on", auth_on(request))
     return templates.TemplateResponse(request, name, context, status_code=status_code)
 
 
@@ -74,8 +76,12 @@ def _error_page(request: Request, status: int, message: str, field: str | None =
     if status == 401:
         target = quote(request.url.path + (f"?{request.url.query}" if request.url.query else ""))
         return redirect(request, f"/ui/login?next={target}")
-    template = "_error.html" if is_htmx(request) else "error.html"
-    return render(request, template, status_code=status, status=status, message=message,
+    if is_htmx(request):  # into the page's message area, whatever the form's target was
+        response = render(request, "_error.html", status_code=status, status=status,
+                          message=message, field=field)
+        response.headers.update({"HX-Retarget": "#flash", "HX-Reswap": "innerHTML"})
+        return response
+    return render(request, "error.html", status_code=status, status=status, message=message,
                   field=field)
 
 

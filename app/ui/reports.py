@@ -1,0 +1,95 @@
+"""Console pages of the bench reports: every `report.md` under the reports directory
+(EXEMPLAR_REPORTS_DIR; `exemplar bench ...` writes reports/<bench>/<llm>/<date>/), rendered,
+with the plots and files beside it served as they are."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import markdown
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import FileResponse
+from markupsafe import Markup
+
+from app.api.deps import SettingsDep
+from app.errors import NotFound
+from app.ui.access import ui_read
+from app.ui.rendering import UIRoute, redirect, render
+
+router = APIRouter(prefix="/ui/reports", route_class=UIRoute, include_in_schema=False,
+                   dependencies=[Depends(ui_read)])
+
+REPORT_FILE = "report.md"
+MAX_REPORTS = 500
+# What a report directory may hold that the console serves (plots, results, the pool used).
+SERVED = {".png": "image/png", ".svg": "image/svg+xml", ".json": "application/json",
+          ".jsonl": "application/x-ndjson", ".md": "text/markdown; charset=utf-8",
+          ".csv": "text/csv; charset=utf-8", ".txt": "text/plain; charset=utf-8"}
+
+
+@dataclass(frozen=True)
+class ReportRef:
+    path: str                 # relative to the reports directory, "/"-separated
+    parts: tuple[str, ...]    # bench, llm, date (whatever the directories are)
+    modified: datetime
+    files: tuple[str, ...]    # plots and data beside report.md
+
+
+def find_reports(root: Path) -> list[ReportRef]:
+    """Every directory under `root` holding a report.md, newest first."""
+    if not root.is_dir():
+        return []
+    found = [report_ref(root, md) for md in sorted(root.rglob(REPORT_FILE))[:MAX_REPORTS]]
+    return sorted(found, key=lambda r: r.modified, reverse=True)
+
+
+def report_ref(root: Path, md: Path) -> ReportRef:
+    folder = md.parent
+    rel = folder.relative_to(root).as_posix()
+    rel = "" if rel == "." else rel
+    files = tuple(sorted(p.name for p in folder.iterdir()
+                         if p.is_file() and p.suffix in SERVED and p.name != REPORT_FILE))
+    return ReportRef(rel, tuple(rel.split("/")) if rel else (),
+                     datetime.fromtimestamp(md.stat().st_mtime, timezone.utc), files)
+
+
+def render_markdown(text: str) -> Markup:
+    """Markdown to HTML with raw HTML shown as text: a report may quote an LLM's output."""
+    md = markdown.Markdown(extensions=["tables", "fenced_code", "sane_lists"])
+    md.preprocessors.deregister("html_block")
+    md.inlinePatterns.deregister("html")
+    return Markup(md.convert(text))  # noqa: S704 - raw HTML is escaped by the above
+
+
+def resolve(root: Path, rel: str) -> Path:
+    """`rel` inside `root`, or NotFound (no way out of the reports directory)."""
+    base = root.resolve()
+    target = (base / rel).resolve()
+    if target != base and base not in target.parents:
+        raise NotFound(f"no report {rel!r}", field="path")
+    return target
+
+
+@router.get("")
+def reports_page(request: Request, settings: SettingsDep):
+    root = Path(settings.reports_dir)
+    return render(request, "reports.html", reports=find_reports(root), root=root)
+
+
+@router.get("/{path:path}")
+def report_or_file(request: Request, path: str, settings: SettingsDep):
+    """A report directory (ends with "/", so its plots' relative links resolve beside it), or
+    one of its files."""
+    root = Path(settings.reports_dir)
+    target = resolve(root, path)
+    if target.is_dir() and (target / REPORT_FILE).is_file():
+        if not path.endswith("/"):
+            return redirect(request, f"/ui/reports/{path}/")
+        text = (target / REPORT_FILE).read_text(encoding="utf-8", errors="replace")
+        return render(request, "report.html", html=render_markdown(text),
+                      ref=report_ref(root.resolve(), target / REPORT_FILE))
+    if target.is_file() and target.suffix in SERVED:
+        return FileResponse(target, media_type=SERVED[target.suffix])
+    raise NotFound(f"no report or report file {path!r} under {root}", field="path")
