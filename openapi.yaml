@@ -446,6 +446,17 @@ paths:
             type: string
           - type: 'null'
           title: Origin
+      - name: q
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            maxLength: 1000
+          - type: 'null'
+          description: Only examples whose question contains this text (case-insensitive)
+          title: Q
+        description: Only examples whose question contains this text (case-insensitive)
       - name: metadata
         in: query
         required: false
@@ -714,6 +725,70 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+  /v1/jobs:
+    get:
+      tags:
+      - jobs
+      summary: The newest jobs, and how many are in each state
+      operationId: list_jobs_v1_jobs_get
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: status
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - queued
+            - running
+            - succeeded
+            - failed
+            - cancelled
+            type: string
+          - type: 'null'
+          title: Status
+      - name: kind
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            maxLength: 40
+          - type: 'null'
+          description: e.g. tabletop, augment, solve
+          title: Kind
+        description: e.g. tabletop, augment, solve
+      - name: limit
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 500
+          minimum: 1
+          default: 50
+          title: Limit
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobList'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/jobs/{job_id}:
     get:
       tags:
@@ -1809,6 +1884,25 @@ components:
       - name
       - url
       title: JobImageRef
+    JobList:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/JobSummary'
+          type: array
+          title: Items
+          description: Newest first
+        counts:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Counts
+          description: Jobs per status, over the whole queue
+      type: object
+      required:
+      - items
+      - counts
+      title: JobList
     JobOut:
       properties:
         id:
@@ -1886,6 +1980,65 @@ components:
       - max_attempts
       - cancel_requested
       title: JobOut
+    JobSummary:
+      properties:
+        id:
+          type: string
+          title: Id
+        kind:
+          type: string
+          title: Kind
+        status:
+          type: string
+          enum:
+          - queued
+          - running
+          - succeeded
+          - failed
+          - cancelled
+          title: Status
+        progress:
+          additionalProperties: true
+          type: object
+          title: Progress
+        attempts:
+          type: integer
+          title: Attempts
+        max_attempts:
+          type: integer
+          title: Max Attempts
+        cancel_requested:
+          type: boolean
+          title: Cancel Requested
+        created_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Created At
+        started_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Started At
+        finished_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Finished At
+      type: object
+      required:
+      - id
+      - kind
+      - status
+      - attempts
+      - max_attempts
+      - cancel_requested
+      title: JobSummary
+      description: 'A job in a listing: its state, without payload, result or images (GET the job for
+        them).'
     KeyIn:
       properties:
         scope:

@@ -40,8 +40,8 @@ def serve(
     print(isolation_banner(), flush=True)
     keys = ("on: clients send `Authorization: Bearer <key>` (`exemplar keys create`)"
             if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth}, loopback)")
-    print(f"exemplar listening on http://{host}:{port} (docs: http://{host}:{port}/docs); "
-          f"API keys {keys}; stop with Ctrl-C", flush=True)
+    print(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
+          f"docs: http://{host}:{port}/docs); API keys {keys}; stop with Ctrl-C", flush=True)
     uvicorn.run("app.main:create_app", factory=True, host=host, port=port,
                 log_level=settings.log_level.lower(), log_config=None, access_log=False)
 

@@ -1,0 +1,103 @@
+"""What the console's pages rest on, over HTTP on both databases: question search and the job
+listing in the API, lineage order, the reports directory's edges, errors as pages."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.jobs.queue import JobQueue
+from app.errors import NotFound
+from app.store.db import make_engine
+from app.ui.reports import resolve
+
+
+def _pool(client, name="p", examples=()):
+    assert client.post("/v1/pools", json={"name": name, "domain": "math"}).status_code == 201
+    if examples:
+        response = client.post(f"/v1/pools/{name}/examples", json={"examples": list(examples)})
+        assert response.status_code == 201, response.text
+        return [e["id"] for e in response.json()["created"]]
+    return []
+
+
+def test_examples_search_by_question_text_case_insensitive_and_literal(client):
+    _pool(client, examples=[{"question": "How many Apples?", "answer": "ans = 1"},
+                            {"question": "How many pears?", "answer": "ans = 2"},
+                            {"question": "What is 50% of 8?", "answer": "ans = 4"}])
+    found = client.get("/v1/pools/p/examples", params={"q": "apples"}).json()["items"]
+    assert [e["question"] for e in found] == ["How many Apples?"]
+    assert [e["answer"] for e in client.get("/v1/pools/p/examples", params={"q": "50%"}).json()["items"]] == ["ans = 4"]
+    assert client.get("/v1/pools/p/examples", params={"q": "%"}).json()["items"][0]["answer"] == "ans = 4"
+    page = client.get("/ui/pools/p", params={"q": "PEARS"})
+    assert page.status_code == 200 and "How many pears?" in page.text and "Apples" not in page.text
+
+
+def test_job_listing_newest_first_with_counts(client, settings):
+    engine = make_engine(settings.database_url)
+    queue = JobQueue(engine)
+    try:
+        first = queue.enqueue("fake", {})
+        second = queue.enqueue("other", {})
+        queue.request_cancel(first)
+    finally:
+        engine.dispose()
+    listing = client.get("/v1/jobs").json()
+    assert [j["id"] for j in listing["items"]] == [second, first]
+    assert listing["counts"] == {"queued": 1, "running": 0, "succeeded": 0, "failed": 0, "cancelled": 1}
+    assert [j["id"] for j in client.get("/v1/jobs", params={"status": "cancelled"}).json()["items"]] == [first]
+    assert [j["id"] for j in client.get("/v1/jobs", params={"kind": "other"}).json()["items"]] == [second]
+    assert client.get("/v1/jobs", params={"status": "done"}).status_code == 422
+    page = client.get("/ui/jobs", params={"status": "queued"})
+    assert page.status_code == 200 and second[:8] in page.text and first[:8] not in page.text
+    assert 'hx-trigger="every 2s"' in page.text  # a queued job: the list refreshes itself
+
+
+def test_lineage_page_nests_stages_under_their_parents(client):
+    (seed,) = _pool(client, examples=[{"question": "Seed question?", "answer": "ans = 1"}])
+    aug = lambda q, parent, stage, it: {"question": q, "answer": f"ans = {it + stage}",  # noqa: E731
+                                        "origin": "augmented", "parent_id": parent, "stage": stage,
+                                        "iteration": it}
+    (s1,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Rephrased?", seed, 1, 0)]}).json()["created"]
+    (s2,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Other answer?", s1["id"], 2, 0)]}).json()["created"]
+    (s3,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Modified?", s1["id"], 3, 1)]}).json()["created"]
+    html = client.get(f"/ui/pools/p/examples/{s2['id']}").text
+    tree = html[html.index('id="lineage"'):]
+    order = [tree.index(f"#{i}<") for i in (seed, s1["id"], s2["id"], s3["id"])]
+    assert order == sorted(order)
+    assert tree.count("<ul>") == 2  # seed > stage 1 > (stage 2, stage 3)
+    assert "stage 3 iter 1" in tree and 'class="current"' in tree
+
+
+def test_reports_dir_empty_missing_and_no_way_out(client, services, tmp_path):
+    services.settings.reports_dir = tmp_path / "missing"
+    assert "No bench reports yet" in client.get("/ui/reports").text
+    root = tmp_path / "reports"
+    (root / "math" / "m" / "d").mkdir(parents=True)
+    (root / "math" / "m" / "d" / "report.md").write_text("# hi\n")
+    (tmp_path / "secret.txt").write_text("no")
+    services.settings.reports_dir = root
+    assert client.get("/ui/reports/math/m/d", follow_redirects=False).headers["location"] == "/ui/reports/math/m/d/"
+    assert "<h1>hi</h1>" in client.get("/ui/reports/math/m/d/").text
+    assert client.get("/ui/reports/%2e%2e/secret.txt").status_code == 404
+    assert client.get("/ui/reports/math/m/d/..%2f..%2f..%2f..%2fsecret.txt").status_code == 404
+    assert client.get("/ui/reports/math/m/d/report.py").status_code == 404
+    for escape in ("../secret.txt", "math/../../secret.txt", str(tmp_path / "secret.txt")):
+        with pytest.raises(NotFound):
+            resolve(root, escape)
+
+
+@pytest.mark.parametrize("htmx", [False, True])
+def test_errors_are_pages_or_fragments(client, htmx):
+    headers = {"HX-Request": "true"} if htmx else {}
+    response = client.get("/ui/pools/nope", headers=headers)
+    assert response.status_code == 404 and "pool &#39;nope&#39; not found" in response.text
+    assert response.headers["content-type"].startswith("text/html")
+    if htmx:
+        assert response.headers["HX-Retarget"] == "#flash" and "<html" not in response.text
+    assert client.get("/", follow_redirects=False).headers["location"] == "/ui"
+    assert client.get("/ui/select", params={"pool": "nope", "question": "x?"}).status_code == 404
+
+
+def test_static_assets_are_served_with_the_htmx_licence(client):
+    assert client.get("/ui/static/htmx.min.js").text.startswith("var htmx=")
+    assert "Zero-Clause BSD" in client.get("/ui/static/htmx.LICENSE.txt").text
