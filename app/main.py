@@ -58,6 +58,8 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
                 await run_in_threadpool(services.close)
 
     # /docs and /redoc with Swagger UI's and ReDoc's assets served by the app (no CDN).
+    # No default_response_class: for routes with a response model FastAPI writes JSON bytes
+    # with pydantic-core directly; ORJSONResponse turns that off and measured slower (bench/load.py).
     app = FastAPIOffline(
         title="exemplar",
         version=__version__,
