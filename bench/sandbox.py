@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from app.core.answers import floatify_ans  # noqa: E402
 from app.sandbox import SandboxPool, math_pool  # noqa: E402
@@ -59,24 +60,9 @@ def baseline(programs: list[str]) -> list[float]:
 
 def _tree_cpu_s(root: int) -> float:
     """CPU seconds used by ``root``'s descendants, counting the children they reaped."""
-    parents: dict[int, list[int]] = {}
-    stats: dict[int, list[str]] = {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        stats[int(entry)] = fields
-        parents.setdefault(int(fields[1]), []).append(int(entry))
-    total, todo = 0, list(parents.get(root, []))
-    while todo:
-        pid = todo.pop()
-        f = stats[pid]
-        total += int(f[11]) + int(f[12]) + int(f[13]) + int(f[14])  # utime stime cutime cstime
-        todo.extend(parents.get(pid, []))
-    return total / os.sysconf("SC_CLK_TCK")
+    from load import tree_cpu_s  # bench/load.py: one /proc walk for both benches
+
+    return tree_cpu_s(root, include_root=False)
 
 
 def _self_cpu_s() -> float:
