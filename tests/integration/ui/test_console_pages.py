@@ -101,3 +101,32 @@ def test_errors_are_pages_or_fragments(client, htmx):
 def test_static_assets_are_served_with_the_htmx_licence(client):
     assert client.get("/ui/static/htmx.min.js").text.startswith("var htmx=")
     assert "Zero-Clause BSD" in client.get("/ui/static/htmx.LICENSE.txt").text
+
+
+def test_solve_page_shows_each_try_its_error_and_the_answer(settings, embedder, fake_llm_server):
+    """The Solve page end to end over the real sandbox: the scripted LLM's first program crashes,
+    the retry answers; the page shows both tries, the error sent back and the answer."""
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.services import build_services
+
+    fake_llm_server.reply("eggs = 16 - 3\nans = eggs / undefined_name", "eggs = 16 - 3 - 4\nans = eggs * 2")
+    services = build_services(settings.model_copy(update={
+        "llm_base_url": fake_llm_server.base_url, "llm_model": "fake", "llm_retries": 0}),
+        embedder=embedder)
+    try:
+        with TestClient(create_app(services=services)) as client:
+            _pool(client, "m", [{"question": "Tom has 3 apples and buys 2. How many?",
+                                 "answer": "ans = 3 + 2"}])
+            page = client.post("/ui/solve", data={
+                "pool": "m", "strategy": "fixed", "retries": "1", "expected": "18",
+                "question": "Janet has 16 eggs, eats 3 and bakes 4. She sells the rest at $2 each. "
+                            "How many dollars does she make?"})
+    finally:
+        services.close()
+    assert page.status_code == 200, page.text
+    html = page.text
+    assert 'id="answer">18' in html and "correct" in html
+    assert "try 1:" in html and "try 2:" in html and "NameError" in html
+    assert "sent back:" in html and "undefined_name" in html
