@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from app.config import PROJECT_ROOT, get_settings
+from app.config import get_settings
 
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], Callable[[argparse.ArgumentParser], None], str]] = {}
 
@@ -76,7 +76,7 @@ def seed(_args: argparse.Namespace) -> int:
 
 
 def _openapi_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--output", "-o", default=str(PROJECT_ROOT / "openapi.yaml"))
+    p.add_argument("--output", "-o", default="openapi.yaml", help="default: ./openapi.yaml")
     p.add_argument("--check", action="store_true", help="exit 1 if the file is stale")
 
 

@@ -10,7 +10,14 @@ from typing import Any, Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+# The source checkout (tests and benchmarks find ../shared/data from it). No default below
+# depends on it: after `pip install .` it is site-packages' parent, so defaults are relative to
+# the working directory instead.
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
+
+
+def _default_data_dir() -> Path:
+    return (Path.cwd() / ".." / "shared" / "data").resolve()
 
 
 class Settings(BaseSettings):
@@ -18,8 +25,9 @@ class Settings(BaseSettings):
 
     # --- store -----------------------------------------------------------------------------
     database_url: str = Field(
-        default=f"sqlite:///{PROJECT_ROOT / 'exemplar.db'}",
-        description="SQLAlchemy URL: sqlite:///path.db or postgresql+psycopg://user@host/db",
+        default="sqlite:///./exemplar.db",
+        description="SQLAlchemy URL: sqlite:///path.db (relative to the working directory) or "
+        "postgresql+psycopg://user@host/db",
     )
     database_echo: bool = False
 
@@ -113,6 +121,11 @@ class Settings(BaseSettings):
     selection_prompt_order: Literal["best_last", "best_first"] = "best_last"
     selection_pool_cache_pools: int = Field(default=16, ge=1, description="Pool matrices kept in memory")
     selection_feature_cache_size: int = Field(default=4096, ge=0, description="Questions' features kept")
+    selection_vector_search: bool = Field(
+        default=True, description="On PostgreSQL with pgvector, find the candidates with the HNSW "
+        "index instead of a pool matrix in memory")
+    selection_hnsw_ef_search: int = Field(
+        default=200, ge=1, description="pgvector hnsw.ef_search: candidates' recall against speed")
 
     # --- augmentation (app/augmentation) ---------------------------------------------------
     augment_similarity_threshold: float = Field(
@@ -126,8 +139,9 @@ class Settings(BaseSettings):
 
     # --- data -----------------------------------------------------------------------------
     data_dir: Path = Field(
-        default=PROJECT_ROOT.parent / "shared" / "data",
-        description="The public data sets (GSM8K, SVAMP, PoT and CaP prompts) for benchmarks.",
+        default_factory=_default_data_dir,
+        description="The public data sets (GSM8K, SVAMP, PoT and CaP prompts) for benchmarks; "
+        "default ../shared/data from the working directory.",
     )
 
     # --- server ----------------------------------------------------------------------------

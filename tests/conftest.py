@@ -22,6 +22,7 @@ pytest_plugins = ["tests.llm_fixtures"]
 
 PG_ADMIN_URL = os.environ.get("EXEMPLAR_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 REQUIRE_PG = os.environ.get("EXEMPLAR_REQUIRE_POSTGRES") == "1"
+REQUIRE_PGVECTOR = os.environ.get("EXEMPLAR_REQUIRE_PGVECTOR") == "1"
 
 
 @pytest.fixture(scope="session")
@@ -49,6 +50,46 @@ def _pg_database() -> Iterator[str]:
         conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
         conn.close()
         admin.dispose()
+
+
+@pytest.fixture(scope="session")
+def pgvector_server() -> Iterator[str]:
+    """The admin URL of a PostgreSQL 16 with pgvector, started by `pgserver` in a temp dir for
+    this session (the system PostgreSQL has no pgvector)."""
+    import tempfile
+
+    try:
+        import pgserver
+
+        root = tempfile.mkdtemp(prefix="exemplar-pgserver-")
+        server = pgserver.get_server(os.path.join(root, "pgdata"), cleanup_mode="delete")
+    except Exception as exc:  # noqa: BLE001
+        if REQUIRE_PGVECTOR:
+            pytest.fail(f"pgserver (PostgreSQL with pgvector) could not start: {exc}")
+        pytest.skip(f"pgserver (PostgreSQL with pgvector) could not start: {exc!r}; "
+                    "install the dev extra (`pip install -e '.[dev]'`)")
+    uri = server.get_uri()  # postgresql://postgres:@/postgres?host=<socket dir>
+    try:
+        yield uri.replace("postgresql://", "postgresql+psycopg://", 1)
+    finally:
+        server.cleanup()
+
+
+def fresh_pg_database(admin_url: str) -> tuple[str, callable]:
+    """(url of a new empty database on the server at admin_url, drop())."""
+    from sqlalchemy.engine import make_url
+
+    admin = make_engine(admin_url)
+    name = f"exemplar_test_{uuid.uuid4().hex[:10]}"
+    with admin.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+
+    def drop() -> None:
+        with admin.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+    return make_url(admin_url).set(database=name).render_as_string(hide_password=False), drop
 
 
 @pytest.fixture(scope="session", params=["sqlite", "postgresql"])

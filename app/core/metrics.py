@@ -92,18 +92,21 @@ def complexity_count(answer: str) -> int:
     return answer.count("\n")
 
 
-def normalise_complexity(counts: np.ndarray) -> np.ndarray:
+def normalise_complexity(counts: np.ndarray, bounds: tuple[float, float] | None = None) -> np.ndarray:
     """Min-max normalise raw line-break counts over the pool into [0, 1].
 
     A pool whose answers all have the same length carries no complexity signal: all zeros.
+    `bounds` gives the pool's (min, max) when `counts` is only part of it (the candidates).
 
     >>> normalise_complexity(np.array([2, 4, 6])).tolist()
     [0.0, 0.5, 1.0]
+    >>> normalise_complexity(np.array([4]), bounds=(2, 6)).tolist()
+    [0.5]
     """
     c = np.asarray(counts, dtype=np.float32)
     if c.size == 0:
         return c
-    lo, hi = float(c.min()), float(c.max())
+    lo, hi = (float(c.min()), float(c.max())) if bounds is None else (float(bounds[0]), float(bounds[1]))
     if hi <= lo:
         return np.zeros_like(c)
     return (c - lo) / (hi - lo)

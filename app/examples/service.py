@@ -27,6 +27,7 @@ from app.examples.schemas import (
     PoolOut,
 )
 from app.store.models import Example, Pool
+from app.store.pgvector import write_question_vectors
 from app.store.vectors import from_blob, to_blob
 
 
@@ -164,6 +165,7 @@ def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
         session.rollback()
         raise Conflict("a concurrent request added some of these examples; retry the batch "
                        "(duplicates are then reported, not written)") from exc
+    write_question_vectors(session, [r.id for r in rows], vectors[:n])
     bump_version(session, pool)
     return AddResult(rows, duplicates)
 

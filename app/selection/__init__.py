@@ -24,6 +24,8 @@ def build_service(state: Any, embedder: Any) -> SelectionService:
         pool_cache=PoolMatrixCache(int(getattr(settings, "selection_pool_cache_pools", 16) or 16)),
         feature_cache=QueryFeatureCache(int(getattr(settings, "selection_feature_cache_size", 4096) or 0)),
         prompt_order=getattr(settings, "selection_prompt_order", "best_last") or "best_last",
+        vector_search=bool(getattr(settings, "selection_vector_search", True)),
+        hnsw_ef_search=int(getattr(settings, "selection_hnsw_ef_search", 200) or 200),
     )
 
 

@@ -72,18 +72,30 @@ def _stack(blobs: list[bytes | None], dim: int) -> np.ndarray:
     return out
 
 
+_COLUMNS = (Example.id, Example.question, Example.answer, Example.passage, Example.origin,
+            Example.complexity, Example.question_embedding, Example.answer_embedding,
+            Example.concepts_embedding)
+
+
 def load_pool_matrix(session: Session, pool_id: int, version: object, *, dim: int | None = None,
                      example_separator_tokens: int = 1) -> PoolMatrix:
     """Read a pool's examples in one query and stack their embeddings."""
-    rows = session.execute(
-        select(
-            Example.id, Example.question, Example.answer, Example.passage, Example.origin,
-            Example.complexity, Example.question_embedding, Example.answer_embedding,
-            Example.concepts_embedding,
-        )
-        .where(Example.pool_id == pool_id)
-        .order_by(Example.id)
-    ).all()
+    rows = session.execute(select(*_COLUMNS).where(Example.pool_id == pool_id).order_by(Example.id)).all()
+    return _matrix(rows, pool_id, version, dim=dim, example_separator_tokens=example_separator_tokens)
+
+
+def load_rows_matrix(session: Session, pool_id: int, version: object, ids: list[int], *,
+                     complexity_range: tuple[int, int], example_separator_tokens: int = 1) -> PoolMatrix:
+    """Only the given examples (the candidates the database found), rows in id order, with
+    complexity normalised over the whole pool's `complexity_range` (min, max) as the full
+    matrix would have it."""
+    rows = session.execute(select(*_COLUMNS).where(Example.id.in_(ids)).order_by(Example.id)).all()
+    return _matrix(rows, pool_id, version, complexity_range=complexity_range,
+                   example_separator_tokens=example_separator_tokens)
+
+
+def _matrix(rows, pool_id: int, version: object, *, dim: int | None = None,
+            complexity_range: tuple[int, int] | None = None, example_separator_tokens: int = 1) -> PoolMatrix:
     n = len(rows)
     if dim is None:
         dim = len(rows[0].question_embedding) // DTYPE.itemsize if n else 0
@@ -114,7 +126,7 @@ def load_pool_matrix(session: Session, pool_id: int, version: object, *, dim: in
         question_vectors=np.ascontiguousarray(questions_m),
         answer_vectors=np.ascontiguousarray(answers_m),
         concept_vectors=concepts_m,
-        complexity=normalise_complexity(raw),
+        complexity=normalise_complexity(raw, complexity_range),
         complexity_raw=raw,
         questions=questions,
         answers=answers,

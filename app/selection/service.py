@@ -1,10 +1,17 @@
 """Selection for one question over one pool: what POST /v1/select, `exemplar tune` and the
 benchmarks call.
 
-Per request: one small query for the pool row (its version tells whether the cached pool matrix
-is current), the question's features (cached), one matrix-vector product for relevance over the
-whole pool, then the other metrics only for the top candidates, a strategy from
-`app.core.selection`, and the few-shot prompt rendered in the pool's format.
+Per request: one small query for the pool row (its version tells whether cached pool data is
+current), the question's features (cached), the top candidates by relevance, the other metrics
+for those candidates only, a strategy from `app.core.selection`, and the few-shot prompt
+rendered in the pool's format.
+
+The candidates come from one of two places, with the same result:
+- numpy (SQLite, PostgreSQL without pgvector): one matrix-vector product over the pool matrix,
+  which is read once per pool version and cached (`pool_cache.py`);
+- pgvector (PostgreSQL with the extension, every example of the pool indexed): one query over
+  the HNSW index returns the K nearest ids, and only those K rows are read. Nothing grows with
+  the pool in the process, and a restarted process has nothing to load.
 
 >>> service = SelectionService(sessionmaker, embedder, NoLlmFeatures())   # doctest: +SKIP
 >>> result = service.select("gsm8k-pot", "How many eggs are left?")       # doctest: +SKIP
@@ -20,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select, text
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core import metrics as m
@@ -41,8 +48,9 @@ from app.selection.features import (
     compute_query_features,
     feature_key,
 )
-from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens
-from app.store.models import Pool
+from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
+from app.store import pgvector
+from app.store.models import Example, Pool
 
 # pools.prompt_format -> the code-generation template in app/llm/prompts/
 FORMAT_TEMPLATES: dict[str, str] = {"pot": "code_pot", "pot_passage": "code_pot_passage", "cap": "code_cap"}
@@ -94,6 +102,15 @@ class SelectResult:
     rough_answer: str | None
     llm_errors: list[str] = field(default_factory=list)
     timings_ms: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PoolStats:
+    """What the pgvector path needs of the whole pool, read once per pool version."""
+
+    count: int
+    indexed: int  # rows with a pgvector question vector
+    complexity_range: tuple[int, int]
 
 
 @dataclass(frozen=True)
@@ -152,6 +169,8 @@ class SelectionService:
         pool_cache: PoolMatrixCache | None = None,
         feature_cache: QueryFeatureCache | None = None,
         prompt_order: PromptOrder = "best_last",
+        vector_search: bool = True,
+        hnsw_ef_search: int = 200,
     ) -> None:
         self.sessions = sessions
         self.embedder = embedder
@@ -160,6 +179,9 @@ class SelectionService:
         self.pool_cache = pool_cache or PoolMatrixCache()
         self.feature_cache = feature_cache or QueryFeatureCache()
         self.prompt_order = prompt_order
+        self.vector_search = vector_search
+        self.hnsw_ef_search = hnsw_ef_search
+        self._stats: dict[int, tuple[tuple, PoolStats]] = {}
 
     # --- pieces ---------------------------------------------------------------------------
 
@@ -176,6 +198,31 @@ class SelectionService:
 
     def pool_matrix(self, session: Session, info: PoolInfo) -> PoolMatrix:
         return self.pool_cache.get_or_load(session, info.id, info.stamp)
+
+    def pool_stats(self, session: Session, info: PoolInfo) -> PoolStats | None:
+        """Count, indexed count and complexity range of a pool on a pgvector database (else
+        None), cached by pool version like the matrix."""
+        if not self.vector_search or pgvector.indexed_dim(session) is None:
+            return None
+        hit = self._stats.get(info.id)
+        if hit is not None and hit[0] == info.stamp:
+            return hit[1]
+        row = session.execute(
+            select(func.count(), func.count(text(pgvector.COLUMN)), func.min(Example.complexity),
+                   func.max(Example.complexity)).where(Example.pool_id == info.id)).one()
+        stats = PoolStats(int(row[0]), int(row[1]), (int(row[2] or 0), int(row[3] or 0)))
+        if len(self._stats) >= 4 * self.pool_cache.max_pools:
+            self._stats.clear()
+        self._stats[info.id] = (info.stamp, stats)
+        return stats
+
+    def uses_vector_search(self, session: Session, info: PoolInfo, strategy: str) -> bool:
+        """pgvector finds this request's candidates: the database has the index, every example
+        of the pool is in it, and the strategy looks at the top candidates only."""
+        if strategy == "fixed":
+            return False
+        stats = self.pool_stats(session, info)
+        return stats is not None and stats.indexed == stats.count
 
     def query_features(self, question: str, passage: str | None, domain: str, *,
                        want_concepts: bool, want_rough_answer: bool) -> tuple[QueryFeatures, bool]:
@@ -226,18 +273,23 @@ class SelectionService:
         try:
             info = self.pool_info(session, pool)
             params = resolve_params(self.defaults, info.selection_params, overrides)
-            matrix = self.pool_matrix(session, info)
+            vector_search = self.uses_vector_search(session, info, strategy)
+            matrix = None if vector_search else self.pool_matrix(session, info)
+            if own:
+                session.close()  # no connection held while the encoder runs
+            t_pool = time.perf_counter()
+
+            uses_llm = strategy in ("scheme1", "fixed")
+            feats, _cached = self.query_features(
+                question, passage, info.domain,
+                want_concepts=uses_llm and params.weights[1] != 0,
+                want_rough_answer=uses_llm and params.weights[3] != 0)
+            t_feat = time.perf_counter()
+            if vector_search:
+                matrix = self.candidate_matrix(session, info, feats.question_vector, params)
         finally:
             if own:
                 session.close()
-        t_pool = time.perf_counter()
-
-        uses_llm = strategy in ("scheme1", "fixed")
-        feats, _cached = self.query_features(
-            question, passage, info.domain,
-            want_concepts=uses_llm and params.weights[1] != 0,
-            want_rough_answer=uses_llm and params.weights[3] != 0)
-        t_feat = time.perf_counter()
 
         rows, inputs = self.selection_inputs(matrix, feats, params, strategy)
         selection = get_strategy(strategy)(inputs, params_for_budget(params, self._fixed_tokens(info, question, passage)))
@@ -273,13 +325,27 @@ class SelectionService:
                         "total": _ms(t0, t_render)},
         )
 
+    def candidate_matrix(self, session: Session, info: PoolInfo, query_vector: np.ndarray,
+                         params: SelectionParams) -> PoolMatrix:
+        """The rows around the pool's top candidates by relevance, found by pgvector, as a
+        small PoolMatrix; `selection_inputs` then ranks them exactly as over the whole pool.
+
+        A few more rows than the candidates are fetched: the index returns equal distances in
+        no set order, while the numpy path breaks ties by example id.
+        """
+        stats = self.pool_stats(session, info)
+        want = candidate_count(params)
+        fetch = min(want + max(8, want // 4), stats.count)
+        ids = pgvector.nearest_ids(session, info.id, query_vector, fetch, ef_search=self.hnsw_ef_search) if fetch else []
+        return load_rows_matrix(session, info.id, info.stamp, ids, complexity_range=stats.complexity_range)
+
     def selection_inputs(self, matrix: PoolMatrix, feats: QueryFeatures, params: SelectionParams,
                          strategy: str) -> tuple[np.ndarray, SelectionInput]:
         """The rows a strategy may look at (pool order) and their metrics.
 
         Every strategy but "fixed" only ever considers the top candidates by relevance, so
-        relevance is the one full pass over the pool; the other metrics are computed for those
-        rows alone.
+        relevance is the one full pass over the matrix (the pool, or on pgvector the rows the
+        index found); the other metrics are computed for the candidates alone.
         """
         n = len(matrix)
         if n == 0:
@@ -288,8 +354,7 @@ class SelectionService:
             rows = np.arange(n)
         else:
             relevance = matrix.question_vectors @ feats.question_vector
-            want = max(params.candidates, 4 * params.size_limit)
-            rows = np.sort(top_k_rows(relevance, min(want, n)))
+            rows = np.sort(top_k_rows(relevance, min(candidate_count(params), n)))
         metric_rows = m.metric_matrix(
             question_vectors=matrix.question_vectors, concept_vectors=matrix.concept_vectors,
             answer_vectors=matrix.answer_vectors, complexity=matrix.complexity,
@@ -305,6 +370,11 @@ class SelectionService:
     def _fixed_tokens(self, info: PoolInfo, question: str, passage: str | None) -> int:
         """Tokens the prompt costs before any example: header and the open query."""
         return approx_tokens(render_prompt(info, [], question, passage))
+
+
+def candidate_count(params: SelectionParams) -> int:
+    """Rows a request looks at: Scheme 1's K, and enough for top_k's and MMR's own picks."""
+    return max(params.candidates, 4 * params.size_limit)
 
 
 def params_for_budget(params: SelectionParams, fixed_tokens: int) -> SelectionParams:

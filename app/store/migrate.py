@@ -1,19 +1,84 @@
-"""Run Alembic migrations from code (CLI, app start, tests)."""
+"""Run Alembic migrations from code (CLI, app start, tests), safely from many replicas at once.
+
+The migration scripts ship inside the package (`app/store/migrations`), so `exemplar migrate`
+works the same from a checkout and after `pip install .`; `alembic.ini` at the checkout root
+points the `alembic` command at the same directory.
+
+Every replica of a deployment may run `exemplar migrate` as it starts. The upgrade runs under a
+lock so that exactly one of them applies each revision and the others wait, then find the schema
+at head and do nothing: on PostgreSQL a transaction-scoped advisory lock taken in the very
+transaction that runs the migrations (DDL is transactional there, so a waiter reads the
+finished schema); on SQLite an exclusive `flock` on a file beside the database.
+"""
 
 from __future__ import annotations
 
+import fcntl
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
 from alembic import command
 from alembic.config import Config
+from sqlalchemy import text
+from sqlalchemy.engine import make_url
 
-from app.config import PROJECT_ROOT
+from app.store.db import make_engine
+
+MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
+# pg_advisory_xact_lock key: any constant bigint other applications on the database do not use
+_PG_LOCK_KEY = 0x6578656D706C6172  # "exemplar"
 
 
 def alembic_config(database_url: str) -> Config:
-    cfg = Config(str(PROJECT_ROOT / "alembic.ini"))
-    cfg.set_main_option("script_location", str(PROJECT_ROOT / "migrations"))
+    cfg = Config()
+    cfg.set_main_option("script_location", str(MIGRATIONS_DIR))
     cfg.set_main_option("sqlalchemy.url", database_url.replace("%", "%%"))
     return cfg
 
 
 def upgrade(database_url: str, revision: str = "head") -> None:
-    command.upgrade(alembic_config(database_url), revision)
+    """Bring the database to `revision`; concurrent callers on one database take turns."""
+    cfg = alembic_config(database_url)
+    with _file_lock(database_url):
+        engine = make_engine(database_url)
+        try:
+            with engine.connect() as conn:
+                with conn.begin():
+                    if conn.dialect.name == "postgresql":
+                        conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_LOCK_KEY})
+                    cfg.attributes["connection"] = conn
+                    command.upgrade(cfg, revision)
+                    if revision == "head":
+                        _late_pgvector(conn)
+        finally:
+            engine.dispose()
+
+
+@contextmanager
+def _file_lock(database_url: str) -> Iterator[None]:
+    """SQLite: an exclusive lock on `<database>.migrate-lock`; other backends: nothing."""
+    url = make_url(database_url)
+    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
+        yield
+        return
+    lock_path = Path(url.database + ".migrate-lock")
+    with open(lock_path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+
+def _late_pgvector(conn) -> None:
+    """pgvector installed on the server after its revision ran (which then did nothing): add
+    the column and index now, as that revision would have."""
+    from app.config import get_settings
+    from app.store import pgvector
+
+    if conn.dialect.name != "postgresql" or pgvector.column_dim(conn) is not None:
+        return
+    if pgvector.extension_available(conn):
+        pgvector.install(conn, pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding_model))

@@ -1,0 +1,39 @@
+"""pgvector where the server has it: examples.question_vector vector(D) and its HNSW index
+
+On SQLite and on a PostgreSQL without the `vector` extension this revision changes nothing (the
+numpy path over the float32 blobs serves them). See app/store/pgvector.py.
+
+Revision ID: 20261216_pgvector
+Revises: 0003_llm_call_details
+Create Date: 2026-12-16
+"""
+from __future__ import annotations
+
+from alembic import op
+
+revision = "20261216_pgvector"
+down_revision = "0003_llm_call_details"
+branch_labels = None
+depends_on = None
+
+
+def upgrade() -> None:
+    from app.config import get_settings
+    from app.store import pgvector
+
+    conn = op.get_bind()
+    if conn.dialect.name != "postgresql":
+        return
+    dim = pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding_model)
+    pgvector.install(conn, dim)
+
+
+def downgrade() -> None:
+    from app.store import pgvector
+
+    conn = op.get_bind()
+    if conn.dialect.name != "postgresql":
+        return
+    op.execute(f"DROP INDEX IF EXISTS {pgvector.INDEX}")
+    op.execute(f"ALTER TABLE examples DROP COLUMN IF EXISTS {pgvector.COLUMN}")
+    pgvector.forget_dims()

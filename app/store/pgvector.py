@@ -1,0 +1,200 @@
+"""Question embeddings in a pgvector column, for top-K retrieval inside PostgreSQL.
+
+The float32 blobs (`app/store/vectors.py`) stay the one copy every backend reads: SQLite and a
+PostgreSQL without the `vector` extension select in numpy over a cached pool matrix. Where the
+extension can be created, migration `20261216_pgvector` adds `examples.question_vector
+vector(D)` beside the blob, fills it, and indexes it with HNSW (cosine), so /v1/select fetches
+only its K candidates with one query instead of reading the pool.
+
+D is the dimension of the vectors already stored, else the configured embedder's. A row whose
+vector has another dimension (another model) keeps a NULL here; a pool with any such row is
+selected in numpy, as before.
+
+The column is not mapped on `Example` (it does not exist on every backend); it is written right
+after the blobs, in the same transaction (`write_question_vectors`).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from pathlib import Path
+
+import numpy as np
+from sqlalchemy import Connection, Engine, bindparam, column, table, text
+from sqlalchemy.orm import Session
+
+COLUMN = "question_vector"
+INDEX = "ix_examples_question_vector_hnsw"
+_BATCH = 2000
+
+_dims: dict[str, int | None] = {}
+_dims_lock = threading.Lock()
+
+
+def vector_type(dim: int | None = None):
+    from pgvector.sqlalchemy import Vector
+
+    return Vector(dim)
+
+
+def extension_available(conn: Connection) -> bool:
+    if conn.dialect.name != "postgresql":
+        return False
+    return conn.execute(text("SELECT 1 FROM pg_available_extensions WHERE name = 'vector'")).first() is not None
+
+
+def column_dim(conn: Connection) -> int | None:
+    """The dimension of examples.question_vector, or None where there is no such column."""
+    if conn.dialect.name != "postgresql":
+        return None
+    row = conn.execute(text(
+        "SELECT a.atttypmod FROM pg_attribute a JOIN pg_type t ON t.oid = a.atttypid "
+        "WHERE a.attrelid = to_regclass('examples') AND a.attname = :col AND NOT a.attisdropped "
+        "AND t.typname = 'vector'"), {"col": COLUMN}).first()
+    return None if row is None else int(row[0])
+
+
+def indexed_dim(bind: Engine | Connection | Session) -> int | None:
+    """`column_dim`, asked once per database URL in this process.
+
+    The answer changes only when `exemplar migrate` adds the column; a process started before
+    that keeps selecting in numpy until it restarts (correct, only slower).
+    """
+    if isinstance(bind, Session):
+        bind = bind.get_bind()
+    engine = bind.engine
+    if engine.dialect.name != "postgresql":
+        return None
+    key = str(engine.url)
+    with _dims_lock:
+        if key in _dims:
+            return _dims[key]
+    with engine.connect() as conn:
+        dim = column_dim(conn)
+    with _dims_lock:
+        _dims[key] = dim
+    return dim
+
+
+def forget_dims() -> None:
+    """Ask the database again next time (after a migration in this process)."""
+    with _dims_lock:
+        _dims.clear()
+
+
+def _examples(dim: int | None):
+    return table("examples", column("id"), column(COLUMN, vector_type(dim)))
+
+
+def write_question_vectors(session: Session, ids: list[int], vectors: np.ndarray) -> int:
+    """Copy freshly written question vectors into the pgvector column (where it exists and has
+    their dimension). Returns how many rows were written."""
+    dim = indexed_dim(session)
+    if dim is None or not ids or vectors.shape[1] != dim:
+        return 0
+    examples = _examples(dim)
+    stmt = examples.update().where(examples.c.id == bindparam("row_id")).values(
+        {COLUMN: bindparam("vec", type_=vector_type(dim))})
+    session.execute(stmt, [{"row_id": int(i), "vec": np.asarray(v, dtype=np.float32)}
+                           for i, v in zip(ids, vectors)])
+    return len(ids)
+
+
+def backfill(conn: Connection, dim: int) -> int:
+    """Fill question_vector from the blobs wherever it is NULL and the blob has `dim` floats."""
+    from app.store.vectors import DTYPE
+
+    examples = _examples(dim)
+    stmt = examples.update().where(examples.c.id == bindparam("row_id")).values(
+        {COLUMN: bindparam("vec", type_=vector_type(dim))})
+    done, last_id = 0, 0
+    while True:
+        rows = conn.execute(text(
+            f"SELECT id, question_embedding FROM examples WHERE {COLUMN} IS NULL AND id > :last "
+            "AND length(question_embedding) = :nbytes ORDER BY id LIMIT :n"),
+            {"last": last_id, "nbytes": dim * DTYPE.itemsize, "n": _BATCH}).all()
+        if not rows:
+            return done
+        conn.execute(stmt, [{"row_id": r.id, "vec": np.frombuffer(r.question_embedding, dtype=DTYPE)}
+                            for r in rows])
+        done += len(rows)
+        last_id = rows[-1].id
+
+
+def stored_dim(conn: Connection) -> int | None:
+    """The dimension of the question vectors already in the database, if any."""
+    from app.store.vectors import DTYPE
+
+    nbytes = conn.execute(text("SELECT length(question_embedding) FROM examples LIMIT 1")).scalar()
+    return None if nbytes is None else int(nbytes) // DTYPE.itemsize
+
+
+def model_dim(model: str = "") -> int:
+    """The output dimension of a sentence-transformers model directory, read from its config
+    files (no torch import); the bundled all-MiniLM-L6-v2 when `model` is empty."""
+    from app.embeddings import default_model_path
+
+    root = Path(model or default_model_path())
+    dim = None
+    modules = root / "modules.json"
+    if modules.exists():
+        for module in json.loads(modules.read_text()):
+            config = root / module.get("path", "") / "config.json"
+            if not config.exists() or not module.get("path"):
+                continue
+            spec = json.loads(config.read_text())
+            dim = spec.get("out_features") or spec.get("word_embedding_dimension") or dim
+    if dim is None and (root / "config.json").exists():
+        dim = json.loads((root / "config.json").read_text()).get("hidden_size")
+    if dim is None:
+        from app.embeddings import get_embedder
+
+        dim = get_embedder(model).dim
+    return int(dim)
+
+
+def install(conn: Connection, dim: int) -> bool:
+    """Create the extension, the column, its contents and its HNSW index; False (and nothing
+    changed) where the server has no pgvector or this role may not create it."""
+    if not extension_available(conn):
+        return False
+    try:
+        with conn.begin_nested():
+            conn.execute(text("CREATE EXTENSION IF NOT EXISTS vector"))
+    except Exception:  # noqa: BLE001 - e.g. not allowed for this role: stay on the numpy path
+        return False
+    conn.execute(text(f"ALTER TABLE examples ADD COLUMN IF NOT EXISTS {COLUMN} vector({int(dim)})"))
+    backfill(conn, dim)
+    # m / ef_construction: pgvector's defaults; built after the backfill (faster than growing it)
+    conn.execute(text(f"CREATE INDEX IF NOT EXISTS {INDEX} ON examples USING hnsw "
+                      f"({COLUMN} vector_cosine_ops)"))
+    forget_dims()
+    return True
+
+
+def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef_search: int) -> list[int]:
+    """The ids of the pool's k examples nearest `query` by cosine, nearest first.
+
+    Through the HNSW index where the planner takes it: approximate, with recall set by
+    `ef_search`, and equal distances in no set order (a second sort key would stop the planner
+    from using the index), so callers ask for a few more than they keep and rank those
+    themselves. The index walk filters by pool after it finds ef_search neighbours, so a pool
+    that is a small part of the table can come back short: then the exact scan answers.
+    """
+    q = np.asarray(query, dtype=np.float32)
+    sql = nearest_statement(indexed_dim(session))
+    params = {"pool": pool_id, "q": q, "k": int(k)}
+    session.execute(text(f"SET LOCAL hnsw.ef_search = {max(int(ef_search), int(k))}"))
+    ids = list(session.execute(sql, params).scalars())
+    if len(ids) < k:
+        session.execute(text("SET LOCAL enable_indexscan = off"))
+        ids = list(session.execute(sql, params).scalars())
+        session.execute(text("SET LOCAL enable_indexscan = on"))
+    return ids
+
+
+def nearest_statement(dim: int | None, prefix: str = ""):
+    """The candidate query (`prefix` = "EXPLAIN " shows its plan); binds :pool, :q and :k."""
+    return text(f"{prefix}SELECT id FROM examples WHERE pool_id = :pool AND {COLUMN} IS NOT NULL "
+                f"ORDER BY {COLUMN} <=> :q LIMIT :k").bindparams(bindparam("q", type_=vector_type(dim)))
