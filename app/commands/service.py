@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from app.config import PROJECT_ROOT, get_settings
+from app.config import get_settings
 from app.store.db import redact_url
 
 
@@ -67,7 +67,7 @@ def render_openapi() -> str:
 
 def openapi(
     output: Annotated[Path, typer.Option("--output", "-o", help="where to write it")] =
-        PROJECT_ROOT / "openapi.yaml",
+        Path("openapi.yaml"),
     check: Annotated[bool, typer.Option("--check", help="exit 1 if the file is stale")] = False,
 ) -> None:
     """Write openapi.yaml from the app."""

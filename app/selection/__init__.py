@@ -25,6 +25,8 @@ def build_service(services: Any) -> SelectionService:
         pool_cache=PoolMatrixCache(settings.selection_pool_cache_pools),
         feature_cache=QueryFeatureCache(settings.selection_feature_cache_size),
         prompt_order=settings.selection_prompt_order,
+        vector_search=settings.selection_vector_search,
+        hnsw_ef_search=settings.selection_hnsw_ef_search,
     )
 
 
