@@ -82,7 +82,9 @@ def openapi(
 
 
 def llm_server(
-    port: Annotated[int, typer.Option(help="loopback port to serve on")] = 8931,
+    port: Annotated[int, typer.Option(help="port to serve on")] = 8931,
+    host: Annotated[str, typer.Option(help="address to listen on (0.0.0.0 in a container)")] =
+        "127.0.0.1",
 ) -> None:
     """Serve the embedded LLM (Gemma 3 270M) on a loopback port until stopped, for the API and
     the workers to share (`make run` starts one; point EXEMPLAR_LLM_BASE_URL at it)."""
@@ -95,7 +97,7 @@ def llm_server(
     server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
                             n_ctx=s.llm_embedded_ctx, port=port,
                             startup_timeout_s=s.llm_embedded_startup_timeout_s,
-                            extra_buffers=s.llm_embedded_extra_buffers)
+                            extra_buffers=s.llm_embedded_extra_buffers, host=host)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

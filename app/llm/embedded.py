@@ -75,8 +75,10 @@ class EmbeddedServer:
         alias: str = EMBEDDED_MODEL_ALIAS,
         log_path: str | None = None,
         extra_buffers: str | None = None,
+        host: str = "127.0.0.1",
     ):
         self.model_path = model_path
+        self.host = host
         self.n_threads = n_threads
         self.n_ctx = n_ctx
         self.port = port
@@ -89,7 +91,9 @@ class EmbeddedServer:
 
     @property
     def base_url(self) -> str:
-        return f"http://127.0.0.1:{self.port}/v1"
+        # Listening on every interface (a container's LLM service) is still reached on loopback here.
+        connect = "127.0.0.1" if self.host in ("0.0.0.0", "::", "") else self.host
+        return f"http://{connect}:{self.port}/v1"
 
     @property
     def running(self) -> bool:
@@ -101,7 +105,7 @@ class EmbeddedServer:
             sys.executable, "-m", "app.llm.serve_embedded",  # llama_cpp.server, AMX-safe
             "--model", self.model_path or default_model_path(),
             "--model_alias", self.model,
-            "--host", "127.0.0.1",
+            "--host", self.host,
             "--port", str(self.port),
             "--n_ctx", str(self.n_ctx),
             "--n_threads", threads,

@@ -103,18 +103,36 @@ class Plan:
     drop_uid: int | None = None
 
 
+# What bwrap says when it cannot mount a fresh /proc: a container whose /proc has masked paths
+# (the engine's defaults) refuses that mount to any new user namespace.
+_PROC_MOUNT_REFUSED = "Can't mount proc"
+CONTAINER_HINT = ("in a container, let it mount a fresh /proc: --security-opt "
+                  "systempaths=unconfined (podman also takes the narrower unmask=/proc/*)")
+
+
 @functools.lru_cache(maxsize=1)
-def bubblewrap_works() -> str | None:
-    """The bwrap path when it can start a sandbox here (checked once), else None."""
+def bubblewrap_probe() -> tuple[str | None, str]:
+    """(the bwrap path when it can start a sandbox here, else None; why not, for /readyz).
+    Checked once."""
     bwrap = shutil.which("bwrap")
     if not bwrap:
-        return None
+        return None, "bwrap is not installed (apt-get install bubblewrap)"
     try:
         done = subprocess.run(bwrap_command(bwrap) + [sys.executable, "-I", "-c", "pass"],
                               env=sandbox_env(), capture_output=True, timeout=30)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return bwrap if done.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError) as exc:
+        return None, f"bwrap did not run: {exc}"
+    if done.returncode == 0:
+        return bwrap, ""
+    why = done.stderr.decode(errors="replace").strip()[-300:] or f"bwrap exited {done.returncode}"
+    if _PROC_MOUNT_REFUSED in why:
+        why += f" ({CONTAINER_HINT})"
+    return None, why
+
+
+def bubblewrap_works() -> str | None:
+    """The bwrap path when it can start a sandbox here (checked once), else None."""
+    return bubblewrap_probe()[0]
 
 
 def plan(mode: str = "auto", extra_paths: tuple[str, ...] = ()) -> Plan:
@@ -124,7 +142,7 @@ def plan(mode: str = "auto", extra_paths: tuple[str, ...] = ()) -> Plan:
     bwrap = bubblewrap_works() if mode != "process" else None
     if mode == "bubblewrap" and not bwrap:
         raise RuntimeError("sandbox isolation 'bubblewrap' was asked for but bwrap cannot start "
-                           "a sandbox here (apt-get install bubblewrap; needs user namespaces)")
+                           f"a sandbox here: {bubblewrap_probe()[1]} (needs user namespaces)")
     if bwrap:
         return Plan("bubblewrap", bwrap_command(bwrap, extra_paths) + python_command(),
                     sandbox_env())

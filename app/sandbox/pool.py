@@ -295,7 +295,7 @@ class SandboxPool:
         use_seccomp = bool(ready.get("seccomp"))
         level = ("namespaces+seccomp" if bwrap and use_seccomp else
                  "namespaces" if bwrap else "seccomp" if use_seccomp else "rlimits")
-        return {
+        status = {
             "started": True,
             "level": level,
             "bubblewrap": bwrap,
@@ -308,6 +308,9 @@ class SandboxPool:
             "workers": len(self._all),
             "workers_alive": sum(p.alive for p in self._all),
         }
+        if not bwrap and self.isolation_mode == "auto":  # it fell back: say why
+            status["bubblewrap_unavailable"] = isolation.bubblewrap_probe()[1]
+        return status
 
 
 class RoutedPool:
