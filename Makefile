@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test venv migrate seed openapi bench clean
+.PHONY: run test venv migrate seed openapi bench clean image smoke
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -34,6 +34,26 @@ run: $(STAMP)
 # The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432).
 test: $(STAMP)
 	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} $(BIN)/pytest -q -p no:cacheprovider tests
+
+# The container image (docker/Dockerfile). On machines without PyTorch's CPU index:
+#   make image IMAGE_BASE=localhost/debian-base:bookworm TORCH_INDEX_URL=
+# (docker/wheels/ is filled from this host's pip first). docker/smoke.sh picks these itself.
+ENGINE ?= $(shell command -v podman >/dev/null && echo podman || echo docker)
+IMAGE ?= exemplar:latest
+IMAGE_BASE ?= python:3.11-slim
+TORCH_INDEX_URL ?= https://download.pytorch.org/whl/cpu
+comma := ,
+PIP_CERT ?= $(shell python3 -m pip config get global.cert 2>/dev/null)
+image:
+	@if [ -z "$(TORCH_INDEX_URL)" ]; then docker/fill-wheels.sh; fi
+	$(ENGINE) build --network=host $(if $(filter podman,$(ENGINE)),--format docker) \
+	  $(if $(PIP_CERT),--secret id=pip_cert$(comma)src=$(PIP_CERT)) \
+	  --build-arg BASE=$(IMAGE_BASE) --build-arg TORCH_INDEX_URL=$(TORCH_INDEX_URL) \
+	  -f docker/Dockerfile -t $(IMAGE) .
+
+# Build, run the compose stack, a user's session through the API, down (minutes; not in `test`).
+smoke:
+	docker/smoke.sh
 
 clean:
 	rm -rf $(VENV) exemplar.db exemplar.db-* *.egg-info

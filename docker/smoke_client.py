@@ -1,0 +1,185 @@
+"""docker/smoke.sh's client: a user's session against the compose stack, from a container on its
+network, through the API replicas (each step on another replica, so a pool written through one
+must be seen by the next request to any other).
+
+    python smoke_client.py http://exemplar-smoke_api_1:8000 http://exemplar-smoke_api_2:8000
+
+Exits non-zero at the first step that does not do what a user expects.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+import time
+import uuid
+
+import httpx
+
+EXAMPLES = [
+    {"question": "Tom has 3 apples and buys 2 more. How many apples does he have?",
+     "answer": "apples = 3\nbought = 2\nans = apples + bought"},
+    {"question": "A box holds 6 eggs. How many eggs are in 4 boxes?",
+     "answer": "per_box = 6\nboxes = 4\nans = per_box * boxes"},
+    {"question": "Sara had 20 dollars and spent 7. How much money is left?",
+     "answer": "money = 20\nspent = 7\nans = money - spent"},
+    {"question": "A pen costs 3 dollars. How much do 5 pens cost?",
+     "answer": "price = 3\npens = 5\nans = price * pens"},
+    {"question": "There are 12 cookies shared by 4 children. How many does each child get?",
+     "answer": "cookies = 12\nchildren = 4\nans = cookies / children"},
+]
+
+
+def step(name: str):
+    def wrap(fn):
+        def run(*args, **kwargs):
+            started = time.monotonic()
+            out = fn(*args, **kwargs)
+            print(f"ok   {name} ({time.monotonic() - started:.1f} s)", flush=True)
+            return out
+        return run
+    return wrap
+
+
+def check(cond: bool, what: str, body: object = None) -> None:
+    if not cond:
+        detail = json.dumps(body, indent=1)[:2000] if body is not None else ""
+        raise SystemExit(f"FAIL {what}\n{detail}")
+
+
+def answer(resp: httpx.Response, status: int = 200) -> dict:
+    try:
+        body = resp.json()
+    except ValueError:
+        body = resp.text
+    check(resp.status_code == status, f"{resp.request.method} {resp.request.url}: HTTP "
+          f"{resp.status_code}, expected {status}", body)
+    return body
+
+
+@step("every API replica is ready (database, embedder, LLM, sandbox)")
+def wait_ready(clients: list[httpx.Client], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    for c in clients:
+        while True:
+            try:
+                r = c.get("/readyz")
+                if r.status_code == 200:
+                    break
+                last = r.json()
+            except httpx.HTTPError as exc:
+                last = repr(exc)
+            check(time.monotonic() < deadline, f"{c.base_url} not ready in {timeout_s:.0f} s", last)
+            time.sleep(3)
+
+
+@step("create a pool")
+def create_pool(c: httpx.Client, pool: str) -> None:
+    body = answer(c.post("/v1/pools", json={"name": pool, "domain": "math"}), 201)
+    check(body.get("name") == pool, "the created pool has its name", body)
+
+
+@step("import examples (JSONL)")
+def import_examples(c: httpx.Client, pool: str) -> None:
+    jsonl = "\n".join(json.dumps(e) for e in EXAMPLES) + "\n"
+    body = answer(c.post(f"/v1/pools/{pool}/import", content=jsonl.encode()))
+    check(body.get("created") == len(EXAMPLES), f"{len(EXAMPLES)} examples created", body)
+
+
+@step("another replica lists them with their embeddings")
+def list_examples(c: httpx.Client, pool: str) -> None:
+    body = answer(c.get(f"/v1/pools/{pool}/examples", params={"limit": 10}))
+    items = body.get("items", body if isinstance(body, list) else [])
+    check(len(items) == len(EXAMPLES), "every imported example is listed", body)
+    dims = {i.get("embedding", {}).get("dim") for i in items}
+    check(dims == {384}, "384-dimensional embeddings", body)
+
+
+@step("select examples for a new question (scheme 1, the LLM's features)")
+def select(c: httpx.Client, pool: str) -> None:
+    body = answer(c.post("/v1/select", json={
+        "pool": pool, "question": "A shop sells 12 pens a day for 5 days. How many pens?"}),)
+    check(len(body.get("examples", [])) >= 1, "at least one example chosen", body)
+    check(body.get("candidates", 0) >= 1, "candidates found", body)
+    print(f"     chose {len(body['examples'])} of {body['candidates']} candidates; "
+          f"{body['llm_calls']} LLM calls; stop: {body['stop_reason']}; "
+          f"llm_errors: {body['llm_errors']}", flush=True)
+
+
+@step("execute a Python answer in the sandbox")
+def execute(c: httpx.Client) -> None:
+    body = answer(c.post("/v1/execute", json={"kind": "python", "code": "ans = 12 * 5",
+                                               "expected": 60}))
+    check(body.get("correct") is True and body.get("error") is None, "12 * 5 == 60", body)
+
+
+@step("the sandbox keeps the service's secrets out of reach")
+def hostile(c: httpx.Client) -> None:
+    body = answer(c.post("/v1/execute", json={
+        "kind": "python", "code": "ans = open('/proc/1/environ').read()"}))
+    check(body.get("error") is not None and "exemplar" not in str(body.get("ans")),
+          "reading the service's environment fails", body)
+
+
+@step("/readyz: the sandbox runs with namespaces+seccomp")
+def sandbox_level(c: httpx.Client) -> dict:
+    body = answer(c.get("/readyz"))
+    sandbox = body["checks"]["sandbox"]
+    check(sandbox.get("started") is True and sandbox.get("level") == "namespaces+seccomp",
+          "the started sandbox pool reports namespaces+seccomp", sandbox)
+    return body
+
+
+@step("a tabletop job through the API, run by a worker")
+def tabletop(c: httpx.Client, timeout_s: float) -> None:
+    r = c.post("/v1/execute", params={"wait": "true"}, json={
+        "kind": "tabletop", "code": 'put_first_on_second("red block", "blue bowl")',
+        "scene": {"objects": ["red block", "blue bowl"], "seed": 1}})
+    check(r.status_code in (200, 202), f"tabletop submit: HTTP {r.status_code}", r.text)
+    job = r.json()
+    deadline = time.monotonic() + timeout_s
+    while job["status"] not in ("succeeded", "failed", "cancelled"):
+        check(time.monotonic() < deadline, f"job {job['id']} still {job['status']}", job)
+        time.sleep(1)
+        job = answer(c.get(f"/v1/jobs/{job['id']}"))
+    check(job["status"] == "succeeded", "the tabletop job succeeded", job)
+    check(bool(job["result"].get("success")), "the red block ended in the blue bowl", job["result"])
+    check(len(job["images"]) >= 1, "the job has renders", job)
+    png = c.get(f"/v1/jobs/{job['id']}/images/{job['images'][0]['name']}")
+    check(png.status_code == 200 and png.content[:4] == b"\x89PNG", "a render is a PNG", png.status_code)
+    print(f"     job {job['id']}: {job['status']} after {job['attempts']} attempt(s), "
+          f"{len(job['images'])} render(s)", flush=True)
+
+
+@step("/readyz lists both workers")
+def workers(c: httpx.Client, want: int) -> None:
+    body = answer(c.get("/readyz"))
+    check(len(body.get("workers", [])) >= want, f"{want} workers seen lately", body.get("workers"))
+    print("     " + ", ".join(f"{w['host']} (pid {w['pid']}, LLM {w['llm_endpoint']})"
+                              for w in body["workers"]), flush=True)
+
+
+def main(argv: list[str]) -> int:
+    urls = argv[1:] or ["http://api:8000"]
+    clients = [httpx.Client(base_url=u, timeout=180) for u in urls]
+    replica = itertools.cycle(clients)
+    pool = f"smoke-{uuid.uuid4().hex[:8]}"
+    wait_ready(clients, timeout_s=300)
+    create_pool(next(replica), pool)
+    import_examples(next(replica), pool)
+    list_examples(next(replica), pool)
+    select(next(replica), pool)
+    c = next(replica)
+    execute(c)
+    hostile(c)
+    body = sandbox_level(c)
+    print(f"     sandbox: {json.dumps(body['checks']['sandbox'])}", flush=True)
+    tabletop(next(replica), timeout_s=240)
+    workers(clients[0], want=2)
+    print(f"smoke: all steps passed on {len(clients)} API replica(s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
