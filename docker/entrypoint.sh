@@ -7,7 +7,7 @@ set -e
 case "${1:-}" in
   serve|worker)
     if [ "${EXEMPLAR_MIGRATE:-1}" != 0 ]; then
-      tries=${EXEMPLAR_MIGRATE_TRIES:-30}
+      tries=${EXEMPLAR_MIGRATE_TRIES:-60}
       until exemplar migrate; do
         tries=$((tries - 1))
         [ "$tries" -gt 0 ] || { echo "exemplar migrate kept failing; giving up" >&2; exit 1; }

@@ -1,0 +1,48 @@
+"""When bubblewrap cannot start a sandbox, /readyz's sandbox check says why (bwrap's own words,
+and in a container the flag that lets it mount /proc)."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import pytest
+
+from app.sandbox import isolation, isolation_status
+
+
+@pytest.fixture
+def fake_bwrap(tmp_path, monkeypatch):
+    """A `bwrap` on PATH that fails the way it does in a container with a masked /proc."""
+    script = tmp_path / "bwrap"
+    script.write_text("#!/bin/sh\necho \"bwrap: Can't mount proc on /newroot/proc: "
+                      "Operation not permitted\" >&2\nexit 1\n")
+    script.chmod(script.stat().st_mode | stat.S_IXUSR)
+    monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
+    isolation.bubblewrap_probe.cache_clear()
+    yield script
+    isolation.bubblewrap_probe.cache_clear()
+
+
+def test_a_refused_proc_mount_is_reported_with_the_container_flag(fake_bwrap):
+    path, why = isolation.bubblewrap_probe()
+    assert path is None
+    assert "Can't mount proc" in why and "systempaths=unconfined" in why
+    status = isolation_status()
+    assert status["bubblewrap"] is False and status["level"] in ("seccomp", "rlimits")
+    assert status["bubblewrap_unavailable"] == why
+
+
+def test_required_bubblewrap_names_the_reason(fake_bwrap):
+    with pytest.raises(RuntimeError, match="Can't mount proc"):
+        isolation.plan("bubblewrap")
+
+
+def test_no_bwrap_at_all(tmp_path, monkeypatch):
+    monkeypatch.setattr(isolation.shutil, "which", lambda name: None)
+    isolation.bubblewrap_probe.cache_clear()
+    try:
+        assert isolation.bubblewrap_probe() == (None, "bwrap is not installed (apt-get install bubblewrap)")
+        assert isolation.plan("auto").mode == "process"
+    finally:
+        isolation.bubblewrap_probe.cache_clear()
