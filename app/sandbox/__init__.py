@@ -107,13 +107,13 @@ def isolation_status(pool: SandboxPool | RoutedPool | None = None) -> dict[str, 
 
     if pool is not None and pool.status().get("started"):
         return {"ok": True, **pool.status()}
-    path, why_not = isolation.bubblewrap_probe()
-    bwrap = path is not None
+    probe = isolation.bubblewrap_probe()
+    bwrap = probe.path is not None
     use_seccomp = seccomp.seccomp_supported()
     level = ("namespaces+seccomp" if bwrap and use_seccomp else "namespaces" if bwrap
              else "seccomp" if use_seccomp else "rlimits")
     status = {"ok": True, "started": False, "level": level, "bubblewrap": bwrap,
               "namespaces": list(isolation.NAMESPACES) if bwrap else [], "seccomp": use_seccomp}
     if not bwrap:
-        status["bubblewrap_unavailable"] = why_not
+        status["bubblewrap_unavailable"] = probe.why_not
     return status

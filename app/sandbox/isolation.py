@@ -15,6 +15,7 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 APP_DIR = Path(__file__).resolve().parent.parent
 PROJECT_ROOT = APP_DIR.parent
@@ -78,11 +79,14 @@ def python_command() -> list[str]:
     return [sys.executable, "-I", "-S", "-B", "-c", bootstrap]
 
 
-def bwrap_command(bwrap: str, extra_paths: tuple[str, ...] = ()) -> list[str]:
+def bwrap_command(bwrap: str, extra_paths: tuple[str, ...] = (), *,
+                  set_hostname: bool = True) -> list[str]:
     argv = [bwrap, "--unshare-user", "--unshare-pid", "--unshare-net", "--unshare-ipc",
             "--unshare-uts", "--unshare-cgroup-try", "--uid", str(SANDBOX_UID),
-            "--gid", str(SANDBOX_UID), "--hostname", "sandbox", "--disable-userns",
-            "--new-session", "--die-with-parent", "--cap-drop", "ALL"]
+            "--gid", str(SANDBOX_UID)]
+    if set_hostname:
+        argv += ["--hostname", "sandbox"]
+    argv += ["--disable-userns", "--new-session", "--die-with-parent", "--cap-drop", "ALL"]
     for path in _SYSTEM_PATHS:
         argv += ["--ro-bind-try", path, path]
     argv += ["--ro-bind-try", "/etc/ld.so.cache", "/etc/ld.so.cache"]
@@ -103,36 +107,49 @@ class Plan:
     drop_uid: int | None = None
 
 
-# What bwrap says when it cannot mount a fresh /proc: a container whose /proc has masked paths
-# (the engine's defaults) refuses that mount to any new user namespace.
+# What bwrap says where a container's defaults stand in its way. A /proc with masked paths makes
+# the kernel refuse a fresh procfs to any new user namespace (the container needs a flag); a
+# seccomp profile without sethostname (podman's default) only costs the sandbox its own
+# hostname, so the probe then tries again without it (the UTS namespace stays).
 _PROC_MOUNT_REFUSED = "Can't mount proc"
+_HOSTNAME_REFUSED = "Can't set hostname"
 CONTAINER_HINT = ("in a container, let it mount a fresh /proc: --security-opt "
                   "systempaths=unconfined (podman also takes the narrower unmask=/proc/*)")
 
 
+class BwrapProbe(NamedTuple):
+    path: str | None  # bwrap, when it can start a sandbox here
+    why_not: str  # else why not (bwrap's own message), for /readyz
+    set_hostname: bool = True  # whether the sandbox gets its own hostname
+
+
 @functools.lru_cache(maxsize=1)
-def bubblewrap_probe() -> tuple[str | None, str]:
-    """(the bwrap path when it can start a sandbox here, else None; why not, for /readyz).
-    Checked once."""
+def bubblewrap_probe() -> BwrapProbe:
+    """Whether and how bwrap can start a sandbox here (checked once)."""
     bwrap = shutil.which("bwrap")
     if not bwrap:
-        return None, "bwrap is not installed (apt-get install bubblewrap)"
-    try:
-        done = subprocess.run(bwrap_command(bwrap) + [sys.executable, "-I", "-c", "pass"],
-                              env=sandbox_env(), capture_output=True, timeout=30)
-    except (OSError, subprocess.SubprocessError) as exc:
-        return None, f"bwrap did not run: {exc}"
-    if done.returncode == 0:
-        return bwrap, ""
-    why = done.stderr.decode(errors="replace").strip()[-300:] or f"bwrap exited {done.returncode}"
+        return BwrapProbe(None, "bwrap is not installed (apt-get install bubblewrap)")
+    why = ""
+    for set_hostname in (True, False):
+        try:
+            done = subprocess.run(bwrap_command(bwrap, set_hostname=set_hostname)
+                                  + [sys.executable, "-I", "-c", "pass"],
+                                  env=sandbox_env(), capture_output=True, timeout=30)
+        except (OSError, subprocess.SubprocessError) as exc:
+            return BwrapProbe(None, f"bwrap did not run: {exc}")
+        if done.returncode == 0:
+            return BwrapProbe(bwrap, "", set_hostname)
+        why = done.stderr.decode(errors="replace").strip()[-300:] or f"bwrap exited {done.returncode}"
+        if _HOSTNAME_REFUSED not in why:
+            break
     if _PROC_MOUNT_REFUSED in why:
         why += f" ({CONTAINER_HINT})"
-    return None, why
+    return BwrapProbe(None, why)
 
 
 def bubblewrap_works() -> str | None:
     """The bwrap path when it can start a sandbox here (checked once), else None."""
-    return bubblewrap_probe()[0]
+    return bubblewrap_probe().path
 
 
 def plan(mode: str = "auto", extra_paths: tuple[str, ...] = ()) -> Plan:
@@ -142,10 +159,10 @@ def plan(mode: str = "auto", extra_paths: tuple[str, ...] = ()) -> Plan:
     bwrap = bubblewrap_works() if mode != "process" else None
     if mode == "bubblewrap" and not bwrap:
         raise RuntimeError("sandbox isolation 'bubblewrap' was asked for but bwrap cannot start "
-                           f"a sandbox here: {bubblewrap_probe()[1]} (needs user namespaces)")
+                           f"a sandbox here: {bubblewrap_probe().why_not} (needs user namespaces)")
     if bwrap:
-        return Plan("bubblewrap", bwrap_command(bwrap, extra_paths) + python_command(),
-                    sandbox_env())
+        argv = bwrap_command(bwrap, extra_paths, set_hostname=bubblewrap_probe().set_hostname)
+        return Plan("bubblewrap", argv + python_command(), sandbox_env())
     # Without namespaces a non-root host is already unprivileged; a root host keeps its uid
     # (the Python install may sit under /root) and the children drop every capability instead.
     return Plan("process", python_command(), sandbox_env())

@@ -309,7 +309,7 @@ class SandboxPool:
             "workers_alive": sum(p.alive for p in self._all),
         }
         if not bwrap and self.isolation_mode == "auto":  # it fell back: say why
-            status["bubblewrap_unavailable"] = isolation.bubblewrap_probe()[1]
+            status["bubblewrap_unavailable"] = isolation.bubblewrap_probe().why_not
         return status
 
 
