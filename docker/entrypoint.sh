@@ -8,12 +8,13 @@ case "${1:-}" in
   serve|worker)
     if [ "${EXEMPLAR_MIGRATE:-1}" != 0 ]; then
       tries=${EXEMPLAR_MIGRATE_TRIES:-60}
-      until exemplar migrate; do
+      until out=$(exemplar migrate 2>&1); do
         tries=$((tries - 1))
-        [ "$tries" -gt 0 ] || { echo "exemplar migrate kept failing; giving up" >&2; exit 1; }
-        echo "database not ready; retrying in 2 s ($tries tries left)" >&2
+        if [ "$tries" -le 0 ]; then echo "$out" >&2; echo "exemplar migrate kept failing; giving up" >&2; exit 1; fi
+        echo "database not ready ($(echo "$out" | grep -m1 'Error:' | cut -c1-160)); retrying in 2 s" >&2
         sleep 2
       done
+      echo "$out"
     fi ;;
 esac
 exec exemplar "$@"

@@ -36,11 +36,19 @@ fi
 COMPOSE+=(-p "$PROJECT" -f docker/compose.yaml)
 export EXEMPLAR_DB_PASSWORD=${EXEMPLAR_DB_PASSWORD:-$(python3 -c 'import secrets; print(secrets.token_hex(16))')}
 
-build() {  # build ARGS... with this machine's network, CA bundle and docker format (HEALTHCHECK)
-  local extra=(--network=host)
+LOGS=$(mktemp -d "${TMPDIR:-/tmp}/exemplar-smoke.XXXXXX")
+quiet() {  # podman without systemd logs an error for every healthcheck timer it cannot make
+  grep -v 'systemd connection\|failed to connect to syslog' || true
+}
+build() {  # build NAME ARGS... with this machine's network, CA bundle and docker format (HEALTHCHECK)
+  local name=$1 extra=(--network=host) t0=$SECONDS; shift
   [ "$ENGINE" = podman ] && extra+=(--format docker)
   [ -n "$PIP_CERT" ] && extra+=(--secret "id=pip_cert,src=$PIP_CERT")
-  "$ENGINE" build "${extra[@]}" "$@"
+  if ! "$ENGINE" build "${extra[@]}" "$@" > "$LOGS/build-$name.log" 2>&1; then
+    tail -40 "$LOGS/build-$name.log"; echo "smoke: building $name failed ($LOGS/build-$name.log)" >&2
+    return 1
+  fi
+  echo "built $name in $((SECONDS - t0)) s ($(grep -c 'Using cache' "$LOGS/build-$name.log") steps from cache; log $LOGS/build-$name.log)"
 }
 
 # --- images ----------------------------------------------------------------------------------
@@ -64,8 +72,9 @@ if [ -z "$TORCH_INDEX_URL" ]; then
   docker/fill-wheels.sh
 fi
 log "building $EXEMPLAR_IMAGE on $BASE (torch from ${TORCH_INDEX_URL:-docker/wheels})"
-time build --build-arg "BASE=$BASE" --build-arg "TORCH_INDEX_URL=$TORCH_INDEX_URL" \
+build app --build-arg "BASE=$BASE" --build-arg "TORCH_INDEX_URL=$TORCH_INDEX_URL" \
   -f docker/Dockerfile -t "$EXEMPLAR_IMAGE" .
+"$ENGINE" image inspect -f "{{.Size}}" "$EXEMPLAR_IMAGE" | awk '{printf "image size %.2f GB\n", $1 / 1e9}'
 
 if [ -z "${EXEMPLAR_DB_IMAGE:-}" ]; then
   if "$ENGINE" image inspect pgvector/pgvector:pg16 >/dev/null 2>&1 \
@@ -76,7 +85,7 @@ if [ -z "${EXEMPLAR_DB_IMAGE:-}" ]; then
     db_base=$BASE
     [ "$db_base" = python:3.11-slim ] && db_base=debian:bookworm-slim
     log "pgvector/pgvector:pg16 cannot be pulled: building $EXEMPLAR_DB_IMAGE on $db_base"
-    time build --build-arg "BASE=$db_base" -f docker/db/Dockerfile -t "$EXEMPLAR_DB_IMAGE" .
+    build db --build-arg "BASE=$db_base" -f docker/db/Dockerfile -t "$EXEMPLAR_DB_IMAGE" .
   fi
 fi
 export EXEMPLAR_DB_IMAGE
@@ -127,7 +136,7 @@ wait_healthy() {  # service timeout_s
 log "up: ${COMPOSE[*]} (db image $EXEMPLAR_DB_IMAGE)"
 "${COMPOSE[@]}" down -v -t 5 >/dev/null 2>&1 || true
 started=$SECONDS
-"${COMPOSE[@]}" up -d
+"${COMPOSE[@]}" up -d 2>&1 | quiet | grep -v '^[0-9a-f]\{64\}$' || true
 wait_healthy db 120
 wait_healthy llm 300
 wait_healthy api 300
@@ -138,16 +147,29 @@ network=$("$ENGINE" inspect -f '{{range $k, $v := .NetworkSettings.Networks}}{{$
           "$(containers api | head -1)" | awk '{print $1}')
 urls=()
 for c in $(containers api); do urls+=("http://$c:8000"); done
-"$ENGINE" run --rm --network "$network" --entrypoint python \
-  -v "$PWD/docker/smoke_client.py:/smoke_client.py:ro" "$EXEMPLAR_IMAGE" /smoke_client.py "${urls[@]}"
+client() {  # the API client, in a container on the stack's network
+  "$ENGINE" run --rm --network "$network" --entrypoint python \
+    -v "$PWD/docker/smoke_client.py:/smoke_client.py:ro" "$EXEMPLAR_IMAGE" /smoke_client.py "$@" 2>&1 | quiet
+  return "${PIPESTATUS[0]}"
+}
+client session "${urls[@]}"
 
-log "graceful stop: SIGTERM to a worker, which hands its jobs back and exits in time"
-w=$(containers worker | head -1)
+log "graceful stop: SIGTERM to the workers while one runs a job; it goes back to the queue"
+out=$(client submit-long "${urls[0]}") || { echo "$out"; exit 1; }
+echo "$out" | grep -v '^job-id '
+job=$(echo "$out" | awk '/^job-id /{print $2}')
 t0=$SECONDS
-"$ENGINE" stop -t 30 "$w" >/dev/null
-code=$("$ENGINE" inspect -f '{{.State.ExitCode}}' "$w")
-echo "$w stopped in $((SECONDS - t0)) s with exit code $code"
-"$ENGINE" logs --tail 3 "$w" 2>&1 | sed 's/^/     /'
-[ "$code" = 0 ] || { echo "smoke: the worker did not stop cleanly (exit $code)" >&2; exit 1; }
+for w in $(containers worker); do "$ENGINE" stop -t 30 "$w" >/dev/null & done
+wait
+for w in $(containers worker); do
+  code=$("$ENGINE" inspect -f '{{.State.ExitCode}}' "$w")
+  echo "$w: exit code $code"
+  "$ENGINE" logs --tail 30 "$w" 2>&1 | grep 'signal\|stopped\|job .* cancelled' | sed 's/^/     /' || true
+  [ "$code" = 0 ] || { echo "smoke: $w did not stop cleanly (exit $code)" >&2; exit 1; }
+done
+echo "both workers stopped in $((SECONDS - t0)) s (stop timeout 30 s)"
+client handed-back "${urls[1]:-${urls[0]}}" "$job"
+for w in $(containers worker); do "$ENGINE" start "$w" 2>&1 | quiet >/dev/null; done
+client finished "${urls[0]}" "$job"
 
 log "smoke passed"

@@ -2,7 +2,10 @@
 network, through the API replicas (each step on another replica, so a pool written through one
 must be seen by the next request to any other).
 
-    python smoke_client.py http://exemplar-smoke_api_1:8000 http://exemplar-smoke_api_2:8000
+    python smoke_client.py session http://exemplar-smoke_api_1:8000 http://exemplar-smoke_api_2:8000
+    python smoke_client.py submit-long URL       # a long tabletop job; prints its id once running
+    python smoke_client.py handed-back URL ID    # the job is queued again (its workers stopped)
+    python smoke_client.py finished URL ID       # ... and another worker ran it to the end
 
 Exits non-zero at the first step that does not do what a user expects.
 """
@@ -144,12 +147,16 @@ def tabletop(c: httpx.Client, timeout_s: float) -> None:
         time.sleep(1)
         job = answer(c.get(f"/v1/jobs/{job['id']}"))
     check(job["status"] == "succeeded", "the tabletop job succeeded", job)
-    check(bool(job["result"].get("success")), "the red block ended in the blue bowl", job["result"])
+    poses = job["result"]["final_poses"]
+    block, bowl = poses["red block"]["position"], poses["blue bowl"]["position"]
+    gap = ((block[0] - bowl[0]) ** 2 + (block[1] - bowl[1]) ** 2) ** 0.5
+    check(gap < 0.05, f"the red block ended in the blue bowl ({gap * 100:.1f} cm apart)", poses)
     check(len(job["images"]) >= 1, "the job has renders", job)
     png = c.get(f"/v1/jobs/{job['id']}/images/{job['images'][0]['name']}")
     check(png.status_code == 200 and png.content[:4] == b"\x89PNG", "a render is a PNG", png.status_code)
     print(f"     job {job['id']}: {job['status']} after {job['attempts']} attempt(s), "
-          f"{len(job['images'])} render(s)", flush=True)
+          f"block {gap * 100:.1f} cm from the bowl's centre, {len(job['images'])} render(s)",
+          flush=True)
 
 
 @step("/readyz lists both workers")
@@ -160,8 +167,48 @@ def workers(c: httpx.Client, want: int) -> None:
                               for w in body["workers"]), flush=True)
 
 
-def main(argv: list[str]) -> int:
-    urls = argv[1:] or ["http://api:8000"]
+LONG_ACTIONS = 120  # far more than a worker's shutdown grace (10 s) lets finish
+
+
+@step("a long tabletop job is running on a worker")
+def submit_long(c: httpx.Client) -> str:
+    code = "for _ in range(%d):\n    put_first_on_second('red block', 'blue bowl')\n" % LONG_ACTIONS
+    job = answer(c.post("/v1/execute", json={
+        "kind": "tabletop", "code": code, "scene": {"objects": ["red block", "blue bowl"], "seed": 2},
+        "timeout_s": 600, "max_actions": LONG_ACTIONS + 10}), 202)
+    deadline = time.monotonic() + 120
+    while not (job["status"] == "running" and job.get("progress")):
+        check(job["status"] in ("queued", "running"), "the long job is queued or running", job)
+        check(time.monotonic() < deadline, "the long job started within 120 s", job)
+        time.sleep(0.5)
+        job = answer(c.get(f"/v1/jobs/{job['id']}"))
+    print(f"     job {job['id']}: {job['status']}, progress {job['progress']}", flush=True)
+    return job["id"]
+
+
+@step("its worker stopped and handed it back to the queue")
+def handed_back(c: httpx.Client, job_id: str) -> None:
+    job = answer(c.get(f"/v1/jobs/{job_id}"))
+    check(job["status"] == "queued", "the job is queued again, not failed or lost", job)
+    print(f"     job {job_id}: {job['status']} after {job['attempts']} attempt(s)", flush=True)
+
+
+@step("another worker ran the handed-back job to the end")
+def finished(c: httpx.Client, job_id: str, timeout_s: float = 600) -> None:
+    deadline = time.monotonic() + timeout_s
+    job = answer(c.get(f"/v1/jobs/{job_id}"))
+    while job["status"] not in ("succeeded", "failed", "cancelled"):
+        check(time.monotonic() < deadline, f"job {job_id} still {job['status']}", job)
+        time.sleep(1)
+        job = answer(c.get(f"/v1/jobs/{job_id}"))
+    check(job["status"] == "succeeded" and job["attempts"] >= 2,
+          "the job succeeded on a later attempt", {k: job[k] for k in ("status", "attempts", "error")})
+    done = len(job["result"]["actions"])
+    check(done == LONG_ACTIONS, f"all {LONG_ACTIONS} actions ran ({done})", job["result"].get("error"))
+    print(f"     job {job_id}: {job['status']} on attempt {job['attempts']}, {done} actions", flush=True)
+
+
+def session(urls: list[str]) -> None:
     clients = [httpx.Client(base_url=u, timeout=180) for u in urls]
     replica = itertools.cycle(clients)
     pool = f"smoke-{uuid.uuid4().hex[:8]}"
@@ -177,7 +224,23 @@ def main(argv: list[str]) -> int:
     print(f"     sandbox: {json.dumps(body['checks']['sandbox'])}", flush=True)
     tabletop(next(replica), timeout_s=240)
     workers(clients[0], want=2)
-    print(f"smoke: all steps passed on {len(clients)} API replica(s)", flush=True)
+    print(f"smoke: the session passed on {len(clients)} API replica(s)", flush=True)
+
+
+def main(argv: list[str]) -> int:
+    mode, args = (argv[1], argv[2:]) if len(argv) > 1 else ("session", [])
+    if mode == "session":
+        session(args or ["http://api:8000"])
+        return 0
+    c = httpx.Client(base_url=args[0], timeout=60)
+    if mode == "submit-long":
+        print(f"job-id {submit_long(c)}", flush=True)
+    elif mode == "handed-back":
+        handed_back(c, args[1])
+    elif mode == "finished":
+        finished(c, args[1])
+    else:
+        raise SystemExit(f"unknown mode {mode!r}")
     return 0
 
 
