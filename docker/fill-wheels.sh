@@ -22,6 +22,10 @@ PY
 mkdir -p docker/wheels
 # torch==X matches X+cpu in the find-links directory; pinning +cpu keeps PyPI's CUDA build out.
 # shellcheck disable=SC2086
+set +e
 "${pip[@]}" wheel --no-deps --quiet --wheel-dir docker/wheels \
-  $(echo "$pins" | sed 's/^torch==\([0-9.]*\)$/torch==\1+cpu/')
+  $(echo "$pins" | sed 's/^torch==\([0-9.]*\)$/torch==\1+cpu/') 2>&1 | grep -v 'is ignored: it is neither' >&2
+rc=${PIPESTATUS[0]}
+set -e
+[ "$rc" = 0 ] || { echo "fill-wheels: pip wheel failed (exit $rc)" >&2; exit "$rc"; }
 ls -1 docker/wheels/*.whl

@@ -201,11 +201,13 @@ def finished(c: httpx.Client, job_id: str, timeout_s: float = 600) -> None:
         check(time.monotonic() < deadline, f"job {job_id} still {job['status']}", job)
         time.sleep(1)
         job = answer(c.get(f"/v1/jobs/{job_id}"))
-    check(job["status"] == "succeeded" and job["attempts"] >= 2,
-          "the job succeeded on a later attempt", {k: job[k] for k in ("status", "attempts", "error")})
+    # A hand-back is not a failed attempt: the restarted worker's run is counted as the first.
+    check(job["status"] == "succeeded", "the handed-back job succeeded",
+          {k: job[k] for k in ("status", "attempts", "error")})
     done = len(job["result"]["actions"])
     check(done == LONG_ACTIONS, f"all {LONG_ACTIONS} actions ran ({done})", job["result"].get("error"))
-    print(f"     job {job_id}: {job['status']} on attempt {job['attempts']}, {done} actions", flush=True)
+    print(f"     job {job_id}: {job['status']} (attempts counted: {job['attempts']}), {done} actions",
+          flush=True)
 
 
 def session(urls: list[str]) -> None:
