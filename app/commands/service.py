@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from app.config import PROJECT_ROOT, get_settings
+from app.config import get_settings
 from app.store.db import redact_url
 
 
@@ -92,7 +92,7 @@ def render_openapi() -> str:
 
 def openapi(
     output: Annotated[Path, typer.Option("--output", "-o", help="where to write it")] =
-        PROJECT_ROOT / "openapi.yaml",
+        Path("openapi.yaml"),
     check: Annotated[bool, typer.Option("--check", help="exit 1 if the file is stale")] = False,
 ) -> None:
     """Write openapi.yaml from the app."""
@@ -107,19 +107,19 @@ def openapi(
 
 
 def llm_server(
-    port: Annotated[int, typer.Option(help="loopback port to serve on")] = 8931,
+    port: Annotated[int, typer.Option(help="port to serve on")] = 8931,
+    host: Annotated[str, typer.Option(help="address to listen on (0.0.0.0 in a container)")] =
+        "127.0.0.1",
 ) -> None:
-    """Serve the embedded LLM (Gemma 3 270M) on a loopback port until stopped, for the API and
+    """Serve the embedded LLM (Gemma 3 270M) on a port until stopped, for the API and
     the workers to share (`make run` starts one; point EXEMPLAR_LLM_BASE_URL at it). This
     process becomes the server (exec), so it costs no extra Python process."""
-    import os
-
     from app.llm.embedded import EmbeddedServer
 
     s = get_settings()
     server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
                             n_ctx=s.llm_embedded_ctx, port=port,
-                            extra_buffers=s.llm_embedded_extra_buffers)
+                            extra_buffers=s.llm_embedded_extra_buffers, host=host)
     command = server.command()
     print(f"embedded LLM {server.model} on {server.base_url}; use "
           f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp", flush=True)

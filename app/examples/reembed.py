@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session
 from app.examples.service import get_pool, question_text
 from app.jobs.registry import JobContext
 from app.store.models import Example, Pool
+from app.store.pgvector import write_question_vectors
 from app.store.vectors import to_blob
 
 REEMBED_KIND = "reembed"
@@ -97,6 +98,9 @@ def _switch(session: Session, pool_id: int, embedder: Any, ids: list[int], q, a,
             {"eid": eid, "q": to_blob(q[i]), "a": to_blob(a[i]),
              "c": to_blob(c[i]) if has_c[i] else None, "m": name}
             for i, eid in enumerate(ids[start:start + CHUNK], start=start)])
+        # pgvector's column (where there is one of this dimension) follows the blobs
+        write_question_vectors(session, ids[start:start + CHUNK],
+                               np.asarray(q[start:start + CHUNK], dtype=np.float32))
     # Ids only grow, so what was written since the snapshot is above its last id.
     late = session.execute(select(*_COLUMNS).where(
         Example.pool_id == pool_id, Example.id > (ids[-1] if ids else 0)).order_by(Example.id)).all()
@@ -107,6 +111,7 @@ def _switch(session: Session, pool_id: int, embedder: Any, ids: list[int], q, a,
             {"eid": r.id, "q": to_blob(qi), "a": to_blob(ai),
              "c": to_blob(ci) if ci is not None else None, "m": name}
             for r, qi, ai, ci in zip(rows, qv, av, cv)])
+        write_question_vectors(session, [r.id for r in rows], np.asarray(qv, dtype=np.float32))
     session.execute(update(Pool).where(Pool.id == pool_id).values(
         embedding_model=name, embedding_dim=int(embedder.dim), version=Pool.version + 1))
 

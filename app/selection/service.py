@@ -1,11 +1,19 @@
 """Selection for one question over one pool: what POST /v1/select, `exemplar tune` and the
 benchmarks call.
 
-Per request: one small query for the pool row (its version tells whether the cached pool matrix
-is current), the question's features (cached), one matrix-vector product for relevance over the
-whole pool, then the other metrics only for the top candidates, a strategy from
-`app.core.selection`, and the few-shot prompt rendered in the pool's format. The result is the
-route's own `SelectOut`, built straight from core's `Selection` (`chosen_out`, `trace_out`):
+Per request: one small query for the pool row (its version tells whether cached pool data is
+current), the question's features (cached), the top candidates by relevance, the other metrics
+for those candidates only, a strategy from `app.core.selection`, and the few-shot prompt
+rendered in the pool's format.
+
+The candidates come from one of two places, with the same result:
+- numpy (SQLite, PostgreSQL without pgvector): one matrix-vector product over the pool matrix,
+  which is read once per pool version and cached (`pool_cache.py`);
+- pgvector (PostgreSQL with the extension, every example of the pool indexed): one query over
+  the HNSW index returns the K nearest ids, and only those K rows are read. Nothing grows with
+  the pool in the process, and a restarted process has nothing to load.
+The result is the route's own `SelectOut`, built straight from core's `Selection` (`chosen_out`,
+`trace_out`).
 
     service = SelectionService(sessionmaker, embedder, NoLlmFeatures())
     result = service.select("gsm8k-pot", "How many eggs are left?")
@@ -20,7 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select, text
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core import metrics as m
@@ -45,15 +53,25 @@ from app.selection.features import (
     compute_query_features,
     feature_key,
 )
-from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens
+from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
 from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
-from app.store.models import Pool
+from app.store import pgvector
+from app.store.models import Example, Pool
 
 # pools.prompt_format -> the code-generation template in app/llm/prompts/
 FORMAT_TEMPLATES: dict[str, str] = {"pot": "code_pot", "pot_passage": "code_pot_passage", "cap": "code_cap"}
 # Request/pool keys that override SelectionParams fields
 PARAM_KEYS = ("weights", "epsilon", "delta", "candidates", "max_examples", "exact_k", "token_budget",
               "mmr_lambda")
+
+
+@dataclass(frozen=True)
+class PoolStats:
+    """What the pgvector path needs of the whole pool, read once per pool version."""
+
+    count: int
+    indexed: int  # rows with a pgvector question vector
+    complexity_range: tuple[int, int]
 
 
 @dataclass(frozen=True)
@@ -111,6 +129,8 @@ class SelectionService:
         pool_cache: PoolMatrixCache | None = None,
         feature_cache: QueryFeatureCache | None = None,
         prompt_order: PromptOrder = "best_last",
+        vector_search: bool = True,
+        hnsw_ef_search: int = 200,
     ) -> None:
         self.sessions = sessions
         self.embedder = embedder
@@ -119,6 +139,9 @@ class SelectionService:
         self.pool_cache = pool_cache or PoolMatrixCache()
         self.feature_cache = feature_cache or QueryFeatureCache()
         self.prompt_order = prompt_order
+        self.vector_search = vector_search
+        self.hnsw_ef_search = hnsw_ef_search
+        self._stats: dict[int, tuple[tuple, PoolStats]] = {}
 
     # --- pieces ---------------------------------------------------------------------------
 
@@ -137,6 +160,31 @@ class SelectionService:
 
     def pool_matrix(self, session: Session, info: PoolInfo) -> PoolMatrix:
         return self.pool_cache.get_or_load(session, info.id, info.stamp)
+
+    def pool_stats(self, session: Session, info: PoolInfo) -> PoolStats | None:
+        """Count, indexed count and complexity range of a pool on a pgvector database (else
+        None), cached by pool version like the matrix."""
+        if not self.vector_search or pgvector.indexed_dim(session) is None:
+            return None
+        hit = self._stats.get(info.id)
+        if hit is not None and hit[0] == info.stamp:
+            return hit[1]
+        row = session.execute(
+            select(func.count(), func.count(text(pgvector.COLUMN)), func.min(Example.complexity),
+                   func.max(Example.complexity)).where(Example.pool_id == info.id)).one()
+        stats = PoolStats(int(row[0]), int(row[1]), (int(row[2] or 0), int(row[3] or 0)))
+        if len(self._stats) >= 4 * self.pool_cache.max_pools:
+            self._stats.clear()
+        self._stats[info.id] = (info.stamp, stats)
+        return stats
+
+    def uses_vector_search(self, session: Session, info: PoolInfo, strategy: str) -> bool:
+        """pgvector finds this request's candidates: the database has the index, every example
+        of the pool is in it, and the strategy looks at the top candidates only."""
+        if strategy in ("fixed", "all"):
+            return False
+        stats = self.pool_stats(session, info)
+        return stats is not None and stats.indexed == stats.count
 
     def query_features(self, question: str, passage: str | None, domain: str, *,
                        want_concepts: bool, want_rough_answer: bool) -> tuple[QueryFeatures, bool]:
@@ -188,19 +236,24 @@ class SelectionService:
             info = self.pool_info(session, pool)
             check_selectable(info.name, info.embedding_model, info.embedding_dim, self.embedder)
             params = resolve_params(self.defaults, info.selection_params, overrides)
-            matrix = self.pool_matrix(session, info)
+            vector_search = self.uses_vector_search(session, info, strategy)
+            matrix = None if vector_search else self.pool_matrix(session, info)
+            if own:
+                session.close()  # no connection held while the encoder runs
+            t_pool = time.perf_counter()
+
+            # only Scheme 1 reads the concept and similarity metrics, and only with a weight on them
+            uses_llm = strategy in USES_LLM_FEATURES
+            feats, _cached = self.query_features(
+                question, passage, info.domain,
+                want_concepts=uses_llm and params.weights[1] != 0,
+                want_rough_answer=uses_llm and params.weights[3] != 0)
+            t_feat = time.perf_counter()
+            if vector_search:
+                matrix = self.candidate_matrix(session, info, feats.question_vector, params)
         finally:
             if own:
                 session.close()
-        t_pool = time.perf_counter()
-
-        # only Scheme 1 reads the concept and similarity metrics, and only with a weight on them
-        uses_llm = strategy in USES_LLM_FEATURES
-        feats, _cached = self.query_features(
-            question, passage, info.domain,
-            want_concepts=uses_llm and params.weights[1] != 0,
-            want_rough_answer=uses_llm and params.weights[3] != 0)
-        t_feat = time.perf_counter()
 
         rows, inputs = self.selection_inputs(matrix, feats, params, strategy)
         selection = get_strategy(strategy)(inputs, params_for_budget(params, self._fixed_tokens(info, question, passage)))
@@ -225,14 +278,29 @@ class SelectionService:
             domain=info.domain, prompt_format=info.prompt_format,
         )
 
+    def candidate_matrix(self, session: Session, info: PoolInfo, query_vector: np.ndarray,
+                         params: SelectionParams) -> PoolMatrix:
+        """The rows around the pool's top candidates by relevance, found by pgvector, as a
+        small PoolMatrix; `selection_inputs` then ranks them exactly as over the whole pool.
+
+        A few more rows than the candidates are fetched: the index returns equal distances in
+        no set order, while the numpy path breaks ties by example id.
+        """
+        stats = self.pool_stats(session, info)
+        want = candidate_count(params)
+        fetch = min(want + max(8, want // 4), stats.count)
+        ids = pgvector.nearest_ids(session, info.id, query_vector, fetch, ef_search=self.hnsw_ef_search) if fetch else []
+        return load_rows_matrix(session, info.id, info.stamp, ids, complexity_range=stats.complexity_range)
+
     def selection_inputs(self, matrix: PoolMatrix, feats: QueryFeatures, params: SelectionParams,
                          strategy: str) -> tuple[np.ndarray, SelectionInput]:
         """The rows a strategy may look at (pool order) and their metrics.
 
         "all" sees the whole pool and "fixed" its seed examples (the whole pool when it has
         none), both in pool order. Every other strategy only ever considers the top candidates
-        by relevance, so relevance is the one full pass over the pool; the other metrics are
-        computed for those rows alone.
+        by relevance, so relevance is the one full pass over the matrix (the pool, or on
+        pgvector the rows the index found); the other metrics are computed for the candidates
+        alone.
         """
         n = len(matrix)
         if n == 0:
@@ -244,8 +312,7 @@ class SelectionService:
             rows = seeds if len(seeds) else np.arange(n)
         else:
             relevance = matrix.question_vectors @ feats.question_vector
-            want = max(params.candidates, 4 * params.size_limit)
-            rows = np.sort(top_k_rows(relevance, min(want, n)))
+            rows = np.sort(top_k_rows(relevance, min(candidate_count(params), n)))
         metric_rows = m.metric_matrix(
             question_vectors=matrix.question_vectors, concept_vectors=matrix.concept_vectors,
             answer_vectors=matrix.answer_vectors, complexity=matrix.complexity,
@@ -290,6 +357,11 @@ def trace_out(selection: Selection, example_ids: np.ndarray) -> list[TraceStepOu
                          redundancy=list(s.redundancy) if s.redundancy else None,
                          skipped_over_budget=[eid(x) for x in s.skipped_over_budget], stop=s.stop)
             for s in selection.trace]
+
+
+def candidate_count(params: SelectionParams) -> int:
+    """Rows a request looks at: Scheme 1's K, and enough for top_k's and MMR's own picks."""
+    return max(params.candidates, 4 * params.size_limit)
 
 
 def params_for_budget(params: SelectionParams, fixed_tokens: int) -> SelectionParams:

@@ -1,7 +1,7 @@
 """api keys: the api_keys table (hashes only); jobs remember their key and request id
 
 Revision ID: 20261216_api_keys
-Revises: 0004_workers
+Revises: 20261216_pgvector
 Create Date: 2026-12-16
 """
 from __future__ import annotations
@@ -10,7 +10,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "20261216_api_keys"
-down_revision = "0004_workers"
+down_revision = "20261216_pgvector"
 branch_labels = None
 depends_on = None
 
