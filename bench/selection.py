@@ -2,6 +2,14 @@
 
     .venv/bin/python bench/selection.py                      # pools of 1k and 10k examples
     .venv/bin/python bench/selection.py --sizes 1000,10000,100000 --requests 200
+    .venv/bin/python bench/selection.py --backend pgvector --sizes 100000   # PostgreSQL + pgvector
+
+Backends: `sqlite` (the numpy path: each API process holds each pool's matrix) and `pgvector`
+(PostgreSQL 16 with pgvector started by `pgserver` in a temp dir, or `--database-url`: the
+candidates come from one HNSW query, nothing per pool is held in the API process). The API runs
+as its own process, started once every pool is written (so its first /select per pool is the
+first after a restart), and its resident memory is read after each pool size: with
+`--backend pgvector` a 1k pool is always measured too, as the reference for that figure.
 
 For each pool size, in one run and interleaved question by question (so background load hits
 every contender alike), it measures:
@@ -20,9 +28,12 @@ every contender alike), it measures:
                     called in-process (no HTTP: in their favour)
 
 Goals (issue 6): /select scheme1 p50 <= 1.3x its floor, and >= 2x faster than LangChain's MMR at
-10k. Needs the `bench` extra (langchain-core). Pool texts are GSM8K train questions and answers
+10k. Issue 16, at 100k on pgvector: first /select after a restart <= 1 s, top_k p50 <= 40 ms,
+scheme1 <= 1.1x its floor, the API's resident memory within 50 MB of its size with a 1k pool.
+Needs the `bench` extra (langchain-core). Pool texts are GSM8K train questions and answers
 (--base of them embedded; larger pools reuse them with perturbed embeddings, and answer vectors
-are perturbed question vectors: only their shape matters for the timing).
+are perturbed question vectors: only their shape matters for the timing). Vectors are written
+straight into the store (blobs, then the pgvector column), not through the encoder.
 """
 
 from __future__ import annotations
@@ -112,6 +123,87 @@ def create_pool(sessions, name: str, rows: list[dict]) -> None:
         s.commit()
 
 
+def concepts_for(q: str) -> str:
+    """Stand-in LLM concepts for a test question (served as an LLM-cache hit would be)."""
+    return CONCEPT_TEXTS[int(hashlib.md5(q.encode()).hexdigest(), 16) % len(CONCEPT_TEXTS)]
+
+
+def rough_for_factory(answers: list[str]):
+    def rough_for(q: str) -> str:
+        j = int(hashlib.md5(q.encode()).hexdigest(), 16) % len(answers)
+        return "\n".join(f"step_{k} = {line[:60]!r}" for k, line in enumerate(answers[j].split("\n")[:-1])) + "\nans = 0"
+
+    return rough_for
+
+
+def index_vectors(engine) -> None:
+    """pgvector: fill the question_vector column from the blobs just written, then build the
+    HNSW index once over all of them (faster than growing it row by row) and refresh the
+    planner's statistics."""
+    from sqlalchemy import text
+
+    from app.store import pgvector
+
+    with engine.begin() as conn:
+        dim = pgvector.column_dim(conn)
+        conn.execute(text(f"DROP INDEX IF EXISTS {pgvector.INDEX}"))
+        pgvector.backfill(conn, dim)
+        conn.execute(text("SET LOCAL maintenance_work_mem = '1GB'"))
+        conn.execute(text(f"CREATE INDEX {pgvector.INDEX} ON examples USING hnsw "
+                          f"({pgvector.COLUMN} vector_cosine_ops)"))
+    with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        conn.execute(text("VACUUM ANALYZE examples"))
+
+
+def start_pgserver():
+    """(admin URL, server handle) of a PostgreSQL 16 with pgvector in a temp dir."""
+    import pgserver
+
+    root = tempfile.mkdtemp(prefix="bench-pgserver-")
+    server = pgserver.get_server(os.path.join(root, "pgdata"), cleanup_mode="delete")
+    return server.get_uri().replace("postgresql://", "postgresql+psycopg://", 1), server
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def serve_child(url: str, port: int, base: int):
+    """The API in its own process (this file with --serve), the LLM texts as cache hits."""
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.Popen([sys.executable, __file__, "--serve", url, "--port", str(port), "--base", str(base)],
+                            env=env, stdout=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if "ready" not in line:
+        proc.kill()
+        raise RuntimeError(f"bench API did not start: {line!r}")
+    return proc
+
+
+def child_main(url: str, port: int, base: int) -> int:
+    from app.config import Settings
+    from app.main import create_app
+    from app.selection import SelectionService, StaticFeatures, params_from_settings
+
+    settings = Settings(database_url=url, llm_start="lazy", sandbox_prestart=False)
+    _, answers, _ = load_gsm8k(Path(settings.data_dir))
+    app = create_app(settings)
+    server, thread = start_server(app, port)
+    app.state.selection_service = SelectionService(
+        app.state.sessionmaker, app.state.embedder,
+        StaticFeatures(default_concepts=concepts_for, default_rough_answer=rough_for_factory(answers[:base]),
+                       name="cached-llm"),
+        defaults=params_from_settings(settings), hnsw_ef_search=settings.selection_hnsw_ef_search)
+    print("ready", flush=True)
+    thread.join()
+    return 0
+
+
 def free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
@@ -160,15 +252,23 @@ def main(argv: list[str] | None = None) -> int:
                     help="distinct GSM8K train texts embedded; larger pools reuse them, perturbed")
     ap.add_argument("--no-langchain", action="store_true")
     ap.add_argument("--cache-dir", default=str(Path(tempfile.gettempdir()) / "exemplar-bench-select"))
+    ap.add_argument("--backend", choices=["sqlite", "pgvector"], default="sqlite")
+    ap.add_argument("--database-url", default=None,
+                    help="pgvector: an empty PostgreSQL database with pgvector (default: pgserver)")
+    ap.add_argument("--serve", default=None, help=argparse.SUPPRESS)  # internal: the API child
+    ap.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.serve:
+        return child_main(args.serve, args.port, args.base)
     sizes = [int(s) for s in args.sizes.split(",") if s]
+    if args.backend == "pgvector" and 1000 not in sizes:
+        sizes = [1000] + sizes  # the memory reference
 
     import httpx
 
     from app.config import Settings
     from app.embeddings import get_embedder
-    from app.main import create_app
-    from app.selection import SelectionService, StaticFeatures
+    from app.store import pgvector
     from app.store.db import make_engine, make_sessionmaker
     from app.store.migrate import upgrade
 
@@ -188,41 +288,62 @@ def main(argv: list[str] | None = None) -> int:
 
     # stand-in LLM texts for each test question: a concept list and a rough program, served as
     # cache hits would be (instantly), so only their embedding is paid for
-    def concepts_for(q: str) -> str:
-        return CONCEPT_TEXTS[int(hashlib.md5(q.encode()).hexdigest(), 16) % len(CONCEPT_TEXTS)]
+    rough_for = rough_for_factory(answers)
 
-    def rough_for(q: str) -> str:
-        j = int(hashlib.md5(q.encode()).hexdigest(), 16) % len(answers)
-        return "\n".join(f"step_{k} = {line[:60]!r}" for k, line in enumerate(answers[j].split("\n")[:-1])) + "\nans = 0"
+    server = None
+    if args.backend == "pgvector":
+        if args.database_url:
+            url = args.database_url
+        else:
+            from sqlalchemy import text
 
-    tmp = Path(tempfile.mkdtemp(prefix="bench-select-"))
-    url = f"sqlite:///{tmp / 'bench.db'}"
+            admin_url, server = start_pgserver()
+            with make_engine(admin_url).connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+                conn.execute(text("CREATE DATABASE bench"))
+            url = admin_url.replace("/postgres?", "/bench?", 1)
+    else:
+        url = f"sqlite:///{Path(tempfile.mkdtemp(prefix='bench-select-')) / 'bench.db'}"
     upgrade(url)
     engine = make_engine(url)
     sessions = make_sessionmaker(engine)
+    if args.backend == "pgvector" and pgvector.indexed_dim(engine) is None:
+        raise SystemExit(f"--backend pgvector: the database at {url} has no pgvector column")
     rng = np.random.default_rng(0)
-    settings = Settings(database_url=url, llm_start="lazy", sandbox_prestart=False)
-    app = create_app(settings)
+    ef_search = Settings().selection_hnsw_ef_search
+
+    # every pool first: the API starts after, so its first request per pool is a cold one
+    pools: dict[int, tuple] = {}
+    for n in sizes:
+        t = time.perf_counter()
+        rows, qmat, qtexts = pool_rows(n, questions, answers, qv, av, cv, rng)
+        create_pool(sessions, f"bench-{n}", rows)
+        amat = np.frombuffer(b"".join(r["answer_embedding"] for r in rows), dtype="<f4").reshape(n, -1)
+        cmat = np.frombuffer(b"".join(r["concepts_embedding"] for r in rows), dtype="<f4").reshape(n, -1)
+        del rows
+        pools[n] = (qmat, amat, cmat, qtexts)
+        print(f"pool of {n:,}: written in {time.perf_counter() - t:.0f}s", flush=True)
+    if args.backend == "pgvector":
+        t = time.perf_counter()
+        index_vectors(engine)
+        print(f"pgvector column filled and HNSW index built in {time.perf_counter() - t:.0f}s", flush=True)
+
     port = free_port()
-    server, thread = start_server(app, port)
-    app.state.selection_service = SelectionService(
-        app.state.sessionmaker, app.state.embedder,
-        StaticFeatures(default_concepts=concepts_for, default_rough_answer=rough_for, name="cached-llm"))
+    t = time.perf_counter()
+    api = serve_child(url, port, args.base)
+    print(f"API process started in {time.perf_counter() - t:.1f}s (pid {api.pid}, "
+          f"{rss_mb(api.pid):.0f} MB resident)", flush=True)
     client = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=120)
 
     results: dict[int, dict[str, list[float]]] = {}
+    extra: dict[int, dict[str, float]] = {}
     try:
         for size_index, n in enumerate(sizes):
             # questions are fresh for every size: question features are cached across pools
             per_size = 1 + args.warmup + args.requests
             fresh = (train_tail + test_questions)[size_index * per_size:(size_index + 1) * per_size]
-            print(f"\npool of {n:,}: writing examples...", flush=True)
-            rows, qmat, qtexts = pool_rows(n, questions, answers, qv, av, cv, rng)
+            qmat, amat, cmat, qtexts = pools[n]
             name = f"bench-{n}"
-            create_pool(sessions, name, rows)
-            amat = np.frombuffer(b"".join(r["answer_embedding"] for r in rows), dtype="<f4").reshape(n, -1)
-            cmat = np.frombuffer(b"".join(r["concepts_embedding"] for r in rows), dtype="<f4").reshape(n, -1)
-            del rows
+            print(f"\npool of {n:,} ({args.backend}):", flush=True)
             modes: dict[str, callable] = {}
 
             def floor_one(q, qmat=qmat):
@@ -265,10 +386,11 @@ def main(argv: list[str] | None = None) -> int:
                 modes["LangChain semantic"] = lambda q, sem=sem: len(sem.select_examples({"question": q}))
                 modes["LangChain MMR"] = lambda q, mmr=mmr: len(mmr.select_examples({"question": q}))
 
-            # first request loads the pool matrix; warm every path before measuring
+            # the API's first request to this pool (sqlite: loads the pool matrix)
             t = time.perf_counter()
             select(fresh[0])
-            print(f"  first /select (loads the pool matrix): {1000 * (time.perf_counter() - t):.0f} ms", flush=True)
+            first_ms = 1000 * (time.perf_counter() - t)
+            print(f"  first /select after the API started: {first_ms:.0f} ms", flush=True)
             for q in fresh[1:1 + args.warmup]:
                 for fn in modes.values():
                     fn(q)
@@ -282,14 +404,44 @@ def main(argv: list[str] | None = None) -> int:
                     modes[m](q)
                     timings[m].append(1000 * (time.perf_counter() - t0))
             results[n] = timings
+            extra[n] = {"first_ms": first_ms, "rss_mb": rss_mb(api.pid)}
+            if args.backend == "pgvector":
+                extra[n]["recall"] = candidate_recall(sessions, name, qmat, pool_qs, embedder, ef_search)
             report_size(n, timings)
+            print(f"  API resident memory after this pool: {extra[n]['rss_mb']:.0f} MB"
+                  + (f"; pgvector candidates' recall of the exact top 32: mean {extra[n]['recall'][0]:.3f}, "
+                     f"min {extra[n]['recall'][1]:.3f}" if "recall" in extra[n] else ""), flush=True)
     finally:
         client.close()
-        server.should_exit = True
-        thread.join(timeout=30)
+        api.terminate()
+        api.wait(timeout=30)
         engine.dispose()
-    summary(results)
+        if server is not None:
+            server.cleanup()
+    summary(results, extra)
     return 0
+
+
+def candidate_recall(sessions, name: str, qmat: np.ndarray, questions: list[str], embedder,
+                     ef_search: int) -> tuple[float, float]:
+    """How many of the exact top-32 by relevance are among the rows the index hands the
+    service (40, as the service fetches for K=32): mean and worst over the measured questions."""
+    from sqlalchemy import select
+
+    from app.store import pgvector
+    from app.store.models import Example, Pool
+
+    with sessions() as s:
+        pool_id = s.scalar(select(Pool.id).where(Pool.name == name))
+        ids = np.array(s.scalars(select(Example.id).where(Example.pool_id == pool_id).order_by(Example.id)).all())
+        recalls = []
+        for q in questions[:50]:
+            v = embedder.encode([q])[0]
+            exact = set(ids[np.argsort(-(qmat @ v))[:32]].tolist())
+            got = set(pgvector.nearest_ids(s, pool_id, v, 40, ef_search=ef_search))
+            s.rollback()
+            recalls.append(len(exact & got) / 32)
+    return float(np.mean(recalls)), float(np.min(recalls))
 
 
 def report_size(n: int, timings: dict[str, list[float]]) -> None:
@@ -301,8 +453,9 @@ def report_size(n: int, timings: dict[str, list[float]]) -> None:
         print(f"  {m:22} {p50:8.1f} {p99:8.1f} {p50 / f1:10.2f} {p50 / f3:10.2f}")
 
 
-def summary(results: dict[int, dict[str, list[float]]]) -> None:
+def summary(results: dict[int, dict[str, list[float]]], extra: dict[int, dict]) -> None:
     print("\nsummary (p50 ratios, same run):")
+    smallest = min(extra) if extra else None
     for n, t in results.items():
         s1 = percentile(t["/select scheme1"], 50)
         tk = percentile(t["/select top_k"], 50)
@@ -315,6 +468,11 @@ def summary(results: dict[int, dict[str, list[float]]]) -> None:
                      f", LangChain MMR / our mmr {percentile(t['LangChain MMR'], 50) / percentile(t['/select mmr'], 50):.2f}x"
                      f", LangChain semantic / top_k {percentile(t['LangChain semantic'], 50) / tk:.2f}x")
         print(line)
+        e = extra.get(n, {})
+        print(f"           first /select after start {e.get('first_ms', float('nan')):.0f} ms (goal <= 1000 at 100k), "
+              f"top_k p50 {tk:.1f} ms (goal <= 40), scheme1 / floor {s1 / f3:.2f}x (goal <= 1.1), API resident "
+              f"{e.get('rss_mb', float('nan')):.0f} MB ({e.get('rss_mb', float('nan')) - extra[smallest]['rss_mb']:+.0f} MB "
+              f"against the {smallest:,} pool; goal within 50)")
 
 
 if __name__ == "__main__":
