@@ -1,0 +1,74 @@
+"""`exemplar migrate` from several replicas at once on a fresh database: every one succeeds and
+the schema is applied exactly once (PostgreSQL: advisory lock; SQLite: a file lock)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from alembic.script import ScriptDirectory
+from sqlalchemy import inspect, text
+
+from app.store.db import make_engine
+from app.store.migrate import alembic_config
+
+ROOT = Path(__file__).resolve().parents[3]
+REPLICAS = 4
+
+
+def _migrate_all_at_once(url: str, cwd: Path) -> None:
+    env = {**os.environ, "EXEMPLAR_DATABASE_URL": url,
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    procs = [subprocess.Popen([sys.executable, "-m", "app.cli", "migrate"], cwd=cwd, env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(REPLICAS)]
+    outputs = [p.communicate(timeout=240) for p in procs]
+    for proc, (out, err) in zip(procs, outputs):
+        assert proc.returncode == 0, err[-3000:]
+        assert "latest schema" in out
+    head = ScriptDirectory.from_config(alembic_config(url)).get_current_head()
+    engine = make_engine(url)
+    try:
+        with engine.connect() as conn:
+            assert conn.execute(text("SELECT version_num FROM alembic_version")).scalars().all() == [head]
+            assert {"pools", "examples", "jobs", "llm_cache"} <= set(inspect(conn).get_table_names())
+    finally:
+        engine.dispose()
+
+
+@pytest.mark.postgres
+def test_concurrent_migrates_on_a_fresh_postgresql_database(tmp_path):
+    from tests.conftest import PG_ADMIN_URL, REQUIRE_PG, fresh_pg_database
+
+    try:
+        url, drop = fresh_pg_database(PG_ADMIN_URL)
+    except Exception as exc:  # noqa: BLE001
+        if REQUIRE_PG:
+            raise
+        pytest.skip(f"PostgreSQL not reachable at {PG_ADMIN_URL}: {exc}")
+    try:
+        _migrate_all_at_once(url, tmp_path)
+    finally:
+        drop()
+
+
+@pytest.mark.pgvector
+def test_concurrent_migrates_on_a_fresh_pgvector_database(tmp_path, pgvector_server):
+    from tests.conftest import fresh_pg_database
+
+    url, drop = fresh_pg_database(pgvector_server)
+    try:
+        _migrate_all_at_once(url, tmp_path)
+        engine = make_engine(url)
+        with engine.connect() as conn:
+            assert conn.execute(text("SELECT count(*) FROM pg_extension WHERE extname = 'vector'")).scalar() == 1
+        engine.dispose()
+    finally:
+        drop()
+
+
+def test_concurrent_migrates_on_a_fresh_sqlite_file(tmp_path):
+    _migrate_all_at_once(f"sqlite:///{tmp_path / 'fresh.db'}", tmp_path)
