@@ -33,9 +33,10 @@ run: $(STAMP)
 	trap 'kill -TERM $$worker 2>/dev/null; wait $$worker' EXIT INT TERM; \
 	$(BIN)/exemplar serve; status=$$?; exit $$status
 
-# The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432).
+# The whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432), the
+# pgvector ones against PostgreSQL 16 + pgvector started by pgserver.
 test: $(STAMP)
-	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} $(BIN)/pytest -q -p no:cacheprovider tests
+	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} EXEMPLAR_REQUIRE_PGVECTOR=$${EXEMPLAR_REQUIRE_PGVECTOR:-1} $(BIN)/pytest -q -p no:cacheprovider tests
 
 clean:
 	rm -rf $(VENV) exemplar.db exemplar.db-* *.egg-info
