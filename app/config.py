@@ -17,7 +17,13 @@ PROJECT_ROOT = Path(__file__).resolve().parent.parent
 
 
 def _default_data_dir() -> Path:
-    return (Path.cwd() / ".." / "shared" / "data").resolve()
+    """../shared/data from the working directory; from a checkout run elsewhere, the one beside
+    the checkout."""
+    here = (Path.cwd() / ".." / "shared" / "data").resolve()
+    beside_checkout = PROJECT_ROOT.parent / "shared" / "data"
+    if not here.exists() and (PROJECT_ROOT / "pyproject.toml").exists() and beside_checkout.exists():
+        return beside_checkout
+    return here
 
 
 class Settings(BaseSettings):
