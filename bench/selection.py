@@ -45,6 +45,7 @@ import sys
 import argparse  # noqa: E402
 import hashlib  # noqa: E402
 import json  # noqa: E402
+import shutil  # noqa: E402
 import socket  # noqa: E402
 import tempfile  # noqa: E402
 import threading  # noqa: E402
@@ -418,6 +419,7 @@ def main(argv: list[str] | None = None) -> int:
         engine.dispose()
         if server is not None:
             server.cleanup()
+            shutil.rmtree(server.pgdata.parent, ignore_errors=True)
     summary(results, extra)
     return 0
 

@@ -56,6 +56,7 @@ def _pg_database() -> Iterator[str]:
 def pgvector_server() -> Iterator[str]:
     """The admin URL of a PostgreSQL 16 with pgvector, started by `pgserver` in a temp dir for
     this session (the system PostgreSQL has no pgvector)."""
+    import shutil
     import tempfile
 
     try:
@@ -73,6 +74,7 @@ def pgvector_server() -> Iterator[str]:
         yield uri.replace("postgresql://", "postgresql+psycopg://", 1)
     finally:
         server.cleanup()
+        shutil.rmtree(root, ignore_errors=True)
 
 
 def fresh_pg_database(admin_url: str) -> tuple[str, callable]:
