@@ -74,11 +74,15 @@ def _file_lock(database_url: str) -> Iterator[None]:
 
 def _late_pgvector(conn) -> None:
     """pgvector installed on the server after its revision ran (which then did nothing): add
-    the column and index now, as that revision would have."""
+    the column and index now, as that revision would have. With the column there, fill any rows
+    written without it (by a process started before the column existed)."""
     from app.config import get_settings
     from app.store import pgvector
 
-    if conn.dialect.name != "postgresql" or pgvector.column_dim(conn) is not None:
+    if conn.dialect.name != "postgresql":
         return
-    if pgvector.extension_available(conn):
+    dim = pgvector.column_dim(conn)
+    if dim is not None:
+        pgvector.backfill(conn, dim)
+    elif pgvector.extension_available(conn):
         pgvector.install(conn, pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding_model))
