@@ -83,8 +83,11 @@ def forget_dims() -> None:
         _dims.clear()
 
 
-def _examples(dim: int | None):
-    return table("examples", column("id"), column(COLUMN, vector_type(dim)))
+def _update_vectors(dim: int):
+    """UPDATE examples SET question_vector = :vec WHERE id = :row_id (executemany)."""
+    examples = table("examples", column("id"), column(COLUMN, vector_type(dim)))
+    return examples.update().where(examples.c.id == bindparam("row_id")).values(
+        {COLUMN: bindparam("vec", type_=vector_type(dim))})
 
 
 def write_question_vectors(session: Session, ids: list[int], vectors: np.ndarray) -> int:
@@ -93,10 +96,7 @@ def write_question_vectors(session: Session, ids: list[int], vectors: np.ndarray
     dim = indexed_dim(session)
     if dim is None or not ids or vectors.shape[1] != dim:
         return 0
-    examples = _examples(dim)
-    stmt = examples.update().where(examples.c.id == bindparam("row_id")).values(
-        {COLUMN: bindparam("vec", type_=vector_type(dim))})
-    session.execute(stmt, [{"row_id": int(i), "vec": np.asarray(v, dtype=np.float32)}
+    session.execute(_update_vectors(dim), [{"row_id": int(i), "vec": np.asarray(v, dtype=np.float32)}
                            for i, v in zip(ids, vectors)])
     return len(ids)
 
@@ -105,9 +105,7 @@ def backfill(conn: Connection, dim: int) -> int:
     """Fill question_vector from the blobs wherever it is NULL and the blob has `dim` floats."""
     from app.store.vectors import DTYPE
 
-    examples = _examples(dim)
-    stmt = examples.update().where(examples.c.id == bindparam("row_id")).values(
-        {COLUMN: bindparam("vec", type_=vector_type(dim))})
+    stmt = _update_vectors(dim)
     done, last_id = 0, 0
     while True:
         rows = conn.execute(text(
