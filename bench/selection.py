@@ -389,9 +389,12 @@ def main(argv: list[str] | None = None) -> int:
 
             # the API's first request to this pool (sqlite: loads the pool matrix)
             t = time.perf_counter()
-            select(fresh[0])
+            r = client.post("/v1/select", json={"pool": name, "question": fresh[0], "strategy": "scheme1"})
             first_ms = 1000 * (time.perf_counter() - t)
-            print(f"  first /select after the API started: {first_ms:.0f} ms", flush=True)
+            if r.status_code != 200:
+                raise RuntimeError(r.text)
+            print(f"  first /select after the API started: {first_ms:.0f} ms (server side: "
+                  f"{r.json()['timings_ms']}; 'features' is the encoder)", flush=True)
             for q in fresh[1:1 + args.warmup]:
                 for fn in modes.values():
                     fn(q)
