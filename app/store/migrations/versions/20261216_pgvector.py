@@ -21,6 +21,8 @@ def upgrade() -> None:
     from app.config import get_settings
     from app.store import pgvector
 
+    if op.get_context().as_sql:  # offline (--sql): it needs to ask the server; run it online
+        return
     conn = op.get_bind()
     if conn.dialect.name != "postgresql":
         return
