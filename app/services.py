@@ -63,6 +63,11 @@ class Services:
                 self._parts[name] = make()
             return self._parts[name]
 
+    def use(self, name: str, part: Any) -> None:
+        """Put `part` in place of a lazy one before its first use (benchmarks that select with
+        stand-in LLM features, say)."""
+        self._parts[name] = part
+
     def loaded(self, name: str) -> Any:
         """A part if it has been built, else None (readiness, close)."""
         return self._parts.get(name)
