@@ -11,7 +11,7 @@ import sys
 import click
 import typer
 
-from app.commands import augment, service, tune, worker
+from app.commands import augment, bench as bench_commands, service, tune, worker
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
@@ -27,6 +27,7 @@ cli.command()(tune.tune)
 
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.")
 bench.command("augment")(augment.bench_augment)
+bench.command("math")(bench_commands.bench_math)
 cli.add_typer(bench, name="bench")
 
 

@@ -1,0 +1,196 @@
+"""Table 1 of the paper as a benchmark: PoT accuracy on GSM8K / SVAMP per selection strategy.
+
+PoT's protocol (../shared/data/README.md): greedy decoding, stop at a blank line, 256 tokens,
+the program run with a 5 s limit, PoT's answer comparison (`app.core.answers`, abs for SVAMP).
+Every strategy answers every question in one run, side by side; each (strategy, question)
+result is appended to a JSONL file as soon as it is known, so an interrupted run resumes where
+it stopped (and the LLM cache answers any call that was made before the interruption).
+
+    exemplar bench math --dataset svamp --limit 100 --strategy fixed,all,top_k,mmr,scheme1
+
+The question -> answer path is one `Solver` call (the /v1/solve service); this module only
+feeds it questions, scores its answers and sums what it reports.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from app.core.answers import answers_match
+from app.core.stats import bootstrap_interval, mean, wilson_interval
+from app.evaluation.data import MathQuestion
+
+STRATEGIES = ("fixed", "all", "top_k", "mmr", "scheme1")
+# Ablations of Scheme 1 (what each LLM-derived metric adds, and what it costs): a variant is a
+# strategy and the selection knobs it overrides; a weight of 0 means the feature is not computed.
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "scheme1-nollm": ("scheme1", {"weights": {"concept": 0.0, "similarity": 0.0}}),
+    "scheme1-noconcept": ("scheme1", {"weights": {"concept": 0.0}}),
+    "scheme1-nosimilarity": ("scheme1", {"weights": {"similarity": 0.0}}),
+}
+
+
+def strategy_spec(name: str) -> tuple[str, dict[str, Any]]:
+    """(selection strategy, select overrides) for a bench strategy name."""
+    if name in VARIANTS:
+        return VARIANTS[name]
+    return name, {}
+
+
+@dataclass
+class QuestionResult:
+    """One strategy on one question: the verdict and what it cost."""
+
+    strategy: str
+    index: int
+    correct: bool
+    crashed: bool               # the program raised, timed out or set no `ans`
+    answer: Any
+    gold: float
+    examples: int
+    prompt_tokens: int          # the generation prompt, as the server counted it
+    completion_tokens: int
+    feature_calls: int          # LLM calls for selection features (0 when cached or unused)
+    feature_seconds: float
+    generation_seconds: float
+    execution_seconds: float = 0.0
+    cached_calls: int = 0       # LLM calls answered by the LLM cache
+    error: str | None = None
+    code: str | None = None
+    example_ids: list[int] = field(default_factory=list)
+
+    @property
+    def llm_seconds(self) -> float:
+        return self.feature_seconds + self.generation_seconds
+
+
+class Solver(Protocol):
+    """Answers one question with one strategy; fills everything but `correct`."""
+
+    def __call__(self, question: MathQuestion, strategy: str) -> QuestionResult: ...
+
+
+def score(result: QuestionResult, *, use_abs: bool) -> QuestionResult:
+    """PoT's verdict on the program's answer (SVAMP: abs)."""
+    result.correct = (not result.crashed and result.answer is not None
+                      and answers_match(result.answer, result.gold, use_abs=use_abs))
+    return result
+
+
+class ResultLog:
+    """Per-question results as JSONL, appended and flushed one line at a time.
+
+    A line that an interrupted run left half-written is ignored on load.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+
+    def load(self) -> dict[tuple[str, int], QuestionResult]:
+        done: dict[tuple[str, int], QuestionResult] = {}
+        if not self.path.exists():
+            return done
+        names = set(QuestionResult.__dataclass_fields__)
+        for line in self.path.read_text(encoding="utf-8").splitlines():
+            try:
+                raw = json.loads(line)
+            except ValueError:
+                continue
+            r = QuestionResult(**{k: v for k, v in raw.items() if k in names})
+            done[(r.strategy, r.index)] = r
+        return done
+
+    def append(self, result: QuestionResult) -> None:
+        with self.path.open("a", encoding="utf-8") as fh:
+            fh.write(json.dumps(asdict(result), default=str, ensure_ascii=False) + "\n")
+            fh.flush()
+
+
+def run_math_bench(
+    questions: Sequence[MathQuestion],
+    strategies: Sequence[str],
+    solve: Solver,
+    *,
+    log: ResultLog,
+    use_abs: bool,
+    progress: Callable[[int, int], None] | None = None,
+    on_result: Callable[[QuestionResult], None] | None = None,
+) -> dict[str, list[QuestionResult]]:
+    """Every strategy on every question (question-major, so a partial run covers all
+    strategies evenly); results already in `log` are reused, not recomputed."""
+    done = log.load()
+    by_strategy: dict[str, list[QuestionResult]] = {s: [] for s in strategies}
+    total = len(questions) * len(strategies)
+    count = 0
+    for q in questions:
+        for s in strategies:
+            result = done.get((s, q.index))
+            if result is None:
+                result = score(solve(q, s), use_abs=use_abs)
+                log.append(result)
+                if on_result:
+                    on_result(result)
+            by_strategy[s].append(result)
+            count += 1
+            if progress:
+                progress(count, total)
+    return by_strategy
+
+
+def summarise(results: Iterable[QuestionResult]) -> dict[str, Any]:
+    """One strategy's row: accuracy with its Wilson 95 % interval, means with bootstrap
+    intervals, crash rate, LLM seconds per question by step."""
+    rows = list(results)
+    n = len(rows)
+    correct = sum(r.correct for r in rows)
+    lo, hi = wilson_interval(correct, n)
+
+    def stat(values: list[float]) -> dict[str, float]:
+        a, b = bootstrap_interval(values)
+        return {"mean": round(mean(values), 4), "ci95": [round(a, 4), round(b, 4)]}
+
+    return {
+        "questions": n,
+        "correct": correct,
+        "accuracy": round(correct / n, 4) if n else 0.0,
+        "accuracy_ci95": [round(lo, 4), round(hi, 4)],
+        "crash_rate": round(sum(r.crashed for r in rows) / n, 4) if n else 0.0,
+        "examples": stat([r.examples for r in rows]),
+        "prompt_tokens": stat([r.prompt_tokens for r in rows]),
+        "completion_tokens": stat([r.completion_tokens for r in rows]),
+        "feature_calls_per_question": round(mean([r.feature_calls for r in rows]), 3),
+        "llm_seconds": {
+            "features": round(mean([r.feature_seconds for r in rows]), 3),
+            "generation": round(mean([r.generation_seconds for r in rows]), 3),
+            "total": round(mean([r.llm_seconds for r in rows]), 3),
+        },
+        "execution_seconds": round(mean([r.execution_seconds for r in rows]), 4),
+        "cached_calls": sum(r.cached_calls for r in rows),
+    }
+
+
+def compare(summary: dict[str, dict[str, Any]], a: str, b: str) -> dict[str, float | None]:
+    """Ratios of strategy a to strategy b: examples, prompt tokens, LLM seconds per question."""
+    if a not in summary or b not in summary:
+        return {}
+
+    def r(x: float, y: float) -> float | None:
+        return round(x / y, 4) if y else None
+
+    sa, sb = summary[a], summary[b]
+    return {
+        "examples": r(sa["examples"]["mean"], sb["examples"]["mean"]),
+        "prompt_tokens": r(sa["prompt_tokens"]["mean"], sb["prompt_tokens"]["mean"]),
+        "llm_seconds": r(sa["llm_seconds"]["total"], sb["llm_seconds"]["total"]),
+        "accuracy_difference": round(sa["accuracy"] - sb["accuracy"], 4),
+    }
+
+
+def elapsed_since(start: float) -> float:
+    return round(time.monotonic() - start, 1)
