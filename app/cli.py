@@ -28,6 +28,7 @@ cli.command()(tune.tune)
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.")
 bench.command("augment")(augment.bench_augment)
 bench.command("math")(bench_commands.bench_math)
+bench.command("tabletop")(bench_commands.bench_tabletop)
 cli.add_typer(bench, name="bench")
 
 

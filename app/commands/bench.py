@@ -34,6 +34,55 @@ def _metered(llm, services, prefix_cache: str):
     return MeteredLLM(llm, sessions=services.sessions, reuse_prefix=prefix_cache == "on")
 
 
+def _calibrate_pool(services, llm, pool: str, dataset: str, folder: Path, n: int, say):
+    """Calibrate Scheme 1 on the pool once (skipped when its selection_params say it was)."""
+    from tqdm import tqdm
+
+    from app.evaluation import calibrate as cal
+    from app.evaluation.data import load_train_questions
+    from app.selection.llm_features import LlmFeatureSource
+    from app.selection.service import SelectionService
+
+    base = services.selection
+    with services.sessions() as session:
+        info = base.pool_info(session, pool)
+    if "calibration" in info.selection_params:
+        say(f"pool {pool}: Scheme 1 calibrated before: {info.selection_params['calibration']}")
+        return {"reused": info.selection_params["calibration"],
+                "epsilon": info.selection_params.get("epsilon"),
+                "delta": info.selection_params.get("delta")}
+    with services.sessions() as session:
+        seeds = session.scalar(select_count_seeds(info.id))
+    target = cal.PAPER_FRACTION.get(dataset, cal.DEFAULT_FRACTION) * seeds
+    questions = load_train_questions(dataset, folder, n=n, seed=0)
+    service = SelectionService(base.sessions, base.embedder,
+                               LlmFeatureSource(llm, tag="bench:calibrate"), defaults=base.defaults)
+    bar = tqdm(total=0, desc=f"calibrate {pool}", unit="select", file=sys.stderr)
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        result = cal.calibrate(service, pool, questions, target=target, progress=progress)
+    finally:
+        bar.close()
+    cal.store_calibration(services.sessions, pool, result, f"{n} GSM8K train questions (seed 0)")
+    base.invalidate()
+    say(f"pool {pool}: Scheme 1 calibrated: epsilon {result['epsilon']}, delta {result['delta']}, "
+        f"{result['mean_examples']} examples on average (target {result['target_examples']})")
+    return result
+
+
+def select_count_seeds(pool_id: int):
+    from sqlalchemy import func, select
+
+    from app.store.models import Example
+
+    return select(func.count()).where(Example.pool_id == pool_id, Example.origin == "seed")
+
+
 def bench_math(
     dataset: Annotated[str, typer.Option(help="gsm8k or svamp")] = "svamp",
     limit: Annotated[Optional[int], typer.Option(help="first N test questions (default all)")] = None,
@@ -49,6 +98,10 @@ def bench_math(
     prefix_cache: Annotated[str, typer.Option(
         help="on: the server reuses the previous prompt's prefix (llama.cpp, vLLM); off: every "
         "prompt is processed in full (the paper's setting)")] = "on",
+    calibrate: Annotated[bool, typer.Option(
+        help="calibrate Scheme 1's epsilon and delta on held-out GSM8K train questions once per "
+        "pool (stored in its selection_params), so it keeps the paper's share of examples")] = True,
+    calibration_questions: Annotated[int, typer.Option(help="train questions to calibrate on")] = 20,
     data_dir: Annotated[Optional[Path], typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
     reports: Annotated[Path, typer.Option(help="reports root")] = DEFAULT_REPORTS,
     out: Annotated[Optional[Path], typer.Option(help="report directory (default "
@@ -59,7 +112,8 @@ def bench_math(
 
     from app.evaluation import bench_pool, report
     from app.evaluation.data import DATASETS, load_math_questions
-    from app.evaluation.math import STRATEGIES, VARIANTS, ResultLog, compare, run_math_bench, summarise
+    from app.evaluation.math import (STRATEGIES, VARIANTS, ResultLog, compare, run_math_bench,
+                                     strategy_spec, summarise)
     from app.evaluation.solvers import math_solver
     from app.services import build_services
     from app.store.migrate import upgrade
@@ -84,6 +138,10 @@ def bench_math(
         else:
             pool_info = {"pool": pool_name, "counts": None, "augmentation": None}
         llm = services.llm.get()
+        calibration = None
+        if calibrate and "scheme1" in {strategy_spec(n)[0] for n in strategies}:
+            calibration = _calibrate_pool(services, llm, pool_name, dataset, folder,
+                                          calibration_questions, say)
         tag = f"{dataset}" + (f"-limit{limit}" if limit else "") + f"-prefix-{prefix_cache}"
         path = out or report.report_dir(reports, "math", llm.model, tag=tag)
         exported = bench_pool.export_pool(services, pool_name, path / "pool.jsonl")
@@ -118,6 +176,7 @@ def bench_math(
             "meta": {
                 "dataset": dataset, "pool": pool_name, "pool_examples": exported,
                 "pool_setup": pool_info, "pool_selection_params": pool_params,
+                "calibration": calibration,
                 "llm": llm.describe(), "commit": report.git_commit(),
                 "date": dt.datetime.now().isoformat(timespec="seconds"),
                 "seconds": round(time.monotonic() - started, 1),
@@ -127,7 +186,8 @@ def bench_math(
                     "decoding": "greedy (temperature 0), stop at a blank line, 256 tokens",
                     "program_timeout_s": 5.0, "scoring": "PoT (abs for SVAMP)",
                     "selection_defaults": services.selection.defaults.as_dict(),
-                    "augment": augment, "augment_stages": stages,
+                    "augment": augment, "augment_stages": stages, "calibrate": calibrate,
+                    "calibration_questions": calibration_questions,
                     "database": report.redact(settings.database_url),
                 },
             },
@@ -139,4 +199,118 @@ def bench_math(
         }
         report.write_math_report(path, result)
     print(report.math_markdown(result).split("\n## Settings")[0])
+    print(f"\nreport: {path / 'report.md'}")
+
+
+def bench_tabletop(
+    split: Annotated[str, typer.Option(help="ua-ui (Table 3), sa-si or ua-si")] = "ua-ui",
+    trials: Annotated[int, typer.Option(help="scenes per instruction")] = 20,
+    strategy: Annotated[str, typer.Option(help="comma-separated strategies")] = "all,scheme1",
+    pool: Annotated[Optional[str], typer.Option(
+        help="pool (default bench-tabletop: our 13 seeds + their stage-1 and stage-2 "
+        "augmentations, made on first use)")] = None,
+    augment: Annotated[bool, typer.Option(help="augment the bench pool once (stages 1, 2)")] = True,
+    workers: Annotated[int, typer.Option(
+        help="solve jobs run at once by this command's own worker (0: leave the queue to "
+        "`exemplar worker` processes)")] = 1,
+    reports: Annotated[Path, typer.Option(help="reports root")] = DEFAULT_REPORTS,
+    out: Annotated[Optional[Path], typer.Option(help="report directory")] = None,
+) -> None:
+    """Table 3: CaP-style robot code per strategy, judged by each task's check in the simulator."""
+    import threading
+
+    from tqdm import tqdm
+
+    from app.config import get_settings
+    from app.core.selection import STRATEGIES
+    from app.evaluation import bench_pool, report
+    from app.evaluation import tabletop as tt
+    from app.jobs.queue import TERMINAL_STATUSES
+    from app.jobs.worker import Worker
+    from app.services import build_services
+    from app.solve.jobs import SOLVE_KIND, enqueue_solve
+    from app.solve.schemas import SolveIn
+    from app.store.migrate import upgrade
+
+    if split not in tt.SPLITS:
+        raise typer.BadParameter(f"one of {list(tt.SPLITS)}", param_hint="--split")
+    if trials < 1 or workers < 0:
+        raise typer.BadParameter("trials >= 1 and workers >= 0")
+    strategies = _names(strategy, set(STRATEGIES), "--strategy")
+    started = time.monotonic()
+    settings = get_settings().model_copy(update={"worker_concurrency": max(1, workers)})
+    say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    with build_services(settings) as services:
+        upgrade(settings.database_url)
+        pool_name = pool or "bench-tabletop"
+        pool_info = (bench_pool.ensure_tabletop_pool(services, pool_name, augment=augment, log=say)
+                     if pool is None else {"pool": pool_name})
+        llm = services.llm.get()
+        path = out or report.report_dir(reports, "tabletop", llm.model,
+                                        tag=f"{split}-trials{trials}")
+        exported = bench_pool.export_pool(services, pool_name, path / "pool.jsonl")
+        specs = tt.trial_specs(split, trials)
+        log = tt.TrialLog(path / "trials.jsonl")
+        jobs, done = log.load()
+        todo = tt.pending(specs, strategies, done)
+        queue = services.queue
+        for s, spec in todo:
+            key = (s, spec["template"], spec["seed"])
+            job = queue.get(jobs[key]) if key in jobs else None
+            if job is None or job["status"] in ("failed", "cancelled"):
+                jobs[key] = enqueue_solve(queue, SolveIn(pool=pool_name, task=spec, strategy=s),
+                                          settings)
+                log.queued(s, spec, jobs[key])
+        say(f"bench tabletop {split}: {len(specs)} trials x {len(strategies)} strategies "
+            f"({len(todo)} to run), pool {pool_name} ({exported} examples), LLM {llm.model}; "
+            f"report in {path}")
+        worker = None
+        if workers and todo:
+            worker = Worker(queue, concurrency=workers, services=services, kinds=[SOLVE_KIND],
+                            lease_s=settings.worker_lease_s, poll_s=0.2)
+            thread = threading.Thread(target=worker.run, name="bench-worker", daemon=True)
+            thread.start()
+        bar = tqdm(total=len(specs) * len(strategies), initial=len(specs) * len(strategies) - len(todo),
+                   unit="trial", desc=f"tabletop {split}", file=sys.stderr, dynamic_ncols=True)
+        try:
+            waiting = list(todo)
+            while waiting:
+                still = []
+                for s, spec in waiting:
+                    job = queue.get(jobs[(s, spec["template"], spec["seed"])])
+                    if job and job["status"] in TERMINAL_STATUSES:
+                        trial = tt.trial_from_job(s, spec, job)
+                        done[(s, spec["template"], spec["seed"])] = trial
+                        log.finished(trial)
+                        bar.update(1)
+                    else:
+                        still.append((s, spec))
+                waiting = still
+                if waiting:
+                    time.sleep(1.0)
+        finally:
+            bar.close()
+            if worker is not None:
+                worker.request_stop()
+                thread.join(timeout=60)
+        results = {s: [done[(s, spec["template"], spec["seed"])] for spec in specs] for s in strategies}
+        summary = tt.summarise_all(results)
+        result = {
+            "bench": "tabletop", "summary": summary,
+            "meta": {"split": split, "trials_per_instruction": trials, "pool": pool_name,
+                     "pool_examples": exported, "pool_setup": pool_info, "llm": llm.describe(),
+                     "commit": report.git_commit(),
+                     "date": dt.datetime.now().isoformat(timespec="seconds"),
+                     "seconds": round(time.monotonic() - started, 1),
+                     "settings": {"split": split, "trials": trials, "strategies": strategies,
+                                  "workers": workers, "tabletop_timeout_s": settings.tabletop_timeout_s,
+                                  "tabletop_max_actions": settings.tabletop_max_actions,
+                                  "decoding": "greedy, CaP stops (a line starting with # or objects = [)",
+                                  "database": report.redact(settings.database_url)}},
+            "notes": ["success: the task's check on the final poses; a crash (program error, "
+                      "timeout, sandbox stop, a failed job) counts as a failure",
+                      "each trial is one `solve` job (selection, generation, episode) on the queue"],
+        }
+        tt.write_tabletop_report(path, result)
+    print(tt.tabletop_markdown(result).split("\n## Settings")[0])
     print(f"\nreport: {path / 'report.md'}")
