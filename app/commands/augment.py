@@ -97,8 +97,16 @@ def bench_augment(
     data_dir: Annotated[Optional[Path], typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
     output: Annotated[Optional[Path], typer.Option("--output", "-o",
                                                    help="also write the results (JSON) here")] = None,
+    reports: Annotated[Optional[Path], typer.Option(help="reports root (default ./reports)")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="report directory")] = None,
 ) -> None:
     """Table 2: two-shot PoT accuracy with each stage's augmentations."""
+    import datetime as dt
+    import time
+
+    from app.config import PROJECT_ROOT
+    from app.evaluation import report as reporting
+    from app.evaluation.augment import write_augment_report
     from app.augmentation.adapters import (AUGMENT_TEMPLATES, LLMGenerator, SandboxExecutor,
                                            template_demos)
     from app.evaluation.augment import format_table, run_augment_bench
@@ -113,6 +121,7 @@ def bench_augment(
         # the LLM cache and call accounting, so a fresh checkout's database is migrated.
         upgrade(settings.database_url)
         llm = services.llm.get()
+        started = time.monotonic()
         result = run_augment_bench(
             data_dir=data_dir or Path(settings.data_dir), llm=llm, pool=services.math_pool,
             embed=services.embedder.encode,
@@ -122,7 +131,22 @@ def bench_augment(
             retries=retries, threshold=settings.augment_similarity_threshold,
             seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True),
             templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))
+        folder = data_dir or Path(settings.data_dir)
+        meta = {"dataset": dataset, "llm": llm.describe(), "commit": reporting.git_commit(),
+                "date": dt.datetime.now().isoformat(timespec="seconds"),
+                "seconds": round(time.monotonic() - started, 1),
+                "settings": {"dataset": dataset, "limit": limit, "iterations": iterations,
+                             "retries": retries, "data_dir": str(folder),
+                             "similarity_threshold": settings.augment_similarity_threshold,
+                             "temperature_of_retries": settings.augment_temperature,
+                             "seed": settings.augment_seed,
+                             "decoding": "greedy two-shot PoT, stop at a blank line, 256 tokens",
+                             "database": reporting.redact(settings.database_url)}}
+        path = out or reporting.report_dir(reports or PROJECT_ROOT / "reports", "augment", llm.model,
+                                           tag=f"{dataset}" + (f"-limit{limit}" if limit else ""))
+        write_augment_report(path, result, meta, format_table(result))
     print(format_table(result))
+    print(f"\nreport: {path / 'report.md'}")
     if output:
         output.write_text(json.dumps({
             "questions": result.questions, "accuracy": result.accuracy,

@@ -202,6 +202,17 @@ def bench_math(
     print(f"\nreport: {path / 'report.md'}")
 
 
+def _templates(text: str | None) -> list[str] | None:
+    from app.tabletop.tasks import TaskError, template_id
+
+    if not text:
+        return None
+    try:
+        return [template_id(t.strip()) for t in text.split(",") if t.strip()]
+    except TaskError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--instructions") from None
+
+
 def bench_tabletop(
     split: Annotated[str, typer.Option(help="ua-ui (Table 3), sa-si or ua-si")] = "ua-ui",
     trials: Annotated[int, typer.Option(help="scenes per instruction")] = 20,
@@ -210,6 +221,9 @@ def bench_tabletop(
         help="pool (default bench-tabletop: our 13 seeds + their stage-1 and stage-2 "
         "augmentations, made on first use)")] = None,
     augment: Annotated[bool, typer.Option(help="augment the bench pool once (stages 1, 2)")] = True,
+    instructions: Annotated[Optional[str], typer.Option(
+        help="comma-separated templates of the split to run (ids or aliases UI1..UI6, SI1..SI8; "
+        "default all)")] = None,
     workers: Annotated[int, typer.Option(
         help="solve jobs run at once by this command's own worker (0: leave the queue to "
         "`exemplar worker` processes)")] = 1,
@@ -237,6 +251,10 @@ def bench_tabletop(
     if trials < 1 or workers < 0:
         raise typer.BadParameter("trials >= 1 and workers >= 0")
     strategies = _names(strategy, set(STRATEGIES), "--strategy")
+    try:
+        specs = tt.trial_specs(split, trials, instructions=_templates(instructions))
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--instructions") from None
     started = time.monotonic()
     settings = get_settings().model_copy(update={"worker_concurrency": max(1, workers)})
     say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
@@ -249,7 +267,6 @@ def bench_tabletop(
         path = out or report.report_dir(reports, "tabletop", llm.model,
                                         tag=f"{split}-trials{trials}")
         exported = bench_pool.export_pool(services, pool_name, path / "pool.jsonl")
-        specs = tt.trial_specs(split, trials)
         log = tt.TrialLog(path / "trials.jsonl")
         jobs, done = log.load()
         todo = tt.pending(specs, strategies, done)
@@ -266,6 +283,9 @@ def bench_tabletop(
             f"report in {path}")
         worker = None
         if workers and todo:
+            from app.job_kinds import register_job_kinds
+
+            register_job_kinds()
             worker = Worker(queue, concurrency=workers, services=services, kinds=[SOLVE_KIND],
                             lease_s=settings.worker_lease_s, poll_s=0.2)
             thread = threading.Thread(target=worker.run, name="bench-worker", daemon=True)
@@ -303,6 +323,7 @@ def bench_tabletop(
                      "date": dt.datetime.now().isoformat(timespec="seconds"),
                      "seconds": round(time.monotonic() - started, 1),
                      "settings": {"split": split, "trials": trials, "strategies": strategies,
+                                  "instructions": instructions or "all",
                                   "workers": workers, "tabletop_timeout_s": settings.tabletop_timeout_s,
                                   "tabletop_max_actions": settings.tabletop_max_actions,
                                   "decoding": "greedy, CaP stops (a line starting with # or objects = [)",

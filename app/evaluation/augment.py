@@ -63,13 +63,15 @@ class BenchResult:
 
 def load_svamp(data_dir: Path, limit: int | None = None) -> tuple[list[tuple[str, Item]], str, list[Question]]:
     """The PoT SVAMP seeds (id, item), the PoT header line, and the SVAMP questions."""
+    from app.evaluation.data import data_file
+
     seeds = []
-    for line in (data_dir / "pot" / "svamp_prompts.jsonl").read_text().splitlines():
+    for line in data_file(data_dir, "pot/svamp_prompts.jsonl").read_text().splitlines():
         if line.strip():
             r = json.loads(line)
             seeds.append((r["id"], Item(r["question"], r["answer"], r.get("passage"))))
-    header = (data_dir / "pot" / "svamp_header.txt").read_text().strip()
-    rows = json.loads((data_dir / "svamp" / "SVAMP.json").read_text())
+    header = data_file(data_dir, "pot/svamp_header.txt").read_text().strip()
+    rows = json.loads(data_file(data_dir, "svamp/SVAMP.json").read_text())
     questions = [Question(r["Body"].strip(), r["Question"].strip(), float(r["Answer"]))
                  for r in rows]
     return seeds, header, questions[:limit] if limit else questions
@@ -181,3 +183,40 @@ def format_table(result: BenchResult) -> str:
                  f"({result.augmentation_llm_calls} augmentation calls); "
                  f"{result.solve_llm_calls} solving calls; {result.seconds:.0f} s")
     return "\n".join(lines)
+
+
+def augment_result_json(result: BenchResult, meta: dict[str, Any]) -> dict[str, Any]:
+    from app.core.stats import wilson_interval
+
+    intervals = {row: {seed: (None if acc is None else
+                              [round(x, 4) for x in wilson_interval(round(acc * result.questions),
+                                                                   result.questions)])
+                       for seed, acc in cells.items()} for row, cells in result.accuracy.items()}
+    return {"bench": "augment", "questions": result.questions, "accuracy": result.accuracy,
+            "accuracy_ci95": intervals, "accepted": result.accepted, "attempts": result.attempts,
+            "augmentation_llm_calls": result.augmentation_llm_calls,
+            "solve_llm_calls": result.solve_llm_calls, "seconds": round(result.seconds, 1),
+            "examples": result.examples, "meta": meta}
+
+
+def write_augment_report(path: Path, result: BenchResult, meta: dict[str, Any], table: str) -> None:
+    """reports/augment/<llm>/<date>/: result.json, report.md (Table 2) and a plot per row."""
+    from app.evaluation.report import plot_grouped_bars, settings_table, write_result
+
+    data = augment_result_json(result, meta)
+    write_result(path, data)
+    groups = [f"S{i + 1}" for i in range(len(result.seeds))]
+    rows = [r for r in ROWS if any(v is not None for v in result.accuracy[r].values())]
+    series = {r: [result.accuracy[r].get(s) for s in result.seeds] for r in rows}
+    errors = {r: [tuple(data["accuracy_ci95"][r].get(s) or (0, 0)) for s in result.seeds]
+              for r in rows}
+    plot_grouped_bars(Path(path) / "accuracy_by_seed.png", groups, series,
+                      ylabel="two-shot accuracy (95 % interval)",
+                      title=f"Table 2, SVAMP, {meta['llm']['model']}", errors=errors)
+    lines = [f"# bench augment: Table 2 ({meta['dataset']}, {result.questions} questions)", "",
+             f"LLM **{meta['llm']['model']}** at `{meta['llm'].get('base_url')}`; commit "
+             f"`{meta['commit']}`; {meta['date']}.", "", table, "",
+             "Intervals (Wilson 95 %) per cell are in `result.json`; accepted examples under "
+             "`examples`.", "", "![accuracy by seed and row](accuracy_by_seed.png)", "",
+             "## Settings", ""] + settings_table(meta["settings"]) + [""]
+    (Path(path) / "report.md").write_text("\n".join(lines), encoding="utf-8")

@@ -1,8 +1,7 @@
 """What the benches call to answer one question, and LLM wrappers for cost measurements.
 
-`math_solver` turns one (question, strategy) into a `QuestionResult` with its verdict inputs
-and costs. INTERIM: until the /v1/solve service (app/solve) is on this branch it chains the
-selection service, the LLM and the math sandbox itself; it is then pointed at that service.
+`math_solver` turns one (question, strategy) into a `QuestionResult`: one call of the /v1/solve
+service (`app.solve.solve`), with the bench's metered LLM and per-strategy selection service.
 
 `MeteredLLM` charges each call what it cost (a cache hit what its original call took) and can
 keep the server from reusing the previous prompt's prefix (the paper's setting).
@@ -10,7 +9,6 @@ keep the server from reusing the previous prompt's prefix (the paper's setting).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -119,54 +117,58 @@ class MeteredLLM:
         return sum(m.seconds for m in rows), len(rows), sum(m.cached for m in rows)
 
 
+class BenchServices:
+    """The process's `Services` seen through a bench: its LLM metered, its selection service
+    one of the bench's own (a feature cache per strategy, so each is charged its own calls)."""
+
+    def __init__(self, services: Any, llm: Any, selection: Any) -> None:
+        from app.llm.factory import LLMProvider
+
+        self._services = services
+        self.llm = LLMProvider.of(llm)
+        self.selection = selection
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._services, name)
+
+
 def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag: str = "bench:math"):
-    """A `Solver` for `run_math_bench` over `pool`; `llm` meters every call."""
-    from app.llm import prompts
+    """A `Solver` for `run_math_bench`: one `app.solve.solve` (select, prompt, generate, run in
+    the sandbox; no retries, as PoT) per question and strategy, its LLM calls metered."""
     from app.selection.llm_features import LlmFeatureSource
-    from app.selection.service import FORMAT_TEMPLATES, SelectionService
+    from app.selection.schemas import SelectKnobs
+    from app.selection.service import SelectionService
+    from app.solve import SolveIn, solve
 
     base = services.selection
     features = LlmFeatureSource(llm, tag=tag)
-    by_strategy: dict[str, SelectionService] = {}
-    with base.sessions() as session:
-        fmt = base.pool_info(session, pool).prompt_format
-    tpl = prompts.load(FORMAT_TEMPLATES.get(fmt, fmt))
+    views: dict[str, BenchServices] = {}
 
-    def selection_for(name: str) -> SelectionService:
-        # one feature cache per strategy, so each one's feature calls are charged to it
-        if name not in by_strategy:
-            by_strategy[name] = SelectionService(base.sessions, base.embedder, features,
-                                                 defaults=base.defaults, pool_cache=base.pool_cache,
-                                                 prompt_order=base.prompt_order)
-        return by_strategy[name]
+    def view_for(name: str) -> BenchServices:
+        if name not in views:
+            selection = SelectionService(base.sessions, base.embedder, features,
+                                         defaults=base.defaults, pool_cache=base.pool_cache,
+                                         prompt_order=base.prompt_order)
+            views[name] = BenchServices(services, llm, selection)
+        return views[name]
 
-    def solve(q: MathQuestion, name: str) -> QuestionResult:
+    def run(q: MathQuestion, name: str) -> QuestionResult:
         strategy, overrides = strategy_spec(name)
-        selection = selection_for(name)
+        spec = SolveIn(pool=pool, question=q.question, passage=q.passage, strategy=strategy,
+                       select=SelectKnobs.model_validate(overrides) if overrides else None,
+                       retries=0, expected=q.gold, use_abs=use_abs, timeout_s=POT_TIMEOUT_S)
         llm.ledger.clear()
-        sel = selection.select(pool, q.question, passage=q.passage, strategy=strategy,
-                               overrides=overrides or None)
+        out = solve(view_for(name), spec, tag=tag).out
         feat_s, feat_calls, feat_cached = llm.charged(FEATURE_ROLES)
-        llm.ledger.clear()
-        done = llm.complete(sel.prompt, role="code_generation", stop=tpl.stop,
-                            max_tokens=tpl.max_tokens, repeat_penalty=tpl.repeat_penalty,
-                            temperature=0.0, tag=tag)
-        gen_s, _, gen_cached = llm.charged()
-        t1 = time.perf_counter()
-        run = services.math_pool.run(done.text, timeout_s=POT_TIMEOUT_S)
-        t_exec = time.perf_counter() - t1
-        error = None
-        if run.error is not None:
-            error = f"{run.error.type}: {run.error.message}"[:300]
-        elif run.ans is None:
-            error = "no ans"
+        gen_s, _, gen_cached = llm.charged(exclude=FEATURE_ROLES)
+        first = out.tries[0]
+        execution = sum(st.seconds for st in out.steps if st.step == "execution")
         return QuestionResult(
-            strategy=name, index=q.index, correct=False, crashed=error is not None,
-            answer=run.ans if run.error is None else None, gold=q.gold,
-            examples=len(sel.examples), prompt_tokens=done.usage.prompt_tokens,
-            completion_tokens=done.usage.completion_tokens, feature_calls=feat_calls,
+            strategy=name, index=q.index, correct=bool(out.correct), crashed=first.failure is not None,
+            answer=out.ans, gold=q.gold, examples=len(out.examples), prompt_tokens=out.prompt_tokens,
+            completion_tokens=first.completion_tokens, feature_calls=feat_calls,
             feature_seconds=round(feat_s, 4), generation_seconds=round(gen_s, 4),
-            execution_seconds=round(t_exec, 4), cached_calls=feat_cached + gen_cached,
-            error=error, code=done.text[:2000], example_ids=[e.id for e in sel.examples])
+            execution_seconds=round(execution, 4), cached_calls=feat_cached + gen_cached,
+            error=first.failure, code=out.code[:2000], example_ids=[e.id for e in out.examples])
 
-    return solve
+    return run

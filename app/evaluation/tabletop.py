@@ -26,14 +26,20 @@ from app.core.stats import mean, wilson_interval
 SPLITS = {"ua-ui": ("unseen", "unseen"), "sa-si": ("seen", "seen"), "ua-si": ("seen", "unseen")}
 
 
-def trial_specs(split: str, trials: int) -> list[dict[str, Any]]:
-    """The task specs of a split: every template of its instruction set x `trials` seeds."""
+def trial_specs(split: str, trials: int, instructions: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """The task specs of a split: every template of its instruction set (or the given ones of
+    it) x `trials` seeds."""
     from app.tabletop.tasks import SEEN_TEMPLATES, UNSEEN_TEMPLATES
 
     if split not in SPLITS:
         raise ValueError(f"split must be one of {list(SPLITS)}")
-    instructions, attributes = SPLITS[split]
-    templates = UNSEEN_TEMPLATES if instructions == "unseen" else SEEN_TEMPLATES
+    kind, attributes = SPLITS[split]
+    templates = UNSEEN_TEMPLATES if kind == "unseen" else SEEN_TEMPLATES
+    if instructions:
+        wrong = [t for t in instructions if t not in templates]
+        if wrong:
+            raise ValueError(f"{wrong} are not instructions of split {split} ({list(templates)})")
+        templates = tuple(t for t in templates if t in instructions)
     return [{"template": t, "seed": s, "split": attributes} for t in templates for s in range(trials)]
 
 
@@ -98,7 +104,7 @@ class TrialLog:
             key = (raw["strategy"], raw["template"], raw["seed"])
             if raw.get("kind") == "queued":
                 jobs[key] = raw["job_id"]
-            else:
+            elif raw.get("status") == "succeeded":  # a failed job (LLM down, ...) runs again
                 done[key] = TrialResult(**{k: v for k, v in raw.items() if k in names})
         return jobs, done
 
