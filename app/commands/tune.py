@@ -25,6 +25,9 @@ def tune(
     no_save: Annotated[bool, typer.Option("--no-save", help="do not store the best parameters "
                                           "on the pool")] = False,
     use_abs: Annotated[bool, typer.Option("--abs", help="compare abs(ans) (SVAMP)")] = False,
+    holdout: Annotated[int, typer.Option(
+        help="further train questions, never seen by the study: the best parameters are stored "
+        "only when they beat the pool's current ones on these")] = 50,
 ) -> None:
     """Tune a pool's selection weights, epsilon and delta by PoT accuracy (Optuna TPE)."""
     from tqdm import tqdm
@@ -39,7 +42,9 @@ def tune(
 
     with build_services() as services:
         settings, sessions, embedder = services.settings, services.sessions, services.embedder
-        dev_set = tuning.load_dev_set(str(dev) if dev else None, n=n, seed=seed)
+        tuning.refuse_test_questions(dev)
+        dev_set, held_out = tuning.split_holdout(
+            tuning.load_dev_set(str(dev) if dev else None, n=n + holdout, seed=seed), holdout)
         storage_url = storage or tuning.default_storage_url(settings.database_url)
         study_name = study or f"select-{pool}"
         llm = services.llm.get()
@@ -78,8 +83,9 @@ def tune(
             enqueue_current={"weights": dict(zip(("relevance", "concept", "complexity",
                                                   "similarity"), current.weights)),
                              "epsilon": current.epsilon, "delta": current.delta},
+            holdout=held_out,
         )
-    print_report(report, saved=not no_save, pool=pool)
+    print_report(report, saved=report.saved and not no_save, pool=pool)
 
 
 def print_report(report, *, saved: bool, pool: str) -> None:
@@ -96,4 +102,15 @@ def print_report(report, *, saved: bool, pool: str) -> None:
     print(f"\nbest PoT accuracy {report.best_value:.3f}: weights "
           + ", ".join(f"{k}={v:.3f}" for k, v in b["weights"].items())
           + f", epsilon={b['epsilon']:.5f}, delta={b['delta']:.3f}")
-    print(f"stored on pool {pool}" if saved else "not stored (--no-save)")
+    if report.holdout:
+        h = report.holdout
+        print(f"held-out train questions ({h['questions']}): best {h['best_accuracy']:.3f} "
+              f"({h['best_mean_examples']:.2f} examples), current {h['current_accuracy']:.3f} "
+              f"({h['current_mean_examples']:.2f} examples)")
+    if saved:
+        print(f"stored on pool {pool}")
+    elif report.holdout and not report.holdout["best_wins"]:
+        print("not stored: the best does not beat the pool's current parameters on the "
+              "held-out questions")
+    else:
+        print("not stored (--no-save)")

@@ -110,10 +110,13 @@ class TuneReport:
     best_params: dict[str, Any]
     trials: int
     history: list[dict[str, Any]] = field(default_factory=list)
+    holdout: dict[str, Any] | None = None
+    saved: bool = False
 
     def as_dict(self) -> dict[str, Any]:
         return {"study": self.study, "best_value": self.best_value, "best_params": self.best_params,
-                "trials": self.trials, "history": self.history}
+                "trials": self.trials, "history": self.history, "holdout": self.holdout,
+                "saved": self.saved}
 
 
 def params_from_trial(trial) -> dict[str, Any]:
@@ -213,12 +216,15 @@ def tune(
     save: Callable[[dict[str, Any], float], None] | None = None,
     progress: bool = True,
     enqueue_current: dict[str, Any] | None = None,
+    holdout: list[DevItem] | None = None,
 ) -> TuneReport:
     """Run (or resume) a TPE study of `trials` more trials; returns the best and the history.
 
     `enqueue_current` (the pool's current parameters) is tried first in a new study, so the
     study never ends worse than what the pool already had. `save(best_overrides, value)` is
-    called at the end with the best parameters.
+    called at the end with the best parameters, but with `holdout` (train questions the study
+    never saw) only when they beat `enqueue_current` there: the study's best is chosen on the
+    dev questions, so its dev score flatters it.
     """
     import optuna
     from tqdm import tqdm
@@ -258,9 +264,52 @@ def tune(
     ]
     best = study.best_trial
     best_params = overrides_from_optuna_params(best.params)
-    if save is not None:
+    report = TuneReport(name, float(best.value), best_params, len(study.trials), history)
+    if holdout and enqueue_current is not None:
+        report.holdout = holdout_verdict(service, pool, holdout, best_params, enqueue_current,
+                                         solve=solve, run=run, use_abs=use_abs)
+        report.saved = report.holdout["best_wins"]
+    else:
+        report.saved = save is not None
+    if save is not None and report.saved:
         save(best_params, float(best.value))
-    return TuneReport(name, float(best.value), best_params, len(study.trials), history)
+    return report
+
+
+def holdout_verdict(service, pool: str, holdout: list[DevItem], best: dict[str, Any],
+                    current: dict[str, Any], *, solve, run, use_abs: bool) -> dict[str, Any]:
+    """PoT accuracy of the study's best and of the pool's current parameters on held-out train
+    questions; the best wins only when strictly more accurate there."""
+    a = pot_accuracy(service, pool, holdout, best, solve=solve, run=run, use_abs=use_abs)
+    b = pot_accuracy(service, pool, holdout, current, solve=solve, run=run, use_abs=use_abs)
+    return {"questions": len(holdout), "best_accuracy": round(a.accuracy, 4),
+            "current_accuracy": round(b.accuracy, 4), "best_mean_examples": round(a.mean_examples, 3),
+            "current_mean_examples": round(b.mean_examples, 3), "best_wins": a.accuracy > b.accuracy}
+
+
+TEST_FILES = ("test.jsonl", "test_pot.json", "SVAMP.json")
+
+
+def refuse_test_questions(path: str | Path | None) -> None:
+    """Tuning must not see test questions: refuse the benchmarks' test files."""
+    if path is not None and Path(path).name in TEST_FILES:
+        from app.errors import InvalidInput
+
+        raise InvalidInput(f"{path} holds test questions (the benchmarks score on them); tune "
+                           "on train questions, e.g. GSM8K train.jsonl (the default)", field="dev")
+
+
+def split_holdout(items: list[DevItem], holdout: int) -> tuple[list[DevItem], list[DevItem]]:
+    """(dev, held-out): the last `holdout` items are held out (the sample is already shuffled).
+
+    >>> split_holdout([DevItem(str(i), i) for i in range(5)], 2)[1]
+    [DevItem(question='3', gold=3, passage=None), DevItem(question='4', gold=4, passage=None)]
+    """
+    if holdout <= 0:
+        return items, []
+    if holdout >= len(items):
+        raise ValueError(f"holdout {holdout} leaves no dev questions of {len(items)}")
+    return items[:-holdout], items[-holdout:]
 
 
 def _has_best(study) -> bool:

@@ -102,3 +102,34 @@ def test_search_space_covers_the_four_weights_epsilon_and_delta():
                  "epsilon": 0.01, "delta": 0.3}
     with pytest.raises(ValueError):
         tuning.load_dev_set(__file__)
+
+
+CURRENT_GOOD = {"weights": {"relevance": 1.0, "concept": 0.5, "complexity": 0.1, "similarity": 0.5},
+                "epsilon": 0.005, "delta": 0.3}
+CURRENT_BAD = {**CURRENT_GOOD, "weights": {**CURRENT_GOOD["weights"], "relevance": 0.1}}
+
+
+def test_best_is_stored_only_when_it_beats_the_current_params_on_held_out_questions(tmp_path):
+    saved = []
+    kwargs = dict(solve=solve, run=run, trials=4, seed=0, progress=False,
+                  save=lambda best, value: saved.append(best))
+    # the pool's current parameters already answer everything: a tie is not a win
+    report = tuning.tune(FakeService(), "p", dev(), storage=f"sqlite:///{tmp_path / 'a.sqlite3'}",
+                         enqueue_current=CURRENT_GOOD, holdout=dev(3), **kwargs)
+    assert report.holdout["best_wins"] is False and not report.saved and not saved
+    report = tuning.tune(FakeService(), "p", dev(), storage=f"sqlite:///{tmp_path / 'b.sqlite3'}",
+                         enqueue_current=CURRENT_BAD, holdout=dev(3), **kwargs)
+    assert report.holdout == {**report.holdout, "best_accuracy": 1.0, "current_accuracy": 0.0,
+                              "best_wins": True}
+    assert report.saved and len(saved) == 1
+
+
+def test_tuning_refuses_test_questions_and_holds_out_train_ones():
+    from app.errors import InvalidInput
+
+    for name in ("test.jsonl", "test_pot.json", "SVAMP.json"):
+        with pytest.raises(InvalidInput, match="test questions"):
+            tuning.refuse_test_questions(f"/data/{name}")
+    tuning.refuse_test_questions("/data/gsm8k/train.jsonl")
+    dev_part, held = tuning.split_holdout(dev(5), 2)
+    assert len(dev_part) == 3 and len(held) == 2 and not set(map(id, dev_part)) & set(map(id, held))

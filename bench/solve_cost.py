@@ -1,0 +1,96 @@
+"""Does selection pay for its feature calls? scheme1 against fixed, per question, end to end.
+
+    .venv/bin/python bench/solve_cost.py --pool bench-svamp --dataset svamp --questions 20
+
+For N test questions, each strategy answers all of them in a row (strategy-major, so the fixed
+prompt's prefix is what the server saw last, as in a fixed-prompt deployment), through the
+/v1/solve service with the LLM cache off, twice:
+  prefix off   every call is preceded by an untimed one-token prompt that shares nothing with
+               it, so the server evaluates each prompt in full (the paper's setting: an API
+               without prefix caching); llama-cpp-python ignores `cache_prompt: false`
+  prefix on    the server reuses the previous prompt's longest common prefix (llama.cpp, vLLM)
+and prints, against the fixed baseline of the same run: examples, prompt tokens and LLM seconds
+per question (scheme1's concept and rough-answer calls included) as ratios. The pool's stored
+selection_params (its calibrated epsilon and delta) apply.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from app.evaluation.data import load_math_questions  # noqa: E402
+from app.evaluation.solvers import MeteredLLM, math_solver  # noqa: E402
+
+
+class Uncached(MeteredLLM):
+    """Every call reaches the server (the comparison is of server time, not of the cache)."""
+
+    def complete(self, prompt, **kwargs):
+        return super().complete(prompt, **{**kwargs, "cache": False})
+
+
+def measure(services, llm, pool, questions, strategy, *, reuse_prefix, use_abs):
+    metered = Uncached(llm, sessions=services.sessions, reuse_prefix=reuse_prefix)
+    solve = math_solver(services, pool, metered, use_abs=use_abs, tag="bench:solve_cost")
+    rows = []
+    for q in questions:
+        rows.append(solve(q, strategy))
+    n = len(rows)
+    return {"examples": sum(r.examples for r in rows) / n,
+            "prompt_tokens": sum(r.prompt_tokens for r in rows) / n,
+            "feature_s": sum(r.feature_seconds for r in rows) / n,
+            "generation_s": sum(r.generation_seconds for r in rows) / n,
+            "llm_s": sum(r.llm_seconds for r in rows) / n,
+            "crashes": sum(r.crashed for r in rows), "n": n}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pool", default="bench-svamp")
+    ap.add_argument("--dataset", default="svamp", choices=["svamp", "gsm8k"])
+    ap.add_argument("--questions", type=int, default=20)
+    ap.add_argument("--offset", type=int, default=0, help="skip the first questions")
+    ap.add_argument("--output", type=Path, help="also write the figures (JSON) here")
+    args = ap.parse_args()
+
+    from app.services import build_services
+
+    with build_services() as services:
+        folder = Path(services.settings.data_dir)
+        questions = load_math_questions(args.dataset, folder, args.offset + args.questions)[args.offset:]
+        llm = services.llm.get()
+        out = {"llm": llm.describe(), "pool": args.pool, "questions": len(questions),
+               "dataset": args.dataset}
+        for mode, reuse in (("prefix_off", False), ("prefix_on", True)):
+            figures = {}
+            for strategy in ("fixed", "scheme1"):
+                t0 = time.monotonic()
+                figures[strategy] = measure(services, llm, args.pool, questions, strategy,
+                                            reuse_prefix=reuse, use_abs=args.dataset == "svamp")
+                figures[strategy]["wall_s"] = round(time.monotonic() - t0, 1)
+            f, s = figures["fixed"], figures["scheme1"]
+            figures["ratio_scheme1_to_fixed"] = {
+                "examples": round(s["examples"] / f["examples"], 3),
+                "prompt_tokens": round(s["prompt_tokens"] / f["prompt_tokens"], 3),
+                "llm_seconds": round(s["llm_s"] / f["llm_s"], 3),
+                "llm_seconds_without_features": round(s["generation_s"] / f["generation_s"], 3)}
+            out[mode] = figures
+            print(f"{mode}: fixed {f['examples']:.2f} examples, {f['prompt_tokens']:.0f} prompt "
+                  f"tokens, {f['llm_s']:.2f} LLM s/q | scheme1 {s['examples']:.2f} examples, "
+                  f"{s['prompt_tokens']:.0f} tokens, {s['llm_s']:.2f} LLM s/q "
+                  f"({s['feature_s']:.2f} features + {s['generation_s']:.2f} generation)", flush=True)
+            print(f"  scheme1/fixed: {figures['ratio_scheme1_to_fixed']}", flush=True)
+    if args.output:
+        args.output.write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
