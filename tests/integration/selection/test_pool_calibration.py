@@ -1,0 +1,73 @@
+"""A pool turns an LLM metric off with weight 0 in its selection_params (that feature is then
+never asked for), and Scheme 1 calibrated on held-out questions keeps about the paper's share
+of the fixed prompt instead of nearly all of it."""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+
+from app.evaluation.calibrate import calibrate, store_calibration
+from app.selection import SelectionService
+from app.selection.features import LlmText
+from app.store.models import Pool
+
+
+class CountingFeatures:
+    name = "counting"
+
+    def __init__(self) -> None:
+        self.concept_calls = 0
+        self.rough_calls = 0
+
+    def concepts(self, text: str) -> LlmText:
+        self.concept_calls += 1
+        return LlmText("multiplication, subtraction, money", 1)
+
+    def rough_answer(self, question, *, passage=None, domain="math") -> LlmText:
+        self.rough_calls += 1
+        return LlmText("total = 16 - 3 - 4\nans = total * 2", 1)
+
+
+def _set_params(sessions, pool: str, params: dict) -> None:
+    with sessions() as session:
+        row = session.scalar(select(Pool).where(Pool.name == pool))
+        row.selection_params = params
+        row.version += 1
+        session.commit()
+
+
+def test_weight_zero_on_the_pool_means_the_feature_is_never_computed(gsm8k_pool, embedder, test_questions):
+    sessions, pool, _ = gsm8k_pool
+    _set_params(sessions, pool, {"weights": {"concept": 0.0}})
+    source = CountingFeatures()
+    service = SelectionService(sessions, embedder, source)
+    result = service.select(pool, test_questions[0])
+    assert (source.concept_calls, source.rough_calls) == (0, 1)
+    assert all(e.metrics["concept"] == 0 for e in result.examples)
+    _set_params(sessions, pool, {})
+
+
+def test_calibrated_scheme1_keeps_about_the_target_number_of_examples(gsm8k_pool, embedder, test_questions):
+    from dataclasses import dataclass
+
+    @dataclass
+    class Q:
+        question: str
+        passage: str | None = None
+
+    sessions, pool, _ = gsm8k_pool
+    source = CountingFeatures()
+    service = SelectionService(sessions, embedder, source)
+    held_out, test = [Q(q) for q in test_questions[:12]], test_questions[40:60]
+    default_mean = sum(len(service.select(pool, q).examples) for q in test) / len(test)
+    target = 0.45 * 9  # the paper's share of GSM8K's fixed 9-example prompt
+    result = calibrate(service, pool, held_out, target=target)
+    assert source.concept_calls <= len(held_out) + len(test)  # features once per question
+    assert abs(result["mean_examples"] - target) <= 1.0
+    store_calibration(sessions, pool, result, "12 held-out questions")
+    service.invalidate()
+    calibrated_mean = sum(len(service.select(pool, q).examples) for q in test) / len(test)
+    assert abs(calibrated_mean - target) <= 1.5, (default_mean, calibrated_mean, result)
+    with sessions() as session:
+        stored = session.scalar(select(Pool.selection_params).where(Pool.name == pool))
+    assert stored["epsilon"] == result["epsilon"] and stored["calibration"]["questions"] == 12
