@@ -195,6 +195,12 @@ def bench_math(
                 "LLM seconds: the concept and rough-answer calls (features) and the program's "
                 "generation; a call the LLM cache answered is charged what its original call took",
                 "accuracy interval: Wilson 95 %; examples/tokens intervals: bootstrap 95 %",
+                "strategies run question by question, one after another, so with the prefix cache "
+                "on a strategy's prompt mostly follows another strategy's (only `all` shares "
+                "`fixed`'s opening examples): seconds here are close to prefix-off for every "
+                "strategy; bench/solve_cost.py measures scheme1 against fixed with the prefix "
+                "cache off and on, each strategy's questions in a row",
+                "top_k and mmr take max_examples (8) examples",
             ],
         }
         report.write_math_report(path, result)
