@@ -12,6 +12,7 @@ import typer
 from typer.exceptions import TyperException
 
 from app.commands import augment, keys, reembed, service, tune, worker
+from app.commands import bench as bench_commands
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
@@ -30,6 +31,10 @@ bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks
                     short_help="the paper's tables as benchmarks")
 bench.command("augment", short_help="Table 2: two-shot PoT with augmentations")(
     augment.bench_augment)
+bench.command("math", short_help="Table 1: PoT accuracy by strategy (GSM8K, SVAMP)")(
+    bench_commands.bench_math)
+bench.command("tabletop", short_help="Table 3: robot success by strategy")(
+    bench_commands.bench_tabletop)
 cli.add_typer(bench, name="bench")
 
 keys_cli = typer.Typer(no_args_is_help=True, help="API keys: create (printed once), list, revoke.")
