@@ -1,13 +1,14 @@
 """Job queue and worker throughput: what the queue costs per job, and the speed-up of N
 `exemplar worker` processes over one on tabletop episodes (sandboxed, renders included).
 
-    .venv/bin/python bench/jobs.py                        # SQLite in a temp dir, 2 workers
-    .venv/bin/python bench/jobs.py --workers 4 --episodes 40
+    .venv/bin/python bench/jobs.py                        # 120 UA-UI trials on 1, 2 and 4 workers
+    .venv/bin/python bench/jobs.py --workers 2 --episodes 40
     .venv/bin/python bench/jobs.py --database-url postgresql+psycopg://postgres@127.0.0.1/test
 
 Each figure is a ratio against a baseline measured in the same run:
 - queue: enqueue + claim + complete of no-op jobs in one process, against one plain INSERT each;
-- workers: wall time of the same tabletop jobs on 1 worker over that on N workers.
+- workers: wall time of the same tabletop jobs on 1 worker over that on N workers, and that
+  no job ran twice (each finished on its first and only attempt, by one worker).
 """
 
 from __future__ import annotations
@@ -70,8 +71,9 @@ def tabletop_payloads(n: int) -> list[dict]:
     return payloads
 
 
-def run_workers(queue: JobQueue, url: str, payloads: list[dict], workers: int) -> tuple[float, int]:
-    """Wall time for `workers` worker processes to finish `payloads`, and how many succeeded."""
+def run_workers(queue: JobQueue, url: str, payloads: list[dict], workers: int) -> tuple[float, int, int, int]:
+    """Wall time for `workers` worker processes to finish `payloads`, how many succeeded, how
+    many ran more than once (attempts > 1), and how many workers took part."""
     env = dict(os.environ, EXEMPLAR_DATABASE_URL=url, EXEMPLAR_WORKER_POLL_S="0.05",
                EXEMPLAR_WORKER_CONCURRENCY="1", EXEMPLAR_LLM_START="lazy")
     procs = [subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--log-level", "WARNING"],
@@ -89,7 +91,9 @@ def run_workers(queue: JobQueue, url: str, payloads: list[dict], workers: int) -
             proc.send_signal(signal.SIGTERM)
         for proc in procs:
             proc.wait(60)
-    return wall, sum(1 for job in done if (job["result"] or {}).get("success"))
+    ok = sum(1 for job in done if (job["result"] or {}).get("success"))
+    twice = sum(1 for job in done if job["attempts"] != 1)
+    return wall, ok, twice, len({job["worker_id"] for job in done})
 
 
 def _wait(queue: JobQueue, ids: list[str], timeout_s: float = 3600) -> list[dict]:
@@ -105,8 +109,9 @@ def _wait(queue: JobQueue, ids: list[str], timeout_s: float = 3600) -> list[dict
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--database-url", default=None, help="default: SQLite in a temp dir")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--episodes", type=int, default=24, help="UA-UI tabletop jobs")
+    parser.add_argument("--workers", default="2,4", help="comma-separated worker counts to "
+                        "compare with one worker")
+    parser.add_argument("--episodes", type=int, default=120, help="UA-UI tabletop jobs")
     parser.add_argument("--queue-jobs", type=int, default=200)
     args = parser.parse_args()
 
@@ -123,14 +128,14 @@ def main() -> int:
 
     if args.episodes > 0:
         payloads = tabletop_payloads(args.episodes)
-        wall_1, ok_1 = run_workers(queue, url, payloads, 1)
+        wall_1, ok_1, twice_1, _ = run_workers(queue, url, payloads, 1)
         print(f"tabletop: {args.episodes} UA-UI episodes on 1 worker: {wall_1:.1f} s "
-              f"({ok_1}/{args.episodes} succeeded)")
-        if args.workers > 1:
-            wall_n, ok_n = run_workers(queue, url, payloads, args.workers)
-            print(f"tabletop: on {args.workers} workers: {wall_n:.1f} s ({ok_n}/{args.episodes} "
-                  f"succeeded), speed-up {wall_1 / wall_n:.2f}x over one worker "
-                  f"(cores: {os.cpu_count()})")
+              f"({ok_1}/{args.episodes} succeeded, {twice_1} ran twice)")
+        for n in [int(w) for w in args.workers.split(",") if w.strip() and int(w) > 1]:
+            wall_n, ok_n, twice_n, used = run_workers(queue, url, payloads, n)
+            print(f"tabletop: on {n} workers ({used} took jobs): {wall_n:.1f} s "
+                  f"({ok_n}/{args.episodes} succeeded, {twice_n} ran twice), speed-up "
+                  f"{wall_1 / wall_n:.2f}x over one worker (cores: {os.cpu_count()})")
     engine.dispose()
     tmp.cleanup()
     return 0
