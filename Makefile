@@ -32,11 +32,11 @@ run: $(STAMP)
 	BIN=$(BIN) scripts/run-local.sh
 
 # The docstrings' examples in app/ first (a run of their own: collecting tests/ as doctest
-# modules would import tests/data/hostile/*.py), then the whole suite; integration tests run
-# against SQLite and PostgreSQL (127.0.0.1:5432), the pgvector ones against PostgreSQL 16 +
+# modules would import tests/data/hostile/*.py; Alembic's env.py runs only under Alembic), then
+# the whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432), the pgvector ones against PostgreSQL 16 +
 # pgvector started by pgserver.
 test: $(STAMP)
-	$(BIN)/pytest -q -p no:cacheprovider --doctest-modules app
+	$(BIN)/pytest -q -p no:cacheprovider --doctest-modules app --ignore=app/store/migrations
 	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} EXEMPLAR_REQUIRE_PGVECTOR=$${EXEMPLAR_REQUIRE_PGVECTOR:-1} $(BIN)/pytest -q -p no:cacheprovider tests
 
 # The container image (docker/Dockerfile). On machines without PyTorch's CPU index:

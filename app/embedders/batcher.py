@@ -8,9 +8,9 @@ rows. Nobody waits for a timer: a caller alone is encoded at once, as before, an
 merge while an encoder call is already running. `window_s` > 0 adds a short gather wait for
 callers that prefer throughput to latency.
 
->>> batcher = MicroBatcher(embedder)                                 # doctest: +SKIP
->>> batcher.encode(["How many eggs?"]).shape                          # doctest: +SKIP
-(1, 384)
+    batcher = MicroBatcher(embedder)
+    batcher.encode(["How many eggs?"]).shape
+    # -> (1, 384)
 """
 
 from __future__ import annotations

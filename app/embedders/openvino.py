@@ -6,9 +6,9 @@ Measured with `bench/store.py` on the 2-core Xeon of our machines (which has AMX
 speed comes from OpenVINO's bf16 kernels; in f32 it runs at torch's speed. bf16 vectors stay
 within 1e-4 cosine of torch's f32 ones (mean pooling averages the rounding out).
 
->>> emb = OpenVINOEmbedder.load(default_model_path(), name="all-MiniLM-L6-v2")  # doctest: +SKIP
->>> emb.encode(["How many eggs?"]).shape                                     # doctest: +SKIP
-(1, 384)
+    emb = OpenVINOEmbedder.load(default_model_path(), name="all-MiniLM-L6-v2")
+    emb.encode(["How many eggs?"]).shape
+    # -> (1, 384)
 """
 
 from __future__ import annotations

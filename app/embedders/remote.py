@@ -12,9 +12,9 @@ cached with their other features by `app.selection.features.QueryFeatureCache`. 
 within a process is a question asked again, an import retried, a re-embed after a failed
 attempt: an LRU covers those without a second copy of every vector in a table.
 
->>> emb = RemoteEmbedder("http://127.0.0.1:8080/v1", model="nomic-embed-text")  # doctest: +SKIP
->>> emb.encode(["How many eggs?"]).shape                                      # doctest: +SKIP
-(1, 768)
+    emb = RemoteEmbedder("http://127.0.0.1:8080/v1", model="nomic-embed-text")
+    emb.encode(["How many eggs?"]).shape
+    # -> (1, 768)
 """
 
 from __future__ import annotations

@@ -3,9 +3,9 @@
 A missing file is a `DataFileMissing` naming the file and where it comes from, so a user can
 fetch it. Layout and sources: ../shared/data/README.md.
 
->>> q = load_math_questions("svamp", Path("tests/data"))            # doctest: +SKIP
->>> q[0].question, q[0].gold
-('How many ...', 12.0)
+    q = load_math_questions("svamp", Path("tests/data"))
+    q[0].question, q[0].gold
+    # -> ('How many ...', 12.0)
 """
 
 from __future__ import annotations
