@@ -63,6 +63,22 @@ def settings_table(settings: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _bar_axes(plt, fig, ax, path: Path, *, ylabel: str, title: str) -> Path:
+    """Label a bar chart's axes and save it."""
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    return _save(plt, fig, path)
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _pyplot():
     import matplotlib
 
@@ -93,10 +109,7 @@ def plot_accuracy_vs_cost(path: Path, summary: Mapping[str, Mapping[str, Any]], 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_seconds_by_step(path: Path, summary: Mapping[str, Mapping[str, Any]], title: str) -> Path:
@@ -108,14 +121,7 @@ def plot_seconds_by_step(path: Path, summary: Mapping[str, Mapping[str, Any]], t
     fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(names) + 2), 4))
     ax.bar(names, feats, label="selection features (concepts, rough answer)")
     ax.bar(names, gen, bottom=feats, label="generation")
-    ax.set_ylabel("LLM seconds per question")
-    ax.set_title(title)
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _bar_axes(plt, fig, ax, path, ylabel="LLM seconds per question", title=title)
 
 
 def plot_grouped_bars(path: Path, groups: Sequence[str], series: Mapping[str, Sequence[float | None]],
@@ -137,14 +143,7 @@ def plot_grouped_bars(path: Path, groups: Sequence[str], series: Mapping[str, Se
         ax.bar(x + i * width - 0.4 + width / 2, vals, width, label=name, **kw)
     ax.set_xticks(x)
     ax.set_xticklabels(groups, rotation=20, ha="right", fontsize=8)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _bar_axes(plt, fig, ax, path, ylabel=ylabel, title=title)
 
 
 def pct(x: float | None) -> str:
