@@ -2,7 +2,9 @@
 client would run it) against the app served by uvicorn on loopback, on SQLite and PostgreSQL.
 
 Every operation, all four phases (examples, coverage, fuzzing, stateful over the links it infers),
-and the checks below; any failure fails the test with schemathesis' report. The seed is random
+and the checks below; any failure fails the test with schemathesis' report. API keys are on, as
+off loopback, and schemathesis holds an admin key (its malformed Authorization headers must be
+refused); the rate and job limits are off so that the fuzz reaches the operations. The seed is random
 unless EXEMPLAR_FUZZ_SEED is set, and is printed (and in the failure message) to replay a run:
 ``EXEMPLAR_FUZZ_SEED=<seed> pytest tests/integration/api/test_schemathesis.py``.
 """
@@ -30,11 +32,15 @@ def test_schemathesis_finds_no_failure(settings, tmp_path):
     seed = int(os.environ.get("EXEMPLAR_FUZZ_SEED") or random.randrange(2**32))
     print(f"schemathesis seed: {seed} (replay with EXEMPLAR_FUZZ_SEED={seed})")
     report = tmp_path / "schemathesis.json"
-    env = {"EXEMPLAR_JOB_WAIT_TIMEOUT_S": "0.2"}  # no worker runs: ?wait=true must not hang
+    key = _admin_key(settings.database_url)
+    env = {"EXEMPLAR_JOB_WAIT_TIMEOUT_S": "0.2",  # no worker runs: ?wait=true must not hang
+           "EXEMPLAR_AUTH": "on", "EXEMPLAR_RATE_LIMIT_PER_MINUTE": "0",
+           "EXEMPLAR_MAX_ACTIVE_JOBS_PER_KEY": "0"}
     with serve(settings.database_url, env=env) as server:
         proc = subprocess.run(
             [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",
              "run", f"{server.base_url}/openapi.json", "--checks", ",".join(CHECKS),
+             "--header", f"Authorization: Bearer {key}",
              "--max-examples", str(MAX_EXAMPLES), "--seed", str(seed), "--workers", "2",
              "--request-timeout", "30", "--report", "json", "--report-json-path", str(report)],
             capture_output=True, text=True, timeout=600, cwd=tmp_path)
@@ -51,3 +57,17 @@ def test_schemathesis_finds_no_failure(settings, tmp_path):
     assert summary["test_cases"]["generated"] >= MIN_TEST_CASES, context
     assert summary["phases"]["stateful"]["status"] == "success", context
     assert "Traceback" not in server_log, server_log[-8000:]
+    assert key not in server_log, "the API key reached the server's log"
+
+
+def _admin_key(database_url: str) -> str:
+    from app.keys.service import create_key
+    from app.store.db import make_engine, make_sessionmaker, session_scope
+
+    engine = make_engine(database_url)
+    try:
+        with session_scope(make_sessionmaker(engine)) as session:
+            key, _ = create_key(session, scope="admin", name="schemathesis")
+    finally:
+        engine.dispose()
+    return key
