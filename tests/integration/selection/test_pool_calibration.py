@@ -43,7 +43,7 @@ def test_weight_zero_on_the_pool_means_the_feature_is_never_computed(gsm8k_pool,
     service = SelectionService(sessions, embedder, source)
     result = service.select(pool, test_questions[0])
     assert (source.concept_calls, source.rough_calls) == (0, 1)
-    assert all(e.metrics["concept"] == 0 for e in result.examples)
+    assert all(e.metrics.concept == 0 for e in result.examples)
     _set_params(sessions, pool, {})
 
 
