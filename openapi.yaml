@@ -1342,6 +1342,10 @@ paths:
       tags:
       - keys
       summary: Revoke an API key
+      description: 'Revokes another key; a key cannot revoke itself over the API (an admin would lock
+        itself
+
+        out): use another admin key, or `exemplar keys revoke`.'
       operationId: revoke_v1_keys__key_id__delete
       security:
       - bearer: []
@@ -1366,6 +1370,16 @@ paths:
           description: the API key's scope does not allow this operation
         '404':
           description: no such key
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: the key making the request
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '422':
           description: A field is invalid (`field` names it)
           content:

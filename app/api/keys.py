@@ -9,6 +9,8 @@ from fastapi import APIRouter, Request, status
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
+from app.api.errors import error_responses
+from app.errors import Conflict
 from app.api.deps import SessionDep
 from app.keys import ApiKeyInfo, create_key, list_keys, revoke_key
 
@@ -58,8 +60,15 @@ async def list_all(session: SessionDep, include_revoked: bool = False) -> KeyLis
 
 
 @router.delete("/{key_id}", response_model=KeyOut, summary="Revoke an API key",
-               responses={404: {"description": "no such key"}})
+               responses=error_responses(404, 409, s404="no such key",
+                                         s409="the key making the request"))
 async def revoke(key_id: str, session: SessionDep, request: Request) -> KeyOut:
+    """Revokes another key; a key cannot revoke itself over the API (an admin would lock itself
+    out): use another admin key, or `exemplar keys revoke`."""
+    principal = getattr(request.state, "principal", None)
+    if principal is not None and principal.key_id == key_id:
+        raise Conflict(f"API key {key_id} is the one making this request; revoke it with another "
+                       "admin key or `exemplar keys revoke`", field="key_id")
     info = await run_in_threadpool(revoke_key, session, key_id)
     verifier = getattr(request.app.state, "key_verifier", None)
     if verifier is not None:

@@ -29,6 +29,8 @@ MAX_EXAMPLES = int(os.environ.get("EXEMPLAR_FUZZ_MAX_EXAMPLES", "100"))
 
 
 def test_schemathesis_finds_no_failure(settings, tmp_path):
+    # One worker thread: with two, hypothesis' lambda descriptions (ast.parse in both threads)
+    # hit CPython 3.11's "AST constructor recursion depth mismatch" now and then.
     seed = int(os.environ.get("EXEMPLAR_FUZZ_SEED") or random.randrange(2**32))
     print(f"schemathesis seed: {seed} (replay with EXEMPLAR_FUZZ_SEED={seed})")
     report = tmp_path / "schemathesis.json"
@@ -41,7 +43,7 @@ def test_schemathesis_finds_no_failure(settings, tmp_path):
             [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",
              "run", f"{server.base_url}/openapi.json", "--checks", ",".join(CHECKS),
              "--header", f"Authorization: Bearer {key}",
-             "--max-examples", str(MAX_EXAMPLES), "--seed", str(seed), "--workers", "2",
+             "--max-examples", str(MAX_EXAMPLES), "--seed", str(seed), "--workers", "1",
              "--request-timeout", "30", "--report", "json", "--report-json-path", str(report)],
             capture_output=True, text=True, timeout=600, cwd=tmp_path)
         server_log = server.log()

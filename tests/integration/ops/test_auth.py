@@ -93,6 +93,10 @@ def test_only_admin_manages_keys(keyed):
     assert new["id"] in {k["id"] for k in listed}
     assert all("key" not in k for k in listed)
     assert client.get("/v1/pools", headers=_bearer(new["key"])).status_code == 200
+    admin_id = next(k["id"] for k in listed if k["scope"] == "admin")
+    mine = client.delete(f"/v1/keys/{admin_id}", headers=_bearer(keys["admin"]))
+    assert mine.status_code == 409 and mine.json()["field"] == "key_id"
+    assert client.get("/v1/keys", headers=_bearer(keys["admin"])).status_code == 200
 
 
 def test_rate_limit_is_429_with_retry_after(settings, embedder):
