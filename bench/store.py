@@ -28,7 +28,7 @@ from fastapi.testclient import TestClient
 from app.config import Settings, get_settings
 from app.embedders.batcher import MicroBatcher
 from app.embeddings import embedder_from_settings, load_embedder
-from app.examples.service import question_text
+from app.core.texts import embedded_text
 from app.main import create_app
 from app.services import build_services
 from app.store.migrate import upgrade
@@ -88,7 +88,7 @@ def main() -> None:
     args = ap.parse_args()
 
     examples = load_examples(args.n)
-    texts = [question_text(e["question"], None) for e in examples] + [e["answer"] for e in examples]
+    texts = [embedded_text(e["question"], None) for e in examples] + [e["answer"] for e in examples]
     baseline = load_embedder()
     fast = embedder_from_settings(Settings(embedding_backend=args.backend,
                                            embedding_microbatch=False))

@@ -20,7 +20,8 @@ import numpy as np
 from sqlalchemy import bindparam, select, update
 from sqlalchemy.orm import Session
 
-from app.examples.service import get_pool, question_text
+from app.core.texts import embedded_text
+from app.examples.service import get_pool
 from app.jobs.registry import JobContext
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
@@ -32,7 +33,7 @@ CHUNK = 256  # examples per encoder call (question, answer and concepts texts to
 
 def _encode_rows(embedder: Any, rows: list[Any]) -> tuple[np.ndarray, np.ndarray, list]:
     """(question vectors, answer vectors, concept vectors or None per row), one encode call."""
-    texts = [question_text(r.question, r.passage) for r in rows] + [r.answer for r in rows]
+    texts = [embedded_text(r.question, r.passage) for r in rows] + [r.answer for r in rows]
     with_concepts = [i for i, r in enumerate(rows) if r.concepts]
     texts += [rows[i].concepts for i in with_concepts]
     vectors = embedder.encode(texts)

@@ -43,10 +43,6 @@ def complexity_of(answer: str) -> int:
     return answer.strip("\n").count("\n")
 
 
-# bench/store.py measures the store's write path under this name.
-question_text = embedded_text
-
-
 # --- pools -----------------------------------------------------------------------------------
 
 def pool_out(session: Session, pool: Pool) -> PoolOut:

@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.embedders.remote import RemoteEmbedder
-from app.examples.service import question_text
+from app.core.texts import embedded_text
 from app.job_kinds import register_job_kinds
 from app.jobs.worker import Worker
 from app.main import create_app
@@ -94,7 +94,7 @@ def test_reembed_job_switches_the_pool(client, remote_client):
         got = by_question[spec["question"]]["embedding"]
         assert got["model"] == "fake-embed" and got["dim"] == 8
         assert np.allclose(got["question"],
-                           fake_vector(question_text(spec["question"], spec.get("passage")), 8),
+                           fake_vector(embedded_text(spec["question"], spec.get("passage")), 8),
                            atol=1e-6)
         assert np.allclose(got["answer"], fake_vector(spec["answer"], 8), atol=1e-6)
 
