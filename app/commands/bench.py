@@ -34,12 +34,17 @@ def _metered(llm, services, prefix_cache: str):
     return MeteredLLM(llm, sessions=services.sessions, reuse_prefix=prefix_cache == "on")
 
 
-def _calibrate_pool(services, llm, pool: str, dataset: str, folder: Path, n: int, say):
-    """Calibrate Scheme 1 on the pool once (skipped when its selection_params say it was)."""
+def _calibrate_pool(services, llm, pool: str, dataset: str, folder: Path, n: int, say,
+                    *, prefix_cache: str = "on"):
+    """Calibrate Scheme 1 on the pool once (skipped when its selection_params say it was):
+    epsilon and delta for the paper's share of examples within 45 % of the fixed prompt's
+    tokens, and whether the LLM metrics answer more train questions right than they cost."""
     from tqdm import tqdm
 
     from app.evaluation import calibrate as cal
     from app.evaluation.data import load_train_questions
+    from app.evaluation.math import score
+    from app.evaluation.solvers import math_solver
     from app.selection.llm_features import LlmFeatureSource
     from app.selection.service import SelectionService
 
@@ -50,13 +55,17 @@ def _calibrate_pool(services, llm, pool: str, dataset: str, folder: Path, n: int
         say(f"pool {pool}: Scheme 1 calibrated before: {info.selection_params['calibration']}")
         return {"reused": info.selection_params["calibration"],
                 "epsilon": info.selection_params.get("epsilon"),
-                "delta": info.selection_params.get("delta")}
+                "delta": info.selection_params.get("delta"),
+                "weights": info.selection_params.get("weights")}
     with services.sessions() as session:
         seeds = session.scalar(select_count_seeds(info.id))
     target = cal.PAPER_FRACTION.get(dataset, cal.DEFAULT_FRACTION) * seeds
     questions = load_train_questions(dataset, folder, n=n, seed=0)
+    metered = _metered(llm, services, prefix_cache)
     service = SelectionService(base.sessions, base.embedder,
-                               LlmFeatureSource(llm, tag="bench:calibrate"), defaults=base.defaults)
+                               LlmFeatureSource(metered, tag="bench:calibrate"), defaults=base.defaults)
+    solver = math_solver(services, pool, metered, use_abs=False, tag="bench:calibrate")
+    weights = {**base.defaults.as_dict()["weights"], **(info.selection_params.get("weights") or {})}
     bar = tqdm(total=0, desc=f"calibrate {pool}", unit="select", file=sys.stderr)
 
     def progress(done: int, total: int) -> None:
@@ -64,14 +73,20 @@ def _calibrate_pool(services, llm, pool: str, dataset: str, folder: Path, n: int
         bar.n = done
         bar.refresh()
 
+    def solve(q, overrides):
+        return score(solver(q, "scheme1", overrides), use_abs=False)  # GSM8K train questions
+
     try:
-        result = cal.calibrate(service, pool, questions, target=target, progress=progress)
+        result = cal.calibrate_metrics(service, solve, pool, questions, target=target,
+                                       token_share=cal.TOKEN_SHARE, weights=weights,
+                                       progress=progress)
     finally:
         bar.close()
     cal.store_calibration(services.sessions, pool, result, f"{n} GSM8K train questions (seed 0)")
     base.invalidate()
     say(f"pool {pool}: Scheme 1 calibrated: epsilon {result['epsilon']}, delta {result['delta']}, "
-        f"{result['mean_examples']} examples on average (target {result['target_examples']})")
+        f"{result['mean_examples']} examples on average (target {result['target_examples']}), "
+        f"{result['chosen']}: {result['why']}")
     return result
 
 
@@ -95,6 +110,9 @@ def bench_math(
     augment: Annotated[bool, typer.Option(help="augment the bench pool once if it has no "
                                           "augmented examples")] = True,
     augment_stages: Annotated[str, typer.Option(help="stages of that augmentation")] = "1,2,3",
+    pool_file: Annotated[Optional[Path], typer.Option(
+        help="build the bench pool from an earlier run's pool.jsonl instead (no augmentation), "
+        "to repeat that run")] = None,
     prefix_cache: Annotated[str, typer.Option(
         help="on: the server reuses the previous prompt's prefix (llama.cpp, vLLM); off: every "
         "prompt is processed in full (the paper's setting)")] = "on",
@@ -134,14 +152,15 @@ def bench_math(
         pool_name = pool or f"bench-{dataset}"
         if pool is None:
             pool_info = bench_pool.ensure_math_pool(services, dataset, pool_name, folder,
-                                                    augment=augment, stages=stages, log=say)
+                                                    augment=augment, stages=stages,
+                                                    pool_file=pool_file, log=say)
         else:
             pool_info = {"pool": pool_name, "counts": None, "augmentation": None}
         llm = services.llm.get()
         calibration = None
         if calibrate and "scheme1" in {strategy_spec(n)[0] for n in strategies}:
             calibration = _calibrate_pool(services, llm, pool_name, dataset, folder,
-                                          calibration_questions, say)
+                                          calibration_questions, say, prefix_cache=prefix_cache)
         tag = f"{dataset}" + (f"-limit{limit}" if limit else "") + f"-prefix-{prefix_cache}"
         path = out or report.report_dir(reports, "math", llm.model, tag=tag)
         exported = bench_pool.export_pool(services, pool_name, path / "pool.jsonl")
@@ -187,6 +206,7 @@ def bench_math(
                     "program_timeout_s": 5.0, "scoring": "PoT (abs for SVAMP)",
                     "selection_defaults": services.selection.defaults.as_dict(),
                     "augment": augment, "augment_stages": stages, "calibrate": calibrate,
+                    "pool_file": str(pool_file) if pool_file else None,
                     "calibration_questions": calibration_questions,
                     "database": report.redact(settings.database_url),
                 },
@@ -227,6 +247,9 @@ def bench_tabletop(
         help="pool (default bench-tabletop: our 13 seeds + their stage-1 and stage-2 "
         "augmentations, made on first use)")] = None,
     augment: Annotated[bool, typer.Option(help="augment the bench pool once (stages 1, 2)")] = True,
+    pool_file: Annotated[Optional[Path], typer.Option(
+        help="build the bench pool from an earlier run's pool.jsonl instead (no augmentation), "
+        "to repeat that run")] = None,
     instructions: Annotated[Optional[str], typer.Option(
         help="comma-separated templates of the split to run (ids or aliases UI1..UI6, SI1..SI8; "
         "default all)")] = None,
@@ -267,7 +290,8 @@ def bench_tabletop(
     with build_services(settings) as services:
         upgrade(settings.database_url)
         pool_name = pool or "bench-tabletop"
-        pool_info = (bench_pool.ensure_tabletop_pool(services, pool_name, augment=augment, log=say)
+        pool_info = (bench_pool.ensure_tabletop_pool(services, pool_name, augment=augment,
+                                                     pool_file=pool_file, log=say)
                      if pool is None else {"pool": pool_name})
         llm = services.llm.get()
         path = out or report.report_dir(reports, "tabletop", llm.model,

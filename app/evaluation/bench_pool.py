@@ -24,6 +24,24 @@ TABLETOP_SEEDS = Path(__file__).resolve().parent.parent / "seeds" / "tabletop.js
 TABLETOP_HEADER_POOL = "tabletop"  # the built-in seed pool whose header the bench pool copies
 
 
+def read_pool_file(path: Path) -> list[dict[str, Any]]:
+    """The records of a pool export (JSONL), as `add_examples` takes them: an augmented
+    example keeps its origin, stage and expected output, not the exporting pool's ids."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"pool file {path} does not exist (a bench report's pool.jsonl)")
+    records = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.strip():
+            record = json.loads(line)
+            meta = {k: v for k, v in (record.get("metadata") or {}).items()
+                    if k not in ("exported_id", "exported_parent_id")}
+            records.append({**record, "metadata": meta})
+    return records
+
+
 def pool_counts(session, pool_id: int) -> dict[str, int]:
     rows = session.execute(select(Example.origin, func.count()).where(Example.pool_id == pool_id)
                            .group_by(Example.origin)).all()
@@ -41,9 +59,14 @@ def _ensure_pool(session, name: str, domain: str, prompt_format: str, header: st
 
 def ensure_math_pool(services: Any, dataset: str, name: str, data_dir: Path, *,
                      augment: bool = True, stages: Sequence[int] = (1, 2, 3), iterations: int = 1,
-                     retries: int = 1, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Create (or reuse) the math bench pool: PoT's prompts, then one augmentation run."""
+                     retries: int = 1, pool_file: Path | None = None,
+                     log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Create (or reuse) the math bench pool: PoT's prompts, then one augmentation run; or,
+    with `pool_file`, the examples an earlier run exported (its `pool.jsonl`), to repeat it."""
     records, header = load_pot_prompts(dataset, data_dir)
+    if pool_file is not None:
+        records = read_pool_file(pool_file)
+        augment = False
     with services.sessions() as session:
         pool = _ensure_pool(session, name, "math", PROMPT_FORMATS[dataset], header)
         added = examples.add_examples(session, pool, examples.drafts_from_records(records),
@@ -63,14 +86,17 @@ def ensure_math_pool(services: Any, dataset: str, name: str, data_dir: Path, *,
 
 def ensure_tabletop_pool(services: Any, name: str, *, augment: bool = True,
                          stages: Sequence[int] = (1, 2), retries: int = 1,
+                         pool_file: Path | None = None,
                          log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Create (or reuse) the tabletop bench pool: our 13 seeds, then stages 1 and 2."""
-    import json
-
+    """Create (or reuse) the tabletop bench pool: our 13 seeds, then stages 1 and 2 (or the
+    examples of an earlier run's `pool.jsonl`)."""
     from app.examples.seeds import BUILTIN_POOLS
 
     header = next(p.header for p in BUILTIN_POOLS if p.name == TABLETOP_HEADER_POOL)
-    records = [json.loads(l) for l in TABLETOP_SEEDS.read_text().splitlines() if l.strip()]
+    records = read_pool_file(TABLETOP_SEEDS)
+    if pool_file is not None:
+        records = read_pool_file(pool_file)
+        augment = False
     with services.sessions() as session:
         pool = _ensure_pool(session, name, "tabletop", "cap", header)
         examples.add_examples(session, pool, examples.drafts_from_records(records), services.embedder)
@@ -122,6 +148,7 @@ def _brief(report: dict[str, Any] | None) -> dict[str, Any] | None:
 def export_pool(services: Any, name: str, path: Path) -> int:
     """Write the pool as JSONL (what `POST /v1/pools/{name}/import` reads back); lines written."""
     n = 0
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     with services.sessions() as session, Path(path).open("w", encoding="utf-8") as fh:
         pool = examples.get_pool(session, name)
         for line in examples.iter_export(session, pool):

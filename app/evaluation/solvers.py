@@ -152,8 +152,12 @@ def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag
             views[name] = BenchServices(services, llm, selection)
         return views[name]
 
-    def run(q: MathQuestion, name: str) -> QuestionResult:
+    def run(q: MathQuestion, name: str, extra: dict[str, Any] | None = None) -> QuestionResult:
+        """`extra`: selection knobs over the strategy's own (calibration tries its candidates)."""
         strategy, overrides = strategy_spec(name)
+        if extra:
+            overrides = {**overrides, **extra,
+                         "weights": {**overrides.get("weights", {}), **extra.get("weights", {})}}
         spec = SolveIn(pool=pool, question=q.question, passage=q.passage, strategy=strategy,
                        select=SelectKnobs.model_validate(overrides) if overrides else None,
                        retries=0, expected=q.gold, use_abs=use_abs, timeout_s=POT_TIMEOUT_S)

@@ -71,3 +71,70 @@ def test_calibrated_scheme1_keeps_about_the_target_number_of_examples(gsm8k_pool
     with sessions() as session:
         stored = session.scalar(select(Pool.selection_params).where(Pool.name == pool))
     assert stored["epsilon"] == result["epsilon"] and stored["calibration"]["questions"] == 12
+
+
+def test_calibration_keeps_prompts_within_the_token_share(gsm8k_pool, embedder, test_questions):
+    from dataclasses import dataclass
+
+    @dataclass
+    class Q:
+        question: str
+        passage: str | None = None
+
+    sessions, pool, _ = gsm8k_pool
+    service = SelectionService(sessions, embedder, CountingFeatures())
+    held_out = [Q(q) for q in test_questions[:8]]
+    # a target of every example would take the whole prompt; the token share caps it
+    result = calibrate(service, pool, held_out, target=9, token_share=0.45)
+    assert result["mean_prompt_tokens"] <= 0.45 * result["fixed_prompt_tokens"], result
+    unbounded = calibrate(service, pool, held_out, target=9)
+    assert unbounded["mean_examples"] > result["mean_examples"]
+
+
+def test_llm_metrics_are_kept_only_when_they_answer_more_train_questions_right(
+        gsm8k_pool, embedder, test_questions):
+    from dataclasses import dataclass
+
+    from app.evaluation.calibrate import calibrate_metrics
+
+    @dataclass
+    class Q:
+        question: str
+        passage: str | None = None
+
+    @dataclass
+    class Scored:
+        correct: bool
+        llm_seconds: float
+        feature_seconds: float
+
+    sessions, pool, _ = gsm8k_pool
+    service = SelectionService(sessions, embedder, CountingFeatures())
+    held_out = [Q(q) for q in test_questions[:4]]
+    weights = {"relevance": 1.0, "concept": 0.5, "complexity": 0.1, "similarity": 0.5}
+    seen: list[dict] = []
+
+    def solve(right_with_llm: int):
+        def run(q, overrides):
+            seen.append(overrides)
+            with_llm = overrides["weights"]["concept"] > 0
+            index = held_out.index(q)
+            correct = index < right_with_llm if with_llm else index < 2
+            return Scored(correct, 2.0 if with_llm else 1.0, 1.0 if with_llm else 0.0)
+        return run
+
+    tie = calibrate_metrics(service, solve(2), pool, held_out, target=4, token_share=0.45,
+                            weights=weights)
+    assert tie["chosen"] == "without_llm_metrics"
+    assert tie["weights"]["concept"] == 0 and tie["weights"]["similarity"] == 0
+    assert tie["weights"]["relevance"] == 1.0
+    assert {o["epsilon"] for o in seen} >= {tie["epsilon"]}
+    better = calibrate_metrics(service, solve(3), pool, held_out, target=4, token_share=0.45,
+                               weights=weights)
+    assert better["chosen"] == "with_llm_metrics" and better["weights"] == weights
+    assert better["candidates"]["without_llm_metrics"]["correct"] == 2
+    store_calibration(sessions, pool, tie, "4 held-out questions")
+    with sessions() as session:
+        stored = session.scalar(select(Pool.selection_params).where(Pool.name == pool))
+    assert stored["weights"]["concept"] == 0 and stored["calibration"]["chosen"] == "without_llm_metrics"
+    _set_params(sessions, pool, {})
