@@ -116,6 +116,10 @@ def bench_math(
     prefix_cache: Annotated[str, typer.Option(
         help="on: the server reuses the previous prompt's prefix (llama.cpp, vLLM); off: every "
         "prompt is processed in full (the paper's setting)")] = "on",
+    order: Annotated[str, typer.Option(
+        help="question: each question by every strategy in turn; strategy: each strategy "
+        "through all questions (with the prefix cache on, fixed and all then pay for their "
+        "shared opening once, as a fixed-prompt deployment does)")] = "question",
     calibrate: Annotated[bool, typer.Option(
         help="calibrate Scheme 1's epsilon and delta on held-out GSM8K train questions once per "
         "pool (stored in its selection_params), so it keeps the paper's share of examples")] = True,
@@ -130,7 +134,7 @@ def bench_math(
 
     from app.evaluation import bench_pool, report
     from app.evaluation.data import DATASETS, load_math_questions
-    from app.evaluation.math import (STRATEGIES, VARIANTS, ResultLog, compare, run_math_bench,
+    from app.evaluation.math import (ORDERS, STRATEGIES, VARIANTS, ResultLog, compare, run_math_bench,
                                      strategy_spec, summarise)
     from app.evaluation.solvers import math_solver
     from app.services import build_services
@@ -141,6 +145,8 @@ def bench_math(
     if prefix_cache not in ("on", "off"):
         raise typer.BadParameter("on or off", param_hint="--prefix-cache")
     strategies = _names(strategy, set(STRATEGIES) | set(VARIANTS), "--strategy")
+    if order not in ORDERS:
+        raise typer.BadParameter(f"one of {list(ORDERS)}", param_hint="--order")
     stages = [int(s) for s in augment_stages.split(",") if s.strip()]
     started = time.monotonic()
     with build_services() as services:
@@ -183,7 +189,7 @@ def bench_math(
         try:
             results = run_math_bench(questions, strategies, solve, log=ResultLog(path / "results.jsonl"),
                                      use_abs=dataset == "svamp", progress=progress,
-                                     on_result=on_result)
+                                     on_result=on_result, order=order)
         finally:
             bar.close()
         summary = {s: summarise(rows) for s, rows in results.items()}
@@ -201,7 +207,7 @@ def bench_math(
                 "seconds": round(time.monotonic() - started, 1),
                 "settings": {
                     "dataset": dataset, "limit": limit, "strategies": strategies,
-                    "prefix_cache": prefix_cache, "data_dir": str(folder),
+                    "prefix_cache": prefix_cache, "order": order, "data_dir": str(folder),
                     "decoding": "greedy (temperature 0), stop at a blank line, 256 tokens",
                     "program_timeout_s": 5.0, "scoring": "PoT (abs for SVAMP)",
                     "selection_defaults": services.selection.defaults.as_dict(),
@@ -215,11 +221,15 @@ def bench_math(
                 "LLM seconds: the concept and rough-answer calls (features) and the program's "
                 "generation; a call the LLM cache answered is charged what its original call took",
                 "accuracy interval: Wilson 95 %; examples/tokens intervals: bootstrap 95 %",
-                "strategies run question by question, one after another, so with the prefix cache "
-                "on a strategy's prompt mostly follows another strategy's (only `all` shares "
-                "`fixed`'s opening examples): seconds here are close to prefix-off for every "
-                "strategy; bench/solve_cost.py measures scheme1 against fixed with the prefix "
-                "cache off and on, each strategy's questions in a row",
+                ("strategies run question by question, one after another, so with the prefix "
+                 "cache on a strategy's prompt mostly follows another strategy's (only `all` "
+                 "shares `fixed`'s opening examples): seconds here are close to prefix-off for "
+                 "every strategy" if order == "question" else
+                 "each strategy runs through all questions before the next, so with the prefix "
+                 "cache on fixed and all pay for their fixed opening once (as a fixed-prompt "
+                 "deployment does) and the selecting strategies for what they change")
+                + "; bench/solve_cost.py measures scheme1 against fixed with the prefix cache off "
+                "and on, each strategy's questions in a row",
                 "top_k and mmr take max_examples (8) examples",
             ],
         }

@@ -26,6 +26,7 @@ from app.core.stats import bootstrap_interval, mean, wilson_interval
 from app.evaluation.data import MathQuestion
 
 STRATEGIES = ("fixed", "all", "top_k", "mmr", "scheme1")
+ORDERS = ("question", "strategy")
 # Ablations of Scheme 1 (what each LLM-derived metric adds, and what it costs): a variant is a
 # strategy and the selection knobs it overrides; a weight of 0 means the feature is not computed.
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -121,25 +122,35 @@ def run_math_bench(
     use_abs: bool,
     progress: Callable[[int, int], None] | None = None,
     on_result: Callable[[QuestionResult], None] | None = None,
+    order: str = "question",
 ) -> dict[str, list[QuestionResult]]:
-    """Every strategy on every question (question-major, so a partial run covers all
-    strategies evenly); results already in `log` are reused, not recomputed."""
+    """Every strategy on every question; results already in `log` are reused, not recomputed.
+
+    order "question": each question by every strategy in turn (a partial run covers all
+    strategies evenly); "strategy": each strategy through every question in turn, so with a
+    server's prefix cache a strategy whose prompt opens the same way each time (fixed, all)
+    pays for that opening once, as in a deployment that sends one prompt.
+    """
+    if order not in ORDERS:
+        raise ValueError(f"order is one of {ORDERS}")
     done = log.load()
-    by_strategy: dict[str, list[QuestionResult]] = {s: [] for s in strategies}
+    by_strategy: dict[str, list[QuestionResult]] = {s: [None] * len(questions) for s in strategies}
     total = len(questions) * len(strategies)
     count = 0
-    for q in questions:
-        for s in strategies:
-            result = done.get((s, q.index))
-            if result is None:
-                result = score(solve(q, s), use_abs=use_abs)
-                log.append(result)
-                if on_result:
-                    on_result(result)
-            by_strategy[s].append(result)
-            count += 1
-            if progress:
-                progress(count, total)
+    pairs = ([(i, s) for i in range(len(questions)) for s in strategies] if order == "question"
+             else [(i, s) for s in strategies for i in range(len(questions))])
+    for i, s in pairs:
+        q = questions[i]
+        result = done.get((s, q.index))
+        if result is None:
+            result = score(solve(q, s), use_abs=use_abs)
+            log.append(result)
+            if on_result:
+                on_result(result)
+        by_strategy[s][i] = result
+        count += 1
+        if progress:
+            progress(count, total)
     return by_strategy
 
 

@@ -51,7 +51,14 @@ def test_bench_math_writes_a_report_and_a_rerun_costs_nothing(bench_env, capsys)
     assert fixed["questions"] == scheme1["questions"] == 2
     assert fixed["examples"]["mean"] == 3.0 and fixed["feature_calls_per_question"] == 0
     assert 1 <= scheme1["examples"]["mean"] <= 3
-    assert scheme1["llm_seconds"]["features"] > 0 and fixed["llm_seconds"]["features"] == 0
+    calibration = result["meta"]["calibration"]
+    assert set(calibration["candidates"]) == {"with_llm_metrics", "without_llm_metrics"}
+    assert calibration["candidates"]["with_llm_metrics"]["feature_seconds"] > 0
+    if calibration["chosen"] == "with_llm_metrics":
+        assert scheme1["llm_seconds"]["features"] > 0
+    else:  # the LLM metrics did not answer more train questions right: no feature calls
+        assert scheme1["feature_calls_per_question"] == 0
+    assert fixed["llm_seconds"]["features"] == 0
     lo, hi = fixed["accuracy_ci95"]
     assert 0 <= lo <= fixed["accuracy"] <= hi <= 1
     assert result["meta"]["commit"] and result["meta"]["llm"]["model"]
@@ -63,7 +70,7 @@ def test_bench_math_writes_a_report_and_a_rerun_costs_nothing(bench_env, capsys)
     assert len(lines) == 4
 
     misses = _llm_misses(bench_env / "bench.db")
-    assert main(args) == 0  # resumes: every answer is in results.jsonl
+    assert main(args + ["--order", "strategy"]) == 0  # resumes: every answer is in results.jsonl
     assert len((out / "results.jsonl").read_text().splitlines()) == 4
     assert _llm_misses(bench_env / "bench.db") == misses
     assert "| scheme1 |" in capsys.readouterr().out

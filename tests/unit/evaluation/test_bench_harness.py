@@ -126,3 +126,40 @@ def test_tabletop_trials_cover_every_instruction_of_the_split():
     assert [s["template"] for s in trial_specs("ua-ui", 1, instructions=["line"])] == ["line"]
     with pytest.raises(ValueError):
         trial_specs("ua-ui", 1, instructions=["pick_place"])
+
+
+def test_strategy_order_runs_each_strategy_through_every_question_and_keeps_question_order(tmp_path):
+    from app.evaluation.data import MathQuestion
+    from app.evaluation.math import QuestionResult, ResultLog, run_math_bench
+
+    calls = []
+
+    def solve(q, s):
+        calls.append((s, q.index))
+        return QuestionResult(strategy=s, index=q.index, correct=False, crashed=False, answer=q.index,
+                              gold=q.index, examples=1, prompt_tokens=1, completion_tokens=1,
+                              feature_calls=0, feature_seconds=0.0, generation_seconds=0.0)
+
+    questions = [MathQuestion(i, f"q{i}", float(i)) for i in range(3)]
+    out = run_math_bench(questions, ["a", "b"], solve, log=ResultLog(tmp_path / "r.jsonl"),
+                         use_abs=False, order="strategy")
+    assert calls == [("a", 0), ("a", 1), ("a", 2), ("b", 0), ("b", 1), ("b", 2)]
+    assert [r.index for r in out["b"]] == [0, 1, 2] and all(r.correct for r in out["a"])
+    with pytest.raises(ValueError):
+        run_math_bench(questions, ["a"], solve, log=ResultLog(tmp_path / "r.jsonl"), use_abs=False,
+                       order="random")
+
+
+def test_a_pool_file_reads_back_without_the_exporting_pools_ids(tmp_path):
+    import json
+
+    from app.evaluation.bench_pool import read_pool_file
+
+    path = tmp_path / "pool.jsonl"
+    path.write_text(json.dumps({"question": "q", "answer": "ans = 1", "origin": "augmented", "stage": 1,
+                                "metadata": {"exported_id": 4, "exported_parent_id": 2, "source": "x"}})
+                    + "\n\n")
+    assert read_pool_file(path) == [{"question": "q", "answer": "ans = 1", "origin": "augmented",
+                                     "stage": 1, "metadata": {"source": "x"}}]
+    with pytest.raises(FileNotFoundError, match="pool.jsonl"):
+        read_pool_file(tmp_path / "missing" / "pool.jsonl")
