@@ -113,26 +113,21 @@ def ensure_tabletop_pool(services: Any, name: str, *, augment: bool = True,
 
 def _augment(services: Any, pool: str, domain: str, stages: Sequence[int], iterations: int,
              retries: int, log: Callable[[str], None]) -> dict[str, Any]:
-    from app.augmentation.adapters import LLMGenerator
-    from app.augmentation.jobs import build_executor
-    from app.augmentation.service import AugmentRequest, augment_pool
+    """One augmentation run over the pool's seeds, as `exemplar augment` and the job run it."""
+    from app.augmentation.schemas import AugmentIn
+    from app.augmentation.service import run_augment
 
-    settings = services.settings
-    request = AugmentRequest(pool=pool, stages=tuple(sorted(set(stages))), iterations=iterations,
-                             retries=retries, threshold=settings.augment_similarity_threshold,
-                             seed=settings.augment_seed)
-    log(f"pool {pool}: augmenting its seeds (stages {list(request.stages)}, retries {retries}); "
+    request = AugmentIn(pool=pool, stages=sorted(set(stages)), iterations=iterations,
+                        retries=retries)
+    log(f"pool {pool}: augmenting its {domain} seeds (stages {request.stages}, retries {retries}); "
         "this runs once, later runs reuse the stored examples")
 
     def progress(p) -> None:
         log(f"  augment {pool}: {p['examples_done']}/{p['examples_total']} seeds, "
             f"{p['accepted']} accepted, {p['rejected']} rejected, {p['llm_calls']} LLM calls")
 
-    llm = services.llm.get()
-    return augment_pool(services.sessions, request, embedder=services.embedder, progress=progress,
-                        executor=build_executor(domain, services, tag=f"bench:augment:{pool}"),
-                        generator=LLMGenerator(llm, temperature=settings.augment_temperature,
-                                               seed=settings.augment_seed, tag=f"bench:augment:{pool}"))
+    result = run_augment(services, request, tag=f"bench:augment:{pool}", progress=progress)
+    return result.model_dump(mode="json", by_alias=True)
 
 
 def _brief(report: dict[str, Any] | None) -> dict[str, Any] | None:

@@ -178,3 +178,28 @@ def test_bad_requests_are_4xx_naming_the_field(client, math_pool):
     assert r.status_code == 422 and "iterations" in r.text
     r = client.post("/v1/augment", json={"pool": "m", "stages": [4]})
     assert r.status_code == 422 and "stages" in r.text
+
+
+def test_the_math_bench_pool_is_augmented_once_and_then_reused(settings, scripted, embedder, tmp_path):
+    """`exemplar bench math`'s pool: PoT's prompts, one augmentation run through the same
+    service as the job, then reused; a pool file rebuilds it without the LLM."""
+    from pathlib import Path
+
+    from app.evaluation import bench_pool
+
+    data = Path(__file__).resolve().parents[2] / "data" / "bench"
+    logs: list[str] = []
+    with build_services(settings, embedder=embedder, llm=LLMProvider.of(scripted["llm"])) as services:
+        name = f"bench-aug-{services.settings.database_url[:5]}-{time.monotonic_ns()}"
+        first = bench_pool.ensure_math_pool(services, "svamp", name, data, stages=(1,), log=logs.append)
+        assert first["augmentation"]["counts"]["accepted"] >= 1, first
+        assert first["counts"]["augmented"] == first["augmentation"]["counts"]["accepted"]
+        calls = scripted["llm"].calls
+        again = bench_pool.ensure_math_pool(services, "svamp", name, data, stages=(1,), log=logs.append)
+        assert again["augmentation"] is None and scripted["llm"].calls == calls
+        exported = bench_pool.export_pool(services, name, tmp_path / "pool.jsonl")
+        copy = bench_pool.ensure_math_pool(services, "svamp", name + "-copy", data,
+                                           pool_file=tmp_path / "pool.jsonl", log=logs.append)
+        assert scripted["llm"].calls == calls
+        assert copy["counts"] == first["counts"] and sum(copy["counts"].values()) == exported
+    assert any("augmenting" in line for line in logs)
