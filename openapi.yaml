@@ -2555,10 +2555,12 @@ components:
             enum:
             - best_last
             - best_first
+            - pool
           - type: 'null'
           title: Order
-          description: 'Prompt order: best_last puts the best example right before the question (fixed
-            and all keep pool order).'
+          description: 'Prompt order: best_last puts the best example right before the question; pool
+            keeps the chosen examples in pool order, so questions that share examples share the prompt''s
+            opening (a server''s prefix cache reuses it); fixed and all keep pool order.'
         pool:
           type: string
           maxLength: 100
@@ -2665,10 +2667,12 @@ components:
             enum:
             - best_last
             - best_first
+            - pool
           - type: 'null'
           title: Order
-          description: 'Prompt order: best_last puts the best example right before the question (fixed
-            and all keep pool order).'
+          description: 'Prompt order: best_last puts the best example right before the question; pool
+            keeps the chosen examples in pool order, so questions that share examples share the prompt''s
+            opening (a server''s prefix cache reuses it); fixed and all keep pool order.'
       additionalProperties: false
       type: object
       title: SelectKnobs

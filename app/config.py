@@ -190,7 +190,7 @@ class Settings(BaseSettings):
     selection_candidates: int = Field(default=_SELECTION.candidates, ge=1, description="Default K")
     selection_max_examples: int = Field(default=_SELECTION.max_examples, ge=1,
                                         description="Default |C| cap")
-    selection_prompt_order: Literal["best_last", "best_first"] = "best_last"
+    selection_prompt_order: Literal["best_last", "best_first", "pool"] = "best_last"
     selection_pool_cache_pools: int = Field(default=16, ge=1, description="Pool matrices kept in memory")
     selection_feature_cache_size: int = Field(default=4096, ge=0, description="Questions' features kept")
     selection_vector_search: bool = Field(

@@ -10,8 +10,10 @@ prompt's prefix is what the server saw last, as in a fixed-prompt deployment), t
                without prefix caching); llama-cpp-python ignores `cache_prompt: false`
   prefix on    the server reuses the previous prompt's longest common prefix (llama.cpp, vLLM)
 and prints, against the fixed baseline of the same run: examples, prompt tokens and LLM seconds
-per question (scheme1's concept and rough-answer calls included) as ratios. The pool's stored
-selection_params (its calibrated epsilon and delta) apply.
+per question (scheme1's concept and rough-answer calls included) as ratios, and how many
+answers were right. The pool's stored selection_params (its calibrated epsilon, delta and
+weights) apply. With the prefix on, scheme1 runs a second time with its examples in pool order
+(`order: pool`), so that questions sharing their first examples share the prompt's opening.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from app.evaluation.data import load_math_questions  # noqa: E402
+from app.evaluation.math import score  # noqa: E402
 from app.evaluation.solvers import MeteredLLM, math_solver  # noqa: E402
 
 
@@ -36,19 +39,20 @@ class Uncached(MeteredLLM):
         return super().complete(prompt, **{**kwargs, "cache": False})
 
 
-def measure(services, llm, pool, questions, strategy, *, reuse_prefix, use_abs):
+def measure(services, llm, pool, questions, strategy, *, reuse_prefix, use_abs, extra=None):
     metered = Uncached(llm, sessions=services.sessions, reuse_prefix=reuse_prefix)
     solve = math_solver(services, pool, metered, use_abs=use_abs, tag="bench:solve_cost")
     rows = []
     for q in questions:
-        rows.append(solve(q, strategy))
+        rows.append(solve(q, strategy, extra))
     n = len(rows)
     return {"examples": sum(r.examples for r in rows) / n,
             "prompt_tokens": sum(r.prompt_tokens for r in rows) / n,
             "feature_s": sum(r.feature_seconds for r in rows) / n,
             "generation_s": sum(r.generation_seconds for r in rows) / n,
             "llm_s": sum(r.llm_seconds for r in rows) / n,
-            "crashes": sum(r.crashed for r in rows), "n": n}
+            "crashes": sum(r.crashed for r in rows), "n": n,
+            "correct": sum(bool(score(r, use_abs=use_abs).correct) for r in rows)}
 
 
 def main() -> int:
@@ -75,18 +79,32 @@ def main() -> int:
                 figures[strategy] = measure(services, llm, args.pool, questions, strategy,
                                             reuse_prefix=reuse, use_abs=args.dataset == "svamp")
                 figures[strategy]["wall_s"] = round(time.monotonic() - t0, 1)
+            if reuse:
+                # what selection needs where the server reuses prefixes: prompts that open alike
+                t0 = time.monotonic()
+                figures["scheme1_pool_order"] = measure(
+                    services, llm, args.pool, questions, "scheme1", reuse_prefix=True,
+                    use_abs=args.dataset == "svamp", extra={"order": "pool"})
+                figures["scheme1_pool_order"]["wall_s"] = round(time.monotonic() - t0, 1)
             f, s = figures["fixed"], figures["scheme1"]
-            figures["ratio_scheme1_to_fixed"] = {
-                "examples": round(s["examples"] / f["examples"], 3),
-                "prompt_tokens": round(s["prompt_tokens"] / f["prompt_tokens"], 3),
-                "llm_seconds": round(s["llm_s"] / f["llm_s"], 3),
-                "llm_seconds_without_features": round(s["generation_s"] / f["generation_s"], 3)}
+            for name in ("scheme1", "scheme1_pool_order"):
+                if name in figures:
+                    s = figures[name]
+                    figures[f"ratio_{name}_to_fixed"] = {
+                        "examples": round(s["examples"] / f["examples"], 3),
+                        "prompt_tokens": round(s["prompt_tokens"] / f["prompt_tokens"], 3),
+                        "llm_seconds": round(s["llm_s"] / f["llm_s"], 3),
+                        "llm_seconds_without_features": round(s["generation_s"] / f["generation_s"], 3)}
+            s = figures["scheme1"]
             out[mode] = figures
             print(f"{mode}: fixed {f['examples']:.2f} examples, {f['prompt_tokens']:.0f} prompt "
                   f"tokens, {f['llm_s']:.2f} LLM s/q | scheme1 {s['examples']:.2f} examples, "
                   f"{s['prompt_tokens']:.0f} tokens, {s['llm_s']:.2f} LLM s/q "
                   f"({s['feature_s']:.2f} features + {s['generation_s']:.2f} generation)", flush=True)
             print(f"  scheme1/fixed: {figures['ratio_scheme1_to_fixed']}", flush=True)
+            if "ratio_scheme1_pool_order_to_fixed" in figures:
+                print(f"  scheme1 (examples in pool order)/fixed: "
+                      f"{figures['ratio_scheme1_pool_order_to_fixed']}", flush=True)
     if args.output:
         args.output.write_text(json.dumps(out, indent=2))
     return 0

@@ -55,7 +55,7 @@ from app.core.metrics import METRIC_NAMES, N_METRICS
 # them per pool.
 DEFAULT_WEIGHTS: tuple[float, float, float, float] = (1.0, 0.5, 0.1, 0.5)
 
-PromptOrder = Literal["best_last", "best_first"]
+PromptOrder = Literal["best_last", "best_first", "pool"]
 _TIE_DECIMALS = 6  # scores equal to 1e-6 are ties, so BLAS rounding cannot reorder duplicates
 
 
@@ -169,10 +169,18 @@ class Selection:
 
         "best_last" puts the highest-scoring example right before the test question (the
         nearest example in the context window is the one the model leans on most). A fixed
-        prompt ("fixed", "all") keeps its own order.
+        prompt ("fixed", "all") keeps its own order. "pool" puts the chosen rows in pool order,
+        so that two questions that share their first chosen examples share the prompt's opening
+        (a server's prefix cache then reuses it).
+
+        >>> s = Selection("scheme1", indices=(5, 1, 3), scores=(0.9, 0.5, 0.7), candidates=(5, 1, 3))
+        >>> s.prompt_order(), s.prompt_order("best_first"), s.prompt_order("pool")
+        ([1, 3, 5], [5, 3, 1], [1, 3, 5])
         """
         if self.keep_order:
             return list(self.indices)
+        if order == "pool":
+            return sorted(self.indices)
         ranked = sorted(zip(self.indices, self.scores), key=lambda p: (-_tie(p[1]), p[0]))
         rows = [i for i, _ in ranked]
         return rows[::-1] if order == "best_last" else rows

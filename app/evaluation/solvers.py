@@ -156,8 +156,8 @@ def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag
         """`extra`: selection knobs over the strategy's own (calibration tries its candidates)."""
         strategy, overrides = strategy_spec(name)
         if extra:
-            overrides = {**overrides, **extra,
-                         "weights": {**overrides.get("weights", {}), **extra.get("weights", {})}}
+            weights = {**overrides.get("weights", {}), **extra.get("weights", {})}
+            overrides = {**overrides, **extra, **({"weights": weights} if weights else {})}
         spec = SolveIn(pool=pool, question=q.question, passage=q.passage, strategy=strategy,
                        select=SelectKnobs.model_validate(overrides) if overrides else None,
                        retries=0, expected=q.gold, use_abs=use_abs, timeout_s=POT_TIMEOUT_S)

@@ -41,9 +41,10 @@ class SelectKnobs(BaseModel):
     token_budget: int | None = Field(default=None, strict=True, ge=0, le=10_000_000,
                                      description="Upper bound on the rendered prompt's tokens (approximate count).")
     mmr_lambda: float | None = Field(default=None, strict=True, ge=0, le=1, description="Relevance/diversity trade-off for mmr.")
-    order: Literal["best_last", "best_first"] | None = Field(
-        default=None, description="Prompt order: best_last puts the best example right before the question "
-        "(fixed and all keep pool order).")
+    order: Literal["best_last", "best_first", "pool"] | None = Field(
+        default=None, description="Prompt order: best_last puts the best example right before the question; "
+        "pool keeps the chosen examples in pool order, so questions that share examples share the prompt's "
+        "opening (a server's prefix cache reuses it); fixed and all keep pool order.")
 
     def overrides(self) -> dict:
         out = {k: getattr(self, k) for k in ("max_examples", "exact_k", "epsilon", "delta", "candidates",
