@@ -66,7 +66,7 @@ def _calibrate_pool(services, llm, pool: str, dataset: str, folder: Path, n: int
                                LlmFeatureSource(metered, tag="bench:calibrate"), defaults=base.defaults)
     solver = math_solver(services, pool, metered, use_abs=False, tag="bench:calibrate")
     weights = {**base.defaults.as_dict()["weights"], **(info.selection_params.get("weights") or {})}
-    bar = tqdm(total=0, desc=f"calibrate {pool}", unit="select", file=sys.stderr)
+    bar = tqdm(total=0, desc=f"calibrate {pool}", unit="question", file=sys.stderr)
 
     def progress(done: int, total: int) -> None:
         bar.total = total

@@ -67,22 +67,20 @@ def calibrate(service: Any, pool: str, questions: Sequence[Any], *, target: floa
 
     fixed_tokens = (sum(select(q, "fixed").prompt_tokens for q in questions) / len(questions)
                     if questions and token_share is not None else None)
-    means: dict[tuple[float, float], float] = {}
-    tokens: dict[tuple[float, float], float] = {}
-    total = len(epsilons) * len(deltas) * len(questions)
-    done = 0
-    for eps in epsilons:
-        for delta in deltas:
-            counts, costs = [], []
-            for q in questions:
-                sel = select(q, "scheme1", {"epsilon": eps, "delta": delta})
-                counts.append(len(sel.examples))
-                costs.append(sel.prompt_tokens)
-                done += 1
-                if progress:
-                    progress(done, total)
-            means[(eps, delta)] = sum(counts) / len(counts) if counts else 0.0
-            tokens[(eps, delta)] = sum(costs) / len(costs) if costs else 0.0
+    points = [(eps, delta) for eps in epsilons for delta in deltas]
+    counts: dict[tuple[float, float], list[int]] = {p: [] for p in points}
+    costs: dict[tuple[float, float], list[int]] = {p: [] for p in points}
+    for done, q in enumerate(questions, start=1):
+        outs = service.select_variants(
+            pool, q.question, passage=getattr(q, "passage", None), strategy="scheme1",
+            overrides=overrides, variants=[{"epsilon": e, "delta": d} for e, d in points])
+        for point, sel in zip(points, outs):
+            counts[point].append(len(sel.examples))
+            costs[point].append(sel.prompt_tokens)
+        if progress:
+            progress(done, len(questions))
+    means = {p: sum(v) / len(v) if v else 0.0 for p, v in counts.items()}
+    tokens = {p: sum(v) / len(v) if v else 0.0 for p, v in costs.items()}
     cap = fixed_tokens * token_share if fixed_tokens is not None else None
     (eps, delta), mean_examples = pick_within(means, target, tokens=tokens, max_tokens=cap)
     return {"epsilon": eps, "delta": delta, "mean_examples": round(mean_examples, 3),

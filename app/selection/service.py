@@ -23,7 +23,7 @@ The result is the route's own `SelectOut`, built straight from core's `Selection
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -225,6 +225,24 @@ class SelectionService:
         order: PromptOrder | None = None,
         session: Session | None = None,
     ) -> SelectOut:
+        return self.select_variants(pool, question, passage=passage, overrides=overrides,
+                                    strategy=strategy, order=order, session=session)[0]
+
+    def select_variants(
+        self,
+        pool: str,
+        question: str,
+        *,
+        passage: str | None = None,
+        overrides: dict | None = None,
+        strategy: str = "scheme1",
+        order: PromptOrder | None = None,
+        session: Session | None = None,
+        variants: Sequence[dict] = ({},),
+    ) -> list[SelectOut]:
+        """`select` once per variant (knobs over `overrides` that leave the candidates and the
+        weights alone, such as epsilon and delta): the pool, the question's features and the
+        candidates' metrics are computed once (calibration's grid)."""
         t0 = time.perf_counter()
         if strategy not in STRATEGIES:
             raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES)}", field="strategy")
@@ -256,27 +274,33 @@ class SelectionService:
                 session.close()
 
         rows, inputs = self.selection_inputs(matrix, feats, params, strategy)
-        selection = get_strategy(strategy)(inputs, params_for_budget(params, self._fixed_tokens(info, question, passage)))
-        t_sel = time.perf_counter()
-
-        examples = chosen_out(selection, order or self.prompt_order, matrix, rows, inputs)
-        prompt = render_prompt(info, examples, question, passage)
-        t_render = time.perf_counter()
-        return SelectOut(
-            pool=info.name, strategy=strategy, examples=examples, prompt=prompt,
-            prompt_tokens=approx_tokens(prompt), params=ParamsOut(**params.as_dict()),
-            trace=trace_out(selection, matrix.example_ids[rows]),
-            stop_reason=selection.stop_reason, candidates=len(selection.candidates),
-            llm_calls=0 if _cached else feats.llm_calls, concepts=feats.concepts,
-            rough_answer=feats.rough_answer, llm_errors=list(feats.errors),
-            timings_ms={"pool": _ms(t0, t_pool), "features": _ms(t_pool, t_feat),
-                        "select": _ms(t_feat, t_sel), "render": _ms(t_sel, t_render),
-                        "total": _ms(t0, t_render)},
-            feature_cached_calls=0 if _cached else feats.cached_calls,
-            feature_prompt_tokens=0 if _cached else feats.prompt_tokens,
-            feature_completion_tokens=0 if _cached else feats.completion_tokens,
-            domain=info.domain, prompt_format=info.prompt_format,
-        )
+        fixed_tokens = self._fixed_tokens(info, question, passage)
+        outs = []
+        for variant in variants:
+            t_start = time.perf_counter()
+            chosen = resolve_params(self.defaults, info.selection_params, {**(overrides or {}), **variant}) \
+                if variant else params
+            selection = get_strategy(strategy)(inputs, params_for_budget(chosen, fixed_tokens))
+            t_sel = time.perf_counter()
+            examples = chosen_out(selection, order or self.prompt_order, matrix, rows, inputs)
+            prompt = render_prompt(info, examples, question, passage)
+            t_render = time.perf_counter()
+            outs.append(SelectOut(
+                pool=info.name, strategy=strategy, examples=examples, prompt=prompt,
+                prompt_tokens=approx_tokens(prompt), params=ParamsOut(**chosen.as_dict()),
+                trace=trace_out(selection, matrix.example_ids[rows]),
+                stop_reason=selection.stop_reason, candidates=len(selection.candidates),
+                llm_calls=0 if _cached else feats.llm_calls, concepts=feats.concepts,
+                rough_answer=feats.rough_answer, llm_errors=list(feats.errors),
+                timings_ms={"pool": _ms(t0, t_pool), "features": _ms(t_pool, t_feat),
+                            "select": _ms(t_feat if not outs else t_start, t_sel),
+                            "render": _ms(t_sel, t_render), "total": _ms(t0, t_render)},
+                feature_cached_calls=0 if _cached else feats.cached_calls,
+                feature_prompt_tokens=0 if _cached else feats.prompt_tokens,
+                feature_completion_tokens=0 if _cached else feats.completion_tokens,
+                domain=info.domain, prompt_format=info.prompt_format,
+            ))
+        return outs
 
     def candidate_matrix(self, session: Session, info: PoolInfo, query_vector: np.ndarray,
                          params: SelectionParams) -> PoolMatrix:

@@ -138,3 +138,17 @@ def test_llm_metrics_are_kept_only_when_they_answer_more_train_questions_right(
         stored = session.scalar(select(Pool.selection_params).where(Pool.name == pool))
     assert stored["weights"]["concept"] == 0 and stored["calibration"]["chosen"] == "without_llm_metrics"
     _set_params(sessions, pool, {})
+
+
+def test_select_variants_equals_one_select_per_variant(gsm8k_pool, embedder, test_questions):
+    sessions, pool, _ = gsm8k_pool
+    source = CountingFeatures()
+    service = SelectionService(sessions, embedder, source)
+    variants = [{"epsilon": 0.001, "delta": 0.5}, {"epsilon": 0.05, "delta": 0.1}, {"epsilon": 0.2}]
+    together = service.select_variants(pool, test_questions[3], variants=variants)
+    assert source.concept_calls == 1
+    for variant, out in zip(variants, together, strict=True):
+        alone = service.select(pool, test_questions[3], overrides=variant)
+        assert [e.id for e in out.examples] == [e.id for e in alone.examples], variant
+        assert out.prompt == alone.prompt and out.params == alone.params
+    assert len({len(o.examples) for o in together}) > 1
