@@ -7,8 +7,8 @@ vector(D)` beside the blob, fills it, and indexes it with HNSW (cosine), so /v1/
 only its K candidates with one query instead of reading the pool.
 
 D is the dimension of the vectors already stored, else the configured embedder's. A row whose
-vector has another dimension (another model) keeps a NULL here; a pool with any such row is
-selected in numpy, as before.
+vector has another dimension (another model) has NULL here, also after a reembed from a model
+of the column's dimension; a pool with any such row is selected in numpy, as before.
 
 The column is not mapped on `Example` (it does not exist on every backend); it is written right
 after the blobs, in the same transaction (`write_question_vectors`).
@@ -91,10 +91,17 @@ def _update_vectors(dim: int):
 
 
 def write_question_vectors(session: Session, ids: list[int], vectors: np.ndarray) -> int:
-    """Copy freshly written question vectors into the pgvector column (where it exists and has
-    their dimension). Returns how many rows were written."""
+    """Copy freshly written question vectors into the pgvector column (where it exists).
+
+    Vectors of another dimension than the column's leave NULL there: a row reembedded with
+    another model must not keep the old model's vector, which the index would rank the new
+    model's queries against. Returns how many rows got a vector."""
     dim = indexed_dim(session)
-    if dim is None or not ids or vectors.shape[1] != dim:
+    if dim is None or not ids:
+        return 0
+    if vectors.shape[1] != dim:
+        session.execute(text(f"UPDATE examples SET {COLUMN} = NULL WHERE id = ANY(:ids) "
+                             f"AND {COLUMN} IS NOT NULL"), {"ids": [int(i) for i in ids]})
         return 0
     session.execute(_update_vectors(dim), [{"row_id": int(i), "vec": np.asarray(v, dtype=np.float32)}
                            for i, v in zip(ids, vectors)])
