@@ -23,10 +23,11 @@ def offline_env(database_url: str) -> dict[str, str]:
 class Worker:
     """`exemplar worker` against the test database until `stop()`."""
 
-    def __init__(self, database_url: str, log_path: Path):
+    def __init__(self, database_url: str, log_path: Path, env: dict[str, str] | None = None):
         env = {**os.environ, **offline_env(database_url), "EXEMPLAR_WORKER_POLL_S": "0.1",
                "EXEMPLAR_WORKER_LEASE_S": "20",
-               "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+               "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               **(env or {})}
         self.log_path = log_path
         self._log = open(log_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-c", WORKER_MAIN, "worker"], cwd=ROOT,
