@@ -197,7 +197,8 @@ class Settings(BaseSettings):
         default=True, description="On PostgreSQL with pgvector, find the candidates with the HNSW "
         "index instead of a pool matrix in memory")
     selection_hnsw_ef_search: int = Field(
-        default=200, ge=1, description="pgvector hnsw.ef_search: candidates' recall against speed")
+        default=400, ge=1, le=1000, description="pgvector hnsw.ef_search: candidates' recall against "
+        "speed (pgvector allows at most 1000)")
 
     # --- augmentation (app/augmentation) ---------------------------------------------------
     augment_similarity_threshold: float = Field(

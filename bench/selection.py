@@ -27,6 +27,9 @@ every contender alike), it measures:
                     (k=4, fetch_k=20) over langchain_core's InMemoryVectorStore, same embedder,
                     called in-process (no HTTP: in their favour)
 
+With --backend pgvector it also prints the candidates' recall: the rows the index returns
+against the exact top 32 by relevance, at each --recall-ef-search, with the query's time.
+
 Goals (issue 6): /select scheme1 p50 <= 1.3x its floor, and >= 2x faster than LangChain's MMR at
 10k. Issue 16, at 100k on pgvector: first /select after a restart <= 1 s, top_k p50 <= 40 ms,
 scheme1 <= 1.1x its floor, the API's resident memory within 50 MB of its size with a 1k pool.
@@ -137,7 +140,7 @@ def rough_for_factory(answers: list[str]):
     return rough_for
 
 
-def index_vectors(engine) -> None:
+def index_vectors(engine, m: int, ef_construction: int) -> None:
     """pgvector: fill the question_vector column from the blobs just written, then build the
     HNSW index once over all of them (faster than growing it row by row) and refresh the
     planner's statistics."""
@@ -150,8 +153,7 @@ def index_vectors(engine) -> None:
         conn.execute(text(f"DROP INDEX IF EXISTS {pgvector.INDEX}"))
         pgvector.backfill(conn, dim)
         conn.execute(text("SET LOCAL maintenance_work_mem = '1GB'"))
-        conn.execute(text(f"CREATE INDEX {pgvector.INDEX} ON examples USING hnsw "
-                          f"({pgvector.COLUMN} vector_cosine_ops)"))
+        pgvector.create_index(conn, m=m, ef_construction=ef_construction)
     with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
         conn.execute(text("VACUUM ANALYZE examples"))
 
@@ -259,6 +261,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--backend", choices=["sqlite", "pgvector"], default="sqlite")
     ap.add_argument("--database-url", default=None,
                     help="pgvector: an empty PostgreSQL database with pgvector (default: pgserver)")
+    ap.add_argument("--hnsw-m", type=int, default=None, help="pgvector: the index's m "
+                    "(default: the migration's)")
+    ap.add_argument("--hnsw-ef-construction", type=int, default=None,
+                    help="pgvector: the index's ef_construction (default: the migration's)")
+    ap.add_argument("--recall-ef-search", default=None,
+                    help="pgvector: hnsw.ef_search values (comma-separated) to measure the "
+                    "candidates' recall and query time at (default: the service's setting)")
     ap.add_argument("--serve", default=None, help=argparse.SUPPRESS)  # internal: the API child
     ap.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -314,6 +323,8 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--backend pgvector: the database at {url} has no pgvector column")
     rng = np.random.default_rng(0)
     ef_search = Settings().selection_hnsw_ef_search
+    recall_efs = [int(x) for x in (args.recall_ef_search or str(ef_search)).split(",") if x]
+    hnsw = (args.hnsw_m or pgvector.HNSW_M, args.hnsw_ef_construction or pgvector.HNSW_EF_CONSTRUCTION)
 
     # every pool first: the API starts after, so its first request per pool is a cold one
     pools: dict[int, tuple] = {}
@@ -328,8 +339,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pool of {n:,}: written in {time.perf_counter() - t:.0f}s", flush=True)
     if args.backend == "pgvector":
         t = time.perf_counter()
-        index_vectors(engine)
-        print(f"pgvector column filled and HNSW index built in {time.perf_counter() - t:.0f}s", flush=True)
+        index_vectors(engine, *hnsw)
+        print(f"pgvector column filled and HNSW index (m {hnsw[0]}, ef_construction {hnsw[1]}) "
+              f"built in {time.perf_counter() - t:.0f}s", flush=True)
 
     port = free_port()
     t = time.perf_counter()
@@ -412,12 +424,17 @@ def main(argv: list[str] | None = None) -> int:
                     timings[m].append(1000 * (time.perf_counter() - t0))
             results[n] = timings
             extra[n] = {"first_ms": first_ms, "rss_mb": rss_mb(api.pid)}
-            if args.backend == "pgvector":
-                extra[n]["recall"] = candidate_recall(sessions, name, qmat, pool_qs, embedder, ef_search)
             report_size(n, timings)
-            print(f"  API resident memory after this pool: {extra[n]['rss_mb']:.0f} MB"
-                  + (f"; pgvector candidates' recall of the exact top 32: mean {extra[n]['recall'][0]:.3f}, "
-                     f"min {extra[n]['recall'][1]:.3f}" if "recall" in extra[n] else ""), flush=True)
+            print(f"  API resident memory after this pool: {extra[n]['rss_mb']:.0f} MB", flush=True)
+            if args.backend == "pgvector":
+                print(f"  pgvector candidates (40 fetched, as for K = 32) over {min(50, len(pool_qs))} "
+                      "questions: recall of the exact top 32 | of the rows within the exact 32nd's "
+                      "distance (+1e-6; ties) | the query's time", flush=True)
+                for ef in recall_efs:
+                    r = candidate_recall(sessions, name, qmat, pool_qs, embedder, ef)
+                    print(f"    ef_search {ef:4d}: mean {r['recall'][0]:.3f} min {r['recall'][1]:.3f} | "
+                          f"mean {r['within'][0]:.3f} min {r['within'][1]:.3f} | "
+                          f"p50 {r['p50_ms']:.1f} ms p90 {r['p90_ms']:.1f} ms", flush=True)
     finally:
         client.close()
         api.terminate()
@@ -431,25 +448,39 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def candidate_recall(sessions, name: str, qmat: np.ndarray, questions: list[str], embedder,
-                     ef_search: int) -> tuple[float, float]:
-    """How many of the exact top-32 by relevance are among the rows the index hands the
-    service (40, as the service fetches for K=32): mean and worst over the measured questions."""
+                     ef_search: int, k: int = 32, fetch: int = 40) -> dict:
+    """The rows the index hands the service (`fetch`, as it fetches for K = `k`) against the
+    exact top `k` by relevance, over the first 50 measured questions: "recall" counts the exact
+    top k's rows among them, "within" any row no farther than the exact k-th (+1e-6: rows tied
+    with the k-th are as good), both (mean, worst); and the query's p50 / p90 time."""
     from sqlalchemy import select
 
     from app.store import pgvector
     from app.store.models import Example, Pool
 
+    vectors = embedder.encode(questions[:50])
     with sessions() as s:
         pool_id = s.scalar(select(Pool.id).where(Pool.name == name))
         ids = np.array(s.scalars(select(Example.id).where(Example.pool_id == pool_id).order_by(Example.id)).all())
-        recalls = []
-        for q in questions[:50]:
-            v = embedder.encode([q])[0]
-            exact = set(ids[np.argsort(-(qmat @ v))[:32]].tolist())
-            got = set(pgvector.nearest_ids(s, pool_id, v, 40, ef_search=ef_search))
+        row_of = {int(e): i for i, e in enumerate(ids)}
+        recall, within, times = [], [], []
+        for v in vectors:
+            v64 = v.astype(np.float64)
+            # float32 for the whole pool, float64 (tie-exact) for the few rows that matter
+            near = np.argpartition(-(qmat @ v), min(8 * k, len(qmat) - 1))[:8 * k]
+            near_distance = 1.0 - qmat[near].astype(np.float64) @ v64
+            order = np.argsort(near_distance, kind="stable")[:k]
+            top, worst = near[order], near_distance[order[-1]] + 1e-6
+            t = time.perf_counter()
+            got = pgvector.nearest_ids(s, pool_id, v, fetch, ef_search=ef_search)
+            times.append(1000 * (time.perf_counter() - t))
             s.rollback()
-            recalls.append(len(exact & got) / 32)
-    return float(np.mean(recalls)), float(np.min(recalls))
+            recall.append(len(set(ids[top].tolist()) & set(got)) / k)
+            got_distance = 1.0 - qmat[[row_of[e] for e in got]].astype(np.float64) @ v64
+            within.append(min(k, int(np.sum(got_distance <= worst))) / k)
+    return {"recall": (float(np.mean(recall)), float(np.min(recall))),
+            "within": (float(np.mean(within)), float(np.min(within))),
+            "p50_ms": percentile(times, 50), "p90_ms": percentile(times, 90)}
 
 
 def report_size(n: int, timings: dict[str, list[float]]) -> None:

@@ -130,7 +130,7 @@ class SelectionService:
         feature_cache: QueryFeatureCache | None = None,
         prompt_order: PromptOrder = "best_last",
         vector_search: bool = True,
-        hnsw_ef_search: int = 200,
+        hnsw_ef_search: int = 400,
     ) -> None:
         self.sessions = sessions
         self.embedder = embedder

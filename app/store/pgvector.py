@@ -27,6 +27,15 @@ from sqlalchemy.orm import Session
 COLUMN = "question_vector"
 INDEX = "ix_examples_question_vector_hnsw"
 _BATCH = 2000
+# The index's build parameters; pgvector's defaults are m 16, ef_construction 64. In a pool of
+# near-copies (a seed's augmented examples lie closer to each other than to anything else) a
+# few families fill the search's beam, and with the defaults and ef_search 200 whole families,
+# the nearest among them too, were never reached (bench/selection.py --base 400 at 20k, 50
+# copies per question: recall of the exact top 32 mean 0.84, worst 0). A better-linked graph
+# (three times the build time) and ef_search 400 (the setting's default) find them.
+HNSW_M = 32
+HNSW_EF_CONSTRUCTION = 200
+MAX_EF_SEARCH = 1000  # pgvector's bound on hnsw.ef_search; an index scan returns no more rows
 
 _dims: dict[str, int | None] = {}
 _dims_lock = threading.Lock()
@@ -171,11 +180,22 @@ def install(conn: Connection, dim: int) -> bool:
         return False
     conn.execute(text(f"ALTER TABLE examples ADD COLUMN IF NOT EXISTS {COLUMN} vector({int(dim)})"))
     backfill(conn, dim)
-    # m / ef_construction: pgvector's defaults; built after the backfill (faster than growing it)
-    conn.execute(text(f"CREATE INDEX IF NOT EXISTS {INDEX} ON examples USING hnsw "
-                      f"({COLUMN} vector_cosine_ops)"))
+    create_index(conn)  # after the backfill: faster than growing it row by row
     forget_dims()
     return True
+
+
+def create_index(conn: Connection, *, m: int = HNSW_M, ef_construction: int = HNSW_EF_CONSTRUCTION) -> None:
+    conn.execute(text(f"CREATE INDEX IF NOT EXISTS {INDEX} ON examples USING hnsw "
+                      f"({COLUMN} vector_cosine_ops) WITH (m = {int(m)}, "
+                      f"ef_construction = {int(ef_construction)})"))
+
+
+def index_options(conn: Connection) -> dict[str, str]:
+    """The HNSW index's storage parameters ({"m": "32", ...}); {} without the index."""
+    row = conn.execute(text("SELECT reloptions FROM pg_class WHERE oid = to_regclass(:index)"),
+                       {"index": INDEX}).first()
+    return dict(opt.split("=", 1) for opt in (row[0] or [])) if row else {}
 
 
 def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef_search: int) -> list[int]:
@@ -185,13 +205,16 @@ def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef
     `ef_search`, and equal distances in no set order (a second sort key would stop the planner
     from using the index), so callers ask for a few more than they keep and rank those
     themselves. The index walk filters by pool after it finds ef_search neighbours, so a pool
-    that is a small part of the table can come back short: then the exact scan answers.
+    that is a small part of the table can come back short: then the exact scan answers, as it
+    does at once for k above what one index scan can return (MAX_EF_SEARCH).
     """
     q = np.asarray(query, dtype=np.float32)
     sql = nearest_statement(indexed_dim(session))
     params = {"pool": pool_id, "q": q, "k": int(k)}
-    session.execute(text(f"SET LOCAL hnsw.ef_search = {max(int(ef_search), int(k))}"))
-    ids = list(session.execute(sql, params).scalars())
+    ids: list[int] = []
+    if k <= MAX_EF_SEARCH:
+        session.execute(text(f"SET LOCAL hnsw.ef_search = {min(max(int(ef_search), int(k)), MAX_EF_SEARCH)}"))
+        ids = list(session.execute(sql, params).scalars())
     if len(ids) < k:
         session.execute(text("SET LOCAL enable_indexscan = off"))
         ids = list(session.execute(sql, params).scalars())

@@ -4,9 +4,9 @@ One pool of 1,500 examples in clusters of near-duplicates, written through the e
 (so the pgvector column is filled by the write path), on SQLite and on PostgreSQL with pgvector
 (pgserver); the same questions through both SelectionServices.
 
-The HNSW index is approximate: at the default hnsw.ef_search (200) its top-40 here is the exact
-one for every question below, also those far from every example (at ef_search 100 some are not,
-and selections differ; bench/selection.py reports the recall at 100k).
+The HNSW index is approximate: at the default hnsw.ef_search (400) its top-40 here is the exact
+one for every question below, also those far from every example (bench/selection.py reports the
+recall at 100k; test_pgvector_recall.py on a pool of near-copy families).
 """
 
 from __future__ import annotations
@@ -110,6 +110,25 @@ def test_every_example_is_indexed_and_the_candidate_query_walks_the_hnsw_index(t
     assert counts == (TOPICS * PER_TOPIC, TOPICS * PER_TOPIC)
     assert "ix_examples_question_vector_hnsw" in plan, plan
     assert len(ids) == 40 == len(set(ids))
+
+
+def test_more_candidates_than_one_index_scan_returns_come_from_the_exact_scan(two_backends):
+    from app.store import pgvector
+    from app.store.vectors import from_blob
+
+    embedder, pg_sessions, _ = two_backends
+    q = embedder.encode(["topic 5 | q"])[0]
+    with pg_sessions() as s:
+        rows = s.execute(text("SELECT id, question_embedding FROM examples WHERE pool_id = 1 "
+                              "ORDER BY id")).all()
+        k = pgvector.MAX_EF_SEARCH + 200
+        ids = pgvector.nearest_ids(s, 1, q, k, ef_search=5000)  # no error past pgvector's bound
+        s.rollback()
+        assert len(pgvector.nearest_ids(s, 1, q, 40, ef_search=5000)) == 40
+    relevance = {r.id: float(from_blob(r.question_embedding) @ q) for r in rows}
+    exact = sorted(relevance, key=lambda i: -relevance[i])[:k]
+    assert len(ids) == k == len(set(ids))
+    assert [relevance[i] for i in ids] == pytest.approx([relevance[i] for i in exact], abs=1e-5)
 
 
 @pytest.mark.parametrize("strategy", ["scheme1", "top_k", "mmr"])

@@ -72,3 +72,33 @@ def test_concurrent_migrates_on_a_fresh_pgvector_database(tmp_path, pgvector_ser
 
 def test_concurrent_migrates_on_a_fresh_sqlite_file(tmp_path):
     _migrate_all_at_once(f"sqlite:///{tmp_path / 'fresh.db'}", tmp_path)
+
+
+@pytest.mark.pgvector
+def test_the_hnsw_params_revision_rebuilds_the_index_with_its_build_parameters(pgvector_server):
+    from alembic import command
+
+    from app.store import pgvector
+    from app.store.migrate import upgrade
+    from tests.conftest import fresh_pg_database
+
+    url, drop = fresh_pg_database(pgvector_server)
+    engine = make_engine(url)
+    try:
+        def options() -> dict[str, str]:
+            with engine.connect() as conn:
+                return pgvector.index_options(conn)
+
+        upgrade(url, "20261216_pool_embedding_model")
+        with engine.begin() as conn:  # the index as the earlier revision built it
+            conn.execute(text(f"DROP INDEX {pgvector.INDEX}"))
+            conn.execute(text(f"CREATE INDEX {pgvector.INDEX} ON examples USING hnsw "
+                              f"({pgvector.COLUMN} vector_cosine_ops)"))
+        assert options() == {}
+        upgrade(url)
+        assert options() == {"m": "32", "ef_construction": "200"}
+        command.downgrade(alembic_config(url), "20261216_pool_embedding_model")
+        assert options() == {"m": "16", "ef_construction": "64"}
+    finally:
+        engine.dispose()
+        drop()
