@@ -43,7 +43,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         from starlette.concurrency import run_in_threadpool
 
-        await run_in_threadpool(lambda: services.embedder)
+        await run_in_threadpool(_warm_up, services)
         if settings.llm_start == "eager":
             # On the loop's own thread, not the pool's: the embedded server's child process is
             # tied to the thread that starts it (it dies with it). Nothing is served yet.
@@ -86,6 +86,19 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     # The console at /ui (its pages check keys themselves: read to browse, write to change).
     install_ui(app)
     return app
+
+
+def _warm_up(services: Services) -> None:
+    """Before the first request is accepted: load the encoder and run it once (its first call
+    costs a few hundred ms more than the next), and open a pooled database connection."""
+    from sqlalchemy import text
+
+    services.embedder.encode(["warm-up"])
+    try:
+        with services.engine.connect() as conn:
+            conn.execute(text("SELECT 1"))
+    except Exception:  # noqa: BLE001 - not up yet: /readyz says so, requests connect later
+        log.warning("the database did not answer at start")
 
 
 def _start_quietly(pool) -> None:

@@ -94,3 +94,25 @@ def test_select_asks_the_llm_once_per_question(embedded_llm_env, settings, embed
         again = client.post("/v1/select", json={"pool": "pot", "question": question}).json()
         assert again["llm_calls"] == 0
         assert again["rough_answer"] == body["rough_answer"]
+
+
+def test_the_encoder_has_run_once_before_the_first_request_is_accepted(settings, embedder):
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.services import build_services
+
+    class Counting:
+        name, dim, calls = embedder.name, embedder.dim, 0
+
+        def encode(self, texts):
+            self.calls += 1
+            return embedder.encode(texts)
+
+    counting = Counting()
+    with build_services(settings, embedder=counting) as services:
+        app = create_app(services=services)
+        assert counting.calls == 0
+        with TestClient(app) as client:  # startup has run, nothing was requested yet
+            assert counting.calls == 1
+            assert client.get("/readyz").status_code == 200
