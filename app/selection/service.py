@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from sqlalchemy import func, select, text
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.core import metrics as m
@@ -56,7 +56,7 @@ from app.selection.features import (
 from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
 from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
 from app.store import pgvector
-from app.store.models import Example, Pool
+from app.store.models import Pool
 
 # pools.prompt_format -> the code-generation template in app/llm/prompts/
 FORMAT_TEMPLATES: dict[str, str] = {"pot": "code_pot", "pot_passage": "code_pot_passage", "cap": "code_cap"}
@@ -70,7 +70,7 @@ class PoolStats:
     """What the pgvector path needs of the whole pool, read once per pool version."""
 
     count: int
-    indexed: int  # rows with a pgvector question vector
+    all_indexed: bool  # every row has a pgvector question vector
     complexity_range: tuple[int, int]
 
 
@@ -169,10 +169,8 @@ class SelectionService:
         hit = self._stats.get(info.id)
         if hit is not None and hit[0] == info.stamp:
             return hit[1]
-        row = session.execute(
-            select(func.count(), func.count(text(pgvector.COLUMN)), func.min(Example.complexity),
-                   func.max(Example.complexity)).where(Example.pool_id == info.id)).one()
-        stats = PoolStats(int(row[0]), int(row[1]), (int(row[2] or 0), int(row[3] or 0)))
+        count, all_indexed, low, high = pgvector.pool_stats(session, info.id)
+        stats = PoolStats(count, all_indexed, (low, high))
         if len(self._stats) >= 4 * self.pool_cache.max_pools:
             self._stats.clear()
         self._stats[info.id] = (info.stamp, stats)
@@ -184,7 +182,7 @@ class SelectionService:
         if strategy in ("fixed", "all"):
             return False
         stats = self.pool_stats(session, info)
-        return stats is not None and stats.indexed == stats.count
+        return stats is not None and stats.all_indexed
 
     def query_features(self, question: str, passage: str | None, domain: str, *,
                        want_concepts: bool, want_rough_answer: bool) -> tuple[QueryFeatures, bool]:

@@ -36,6 +36,12 @@ _BATCH = 2000
 HNSW_M = 32
 HNSW_EF_CONSTRUCTION = 200
 MAX_EF_SEARCH = 1000  # pgvector's bound on hnsw.ef_search; an index scan returns no more rows
+# What the selection service asks of a pool once per version (`SelectionService.pool_stats`),
+# answered from these rather than by reading every row of the pool (~6 KB each, vectors and all)
+STATS_INDEXES = {
+    "ix_examples_pool_complexity": "examples (pool_id, complexity)",
+    "ix_examples_pool_unindexed": f"examples (pool_id) WHERE {COLUMN} IS NULL",
+}
 
 _dims: dict[str, int | None] = {}
 _dims_lock = threading.Lock()
@@ -181,6 +187,7 @@ def install(conn: Connection, dim: int) -> bool:
     conn.execute(text(f"ALTER TABLE examples ADD COLUMN IF NOT EXISTS {COLUMN} vector({int(dim)})"))
     backfill(conn, dim)
     create_index(conn)  # after the backfill: faster than growing it row by row
+    create_stats_indexes(conn)
     forget_dims()
     return True
 
@@ -189,6 +196,24 @@ def create_index(conn: Connection, *, m: int = HNSW_M, ef_construction: int = HN
     conn.execute(text(f"CREATE INDEX IF NOT EXISTS {INDEX} ON examples USING hnsw "
                       f"({COLUMN} vector_cosine_ops) WITH (m = {int(m)}, "
                       f"ef_construction = {int(ef_construction)})"))
+
+
+def create_stats_indexes(conn: Connection) -> None:
+    for name, spec in STATS_INDEXES.items():
+        conn.execute(text(f"CREATE INDEX IF NOT EXISTS {name} ON {spec}"))
+
+
+POOL_STATS = ("SELECT (SELECT count(*) FROM examples WHERE pool_id = :pool), "
+              f"NOT EXISTS (SELECT 1 FROM examples WHERE pool_id = :pool AND {COLUMN} IS NULL), "
+              "(SELECT min(complexity) FROM examples WHERE pool_id = :pool), "
+              "(SELECT max(complexity) FROM examples WHERE pool_id = :pool)")
+
+
+def pool_stats(session: Session, pool_id: int) -> tuple[int, bool, int, int]:
+    """(examples, whether every one has a question_vector, min and max complexity) of a pool,
+    from the pool's index entries (STATS_INDEXES) rather than its rows."""
+    row = session.execute(text(POOL_STATS), {"pool": pool_id}).one()
+    return int(row[0]), bool(row[1]), int(row[2] or 0), int(row[3] or 0)
 
 
 def index_options(conn: Connection) -> dict[str, str]:

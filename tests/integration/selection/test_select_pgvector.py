@@ -112,6 +112,19 @@ def test_every_example_is_indexed_and_the_candidate_query_walks_the_hnsw_index(t
     assert len(ids) == 40 == len(set(ids))
 
 
+def test_pool_stats_come_from_indexes_not_the_pools_rows(two_backends):
+    from app.store import pgvector
+
+    _, pg_sessions, _ = two_backends
+    with pg_sessions() as s:
+        complexity = s.execute(text("SELECT min(complexity), max(complexity) FROM examples")).one()
+        assert pgvector.pool_stats(s, 1) == (TOPICS * PER_TOPIC, True, *complexity)
+        s.execute(text("SET LOCAL enable_seqscan = off"))  # at 1,500 rows a scan may be cheaper
+        plan = "\n".join(s.execute(text("EXPLAIN " + pgvector.POOL_STATS), {"pool": 1}).scalars())
+    assert "Seq Scan" not in plan and "Bitmap Heap Scan" not in plan, plan
+    assert "ix_examples_pool_unindexed" in plan and "ix_examples_pool_complexity" in plan, plan
+
+
 def test_more_candidates_than_one_index_scan_returns_come_from_the_exact_scan(two_backends):
     from app.store import pgvector
     from app.store.vectors import from_blob

@@ -75,7 +75,7 @@ def test_concurrent_migrates_on_a_fresh_sqlite_file(tmp_path):
 
 
 @pytest.mark.pgvector
-def test_the_hnsw_params_revision_rebuilds_the_index_with_its_build_parameters(pgvector_server):
+def test_later_pgvector_revisions_rebuild_the_hnsw_index_and_add_the_pool_stats_indexes(pgvector_server):
     from alembic import command
 
     from app.store import pgvector
@@ -89,16 +89,25 @@ def test_the_hnsw_params_revision_rebuilds_the_index_with_its_build_parameters(p
             with engine.connect() as conn:
                 return pgvector.index_options(conn)
 
+        def stats_indexes() -> set[str]:
+            with engine.connect() as conn:
+                return {n for n in pgvector.STATS_INDEXES
+                        if conn.execute(text("SELECT to_regclass(:n)"), {"n": n}).scalar()}
+
         upgrade(url, "20261216_pool_embedding_model")
-        with engine.begin() as conn:  # the index as the earlier revision built it
+        with engine.begin() as conn:  # the indexes as the earlier revisions built them
+            for name in pgvector.STATS_INDEXES:
+                conn.execute(text(f"DROP INDEX {name}"))
             conn.execute(text(f"DROP INDEX {pgvector.INDEX}"))
             conn.execute(text(f"CREATE INDEX {pgvector.INDEX} ON examples USING hnsw "
                               f"({pgvector.COLUMN} vector_cosine_ops)"))
         assert options() == {}
         upgrade(url)
         assert options() == {"m": "32", "ef_construction": "200"}
+        assert stats_indexes() == set(pgvector.STATS_INDEXES)
         command.downgrade(alembic_config(url), "20261216_pool_embedding_model")
         assert options() == {"m": "16", "ef_construction": "64"}
+        assert stats_indexes() == set()
     finally:
         engine.dispose()
         drop()
