@@ -7,8 +7,8 @@ vector(D)` beside the blob, fills it, and indexes it with HNSW (cosine), so /v1/
 only its K candidates with one query instead of reading the pool.
 
 D is the dimension of the vectors already stored, else the configured embedder's. A row whose
-vector has another dimension (another model) keeps a NULL here; a pool with any such row is
-selected in numpy, as before.
+vector has another dimension (another model) has NULL here, also after a reembed from a model
+of the column's dimension; a pool with any such row is selected in numpy, as before.
 
 The column is not mapped on `Example` (it does not exist on every backend); it is written right
 after the blobs, in the same transaction (`write_question_vectors`).
@@ -27,6 +27,21 @@ from sqlalchemy.orm import Session
 COLUMN = "question_vector"
 INDEX = "ix_examples_question_vector_hnsw"
 _BATCH = 2000
+# The index's build parameters; pgvector's defaults are m 16, ef_construction 64. In a pool of
+# near-copies (a seed's augmented examples lie closer to each other than to anything else) a
+# few families fill the search's beam, and with the defaults and ef_search 200 whole families,
+# the nearest among them too, were never reached (bench/selection.py --base 400 at 20k, 50
+# copies per question: recall of the exact top 32 mean 0.84, worst 0). A better-linked graph
+# (three times the build time) and ef_search 400 (the setting's default) find them.
+HNSW_M = 32
+HNSW_EF_CONSTRUCTION = 200
+MAX_EF_SEARCH = 1000  # pgvector's bound on hnsw.ef_search; an index scan returns no more rows
+# What the selection service asks of a pool once per version (`SelectionService.pool_stats`),
+# answered from these rather than by reading every row of the pool (~6 KB each, vectors and all)
+STATS_INDEXES = {
+    "ix_examples_pool_complexity": "examples (pool_id, complexity)",
+    "ix_examples_pool_unindexed": f"examples (pool_id) WHERE {COLUMN} IS NULL",
+}
 
 _dims: dict[str, int | None] = {}
 _dims_lock = threading.Lock()
@@ -91,10 +106,17 @@ def _update_vectors(dim: int):
 
 
 def write_question_vectors(session: Session, ids: list[int], vectors: np.ndarray) -> int:
-    """Copy freshly written question vectors into the pgvector column (where it exists and has
-    their dimension). Returns how many rows were written."""
+    """Copy freshly written question vectors into the pgvector column (where it exists).
+
+    Vectors of another dimension than the column's leave NULL there: a row reembedded with
+    another model must not keep the old model's vector, which the index would rank the new
+    model's queries against. Returns how many rows got a vector."""
     dim = indexed_dim(session)
-    if dim is None or not ids or vectors.shape[1] != dim:
+    if dim is None or not ids:
+        return 0
+    if vectors.shape[1] != dim:
+        session.execute(text(f"UPDATE examples SET {COLUMN} = NULL WHERE id = ANY(:ids) "
+                             f"AND {COLUMN} IS NOT NULL"), {"ids": [int(i) for i in ids]})
         return 0
     session.execute(_update_vectors(dim), [{"row_id": int(i), "vec": np.asarray(v, dtype=np.float32)}
                            for i, v in zip(ids, vectors)])
@@ -164,11 +186,41 @@ def install(conn: Connection, dim: int) -> bool:
         return False
     conn.execute(text(f"ALTER TABLE examples ADD COLUMN IF NOT EXISTS {COLUMN} vector({int(dim)})"))
     backfill(conn, dim)
-    # m / ef_construction: pgvector's defaults; built after the backfill (faster than growing it)
-    conn.execute(text(f"CREATE INDEX IF NOT EXISTS {INDEX} ON examples USING hnsw "
-                      f"({COLUMN} vector_cosine_ops)"))
+    create_index(conn)  # after the backfill: faster than growing it row by row
+    create_stats_indexes(conn)
     forget_dims()
     return True
+
+
+def create_index(conn: Connection, *, m: int = HNSW_M, ef_construction: int = HNSW_EF_CONSTRUCTION) -> None:
+    conn.execute(text(f"CREATE INDEX IF NOT EXISTS {INDEX} ON examples USING hnsw "
+                      f"({COLUMN} vector_cosine_ops) WITH (m = {int(m)}, "
+                      f"ef_construction = {int(ef_construction)})"))
+
+
+def create_stats_indexes(conn: Connection) -> None:
+    for name, spec in STATS_INDEXES.items():
+        conn.execute(text(f"CREATE INDEX IF NOT EXISTS {name} ON {spec}"))
+
+
+POOL_STATS = ("SELECT (SELECT count(*) FROM examples WHERE pool_id = :pool), "
+              f"NOT EXISTS (SELECT 1 FROM examples WHERE pool_id = :pool AND {COLUMN} IS NULL), "
+              "(SELECT min(complexity) FROM examples WHERE pool_id = :pool), "
+              "(SELECT max(complexity) FROM examples WHERE pool_id = :pool)")
+
+
+def pool_stats(session: Session, pool_id: int) -> tuple[int, bool, int, int]:
+    """(examples, whether every one has a question_vector, min and max complexity) of a pool,
+    from the pool's index entries (STATS_INDEXES) rather than its rows."""
+    row = session.execute(text(POOL_STATS), {"pool": pool_id}).one()
+    return int(row[0]), bool(row[1]), int(row[2] or 0), int(row[3] or 0)
+
+
+def index_options(conn: Connection) -> dict[str, str]:
+    """The HNSW index's storage parameters ({"m": "32", ...}); {} without the index."""
+    row = conn.execute(text("SELECT reloptions FROM pg_class WHERE oid = to_regclass(:index)"),
+                       {"index": INDEX}).first()
+    return dict(opt.split("=", 1) for opt in (row[0] or [])) if row else {}
 
 
 def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef_search: int) -> list[int]:
@@ -178,13 +230,16 @@ def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef
     `ef_search`, and equal distances in no set order (a second sort key would stop the planner
     from using the index), so callers ask for a few more than they keep and rank those
     themselves. The index walk filters by pool after it finds ef_search neighbours, so a pool
-    that is a small part of the table can come back short: then the exact scan answers.
+    that is a small part of the table can come back short: then the exact scan answers, as it
+    does at once for k above what one index scan can return (MAX_EF_SEARCH).
     """
     q = np.asarray(query, dtype=np.float32)
     sql = nearest_statement(indexed_dim(session))
     params = {"pool": pool_id, "q": q, "k": int(k)}
-    session.execute(text(f"SET LOCAL hnsw.ef_search = {max(int(ef_search), int(k))}"))
-    ids = list(session.execute(sql, params).scalars())
+    ids: list[int] = []
+    if k <= MAX_EF_SEARCH:
+        session.execute(text(f"SET LOCAL hnsw.ef_search = {min(max(int(ef_search), int(k)), MAX_EF_SEARCH)}"))
+        ids = list(session.execute(sql, params).scalars())
     if len(ids) < k:
         session.execute(text("SET LOCAL enable_indexscan = off"))
         ids = list(session.execute(sql, params).scalars())
