@@ -14,6 +14,8 @@ per question (scheme1's concept and rough-answer calls included) as ratios, and 
 answers were right. The pool's stored selection_params (its calibrated epsilon, delta and
 weights) apply. With the prefix on, scheme1 runs a second time with its examples in pool order
 (`order: pool`), so that questions sharing their first examples share the prompt's opening.
+When the pool's calibration turned the LLM metrics off, scheme1 with them (the paper's
+setting, with the epsilon and delta calibrated for them) is measured too: what they cost.
 """
 
 from __future__ import annotations
@@ -55,6 +57,25 @@ def measure(services, llm, pool, questions, strategy, *, reuse_prefix, use_abs, 
             "correct": sum(bool(score(r, use_abs=use_abs).correct) for r in rows)}
 
 
+def ratios(s: dict, f: dict) -> dict:
+    return {"examples": round(s["examples"] / f["examples"], 3),
+            "prompt_tokens": round(s["prompt_tokens"] / f["prompt_tokens"], 3),
+            "llm_seconds": round(s["llm_s"] / f["llm_s"], 3),
+            "llm_seconds_without_features": round(s["generation_s"] / f["generation_s"], 3)}
+
+
+def paper_metrics_variant(services, pool: str) -> dict | None:
+    """The selection knobs of Scheme 1 with the LLM metrics on, as the pool's calibration found
+    them (None when the pool keeps those metrics anyway, or was not calibrated)."""
+    with services.sessions() as session:
+        params = services.selection.pool_info(session, pool).selection_params
+    note = params.get("calibration") or {}
+    cand = (note.get("candidates") or {}).get("with_llm_metrics")
+    if not cand or note.get("chosen") == "with_llm_metrics":
+        return None
+    return {"weights": cand["weights"], "epsilon": cand["epsilon"], "delta": cand["delta"]}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pool", default="bench-svamp")
@@ -72,39 +93,35 @@ def main() -> int:
         llm = services.llm.get()
         out = {"llm": llm.describe(), "pool": args.pool, "questions": len(questions),
                "dataset": args.dataset}
+        llm_metrics = paper_metrics_variant(services, args.pool)
         for mode, reuse in (("prefix_off", False), ("prefix_on", True)):
-            figures = {}
-            for strategy in ("fixed", "scheme1"):
-                t0 = time.monotonic()
-                figures[strategy] = measure(services, llm, args.pool, questions, strategy,
-                                            reuse_prefix=reuse, use_abs=args.dataset == "svamp")
-                figures[strategy]["wall_s"] = round(time.monotonic() - t0, 1)
+            # fixed, scheme1 as the pool is calibrated, scheme1 with the paper's LLM metrics (its
+            # concept and rough-answer calls) and, where the server reuses prefixes, scheme1 with
+            # its examples in pool order (prompts that share examples then open alike)
+            variants = {"fixed": ("fixed", None), "scheme1": ("scheme1", None)}
+            if llm_metrics:
+                variants["scheme1_llm_metrics"] = ("scheme1", llm_metrics)
             if reuse:
-                # what selection needs where the server reuses prefixes: prompts that open alike
+                variants["scheme1_pool_order"] = ("scheme1", {"order": "pool"})
+            figures = {}
+            for name, (strategy, extra) in variants.items():
                 t0 = time.monotonic()
-                figures["scheme1_pool_order"] = measure(
-                    services, llm, args.pool, questions, "scheme1", reuse_prefix=True,
-                    use_abs=args.dataset == "svamp", extra={"order": "pool"})
-                figures["scheme1_pool_order"]["wall_s"] = round(time.monotonic() - t0, 1)
-            f, s = figures["fixed"], figures["scheme1"]
-            for name in ("scheme1", "scheme1_pool_order"):
-                if name in figures:
-                    s = figures[name]
-                    figures[f"ratio_{name}_to_fixed"] = {
-                        "examples": round(s["examples"] / f["examples"], 3),
-                        "prompt_tokens": round(s["prompt_tokens"] / f["prompt_tokens"], 3),
-                        "llm_seconds": round(s["llm_s"] / f["llm_s"], 3),
-                        "llm_seconds_without_features": round(s["generation_s"] / f["generation_s"], 3)}
-            s = figures["scheme1"]
+                figures[name] = measure(services, llm, args.pool, questions, strategy,
+                                        reuse_prefix=reuse, use_abs=args.dataset == "svamp",
+                                        extra=extra)
+                figures[name]["wall_s"] = round(time.monotonic() - t0, 1)
+            f = figures["fixed"]
+            for name in variants:
+                if name != "fixed":
+                    figures[f"ratio_{name}_to_fixed"] = ratios(figures[name], f)
             out[mode] = figures
-            print(f"{mode}: fixed {f['examples']:.2f} examples, {f['prompt_tokens']:.0f} prompt "
-                  f"tokens, {f['llm_s']:.2f} LLM s/q | scheme1 {s['examples']:.2f} examples, "
-                  f"{s['prompt_tokens']:.0f} tokens, {s['llm_s']:.2f} LLM s/q "
-                  f"({s['feature_s']:.2f} features + {s['generation_s']:.2f} generation)", flush=True)
-            print(f"  scheme1/fixed: {figures['ratio_scheme1_to_fixed']}", flush=True)
-            if "ratio_scheme1_pool_order_to_fixed" in figures:
-                print(f"  scheme1 (examples in pool order)/fixed: "
-                      f"{figures['ratio_scheme1_pool_order_to_fixed']}", flush=True)
+            for name in variants:
+                s = figures[name]
+                print(f"{mode} {name}: {s['examples']:.2f} examples, {s['prompt_tokens']:.0f} prompt "
+                      f"tokens, {s['llm_s']:.2f} LLM s/q ({s['feature_s']:.2f} features + "
+                      f"{s['generation_s']:.2f} generation), {s['correct']}/{s['n']} right"
+                      + (f"; /fixed: {figures[f'ratio_{name}_to_fixed']}" if name != "fixed" else ""),
+                      flush=True)
     if args.output:
         args.output.write_text(json.dumps(out, indent=2))
     return 0
