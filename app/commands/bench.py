@@ -252,7 +252,10 @@ def _templates(text: str | None) -> list[str] | None:
 def bench_tabletop(
     split: Annotated[str, typer.Option(help="ua-ui (Table 3), sa-si or ua-si")] = "ua-ui",
     trials: Annotated[int, typer.Option(help="scenes per instruction")] = 20,
-    strategy: Annotated[str, typer.Option(help="comma-separated strategies")] = "all,scheme1",
+    strategy: Annotated[str, typer.Option(
+        help="comma-separated strategies: fixed is the 13 seed programs (the paper's 'all 13 "
+        "prompts'), all the whole pool (seeds and augmentations), scheme1 selects from the "
+        "pool")] = "fixed,all,scheme1",
     pool: Annotated[Optional[str], typer.Option(
         help="pool (default bench-tabletop: our 13 seeds + their stage-1 and stage-2 "
         "augmentations, made on first use)")] = None,

@@ -199,5 +199,8 @@ def write_tabletop_report(path: Path, result: dict[str, Any]) -> None:
 
 def pending(specs: Sequence[dict[str, Any]], strategies: Sequence[str],
             done: dict[tuple, TrialResult]) -> list[tuple[str, dict[str, Any]]]:
-    return [(s, spec) for spec in specs for s in strategies
+    """The trials still to run, strategy by strategy: a strategy whose prompt opens the same way
+    every time (fixed, all) then has the server's prefix cache reuse that opening from one trial
+    to the next, as a deployment with one prompt does."""
+    return [(s, spec) for s in strategies for spec in specs
             if (s, spec["template"], spec["seed"]) not in done]
