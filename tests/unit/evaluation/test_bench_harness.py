@@ -163,3 +163,11 @@ def test_a_pool_file_reads_back_without_the_exporting_pools_ids(tmp_path):
                                      "stage": 1, "metadata": {"source": "x"}}]
     with pytest.raises(FileNotFoundError, match="pool.jsonl"):
         read_pool_file(tmp_path / "missing" / "pool.jsonl")
+
+
+def test_tabletop_trials_run_strategy_by_strategy_skipping_done_ones():
+    from app.evaluation.tabletop import pending
+
+    specs = [{"template": "line", "seed": 0}, {"template": "line", "seed": 1}]
+    todo = pending(specs, ["fixed", "scheme1"], {("fixed", "line", 1): object()})
+    assert [(s, spec["seed"]) for s, spec in todo] == [("fixed", 0), ("scheme1", 0), ("scheme1", 1)]
