@@ -147,8 +147,17 @@ network=$("$ENGINE" inspect -f '{{range $k, $v := .NetworkSettings.Networks}}{{$
           "$(containers api | head -1)" | awk '{print $1}')
 urls=()
 for c in $(containers api); do urls+=("http://$c:8000"); done
+# The API replicas listen on 0.0.0.0, so EXEMPLAR_AUTH=auto asks for keys: make a write key in
+# one of them (`exemplar keys create`, as an operator would) and give it to the client.
+EXEMPLAR_SMOKE_API_KEY=$("$ENGINE" exec "$(containers api | head -1)" \
+  exemplar keys create --scope write --name smoke 2> "$LOGS/keys.log" | head -1) || true
+if [ -z "$EXEMPLAR_SMOKE_API_KEY" ]; then
+  quiet < "$LOGS/keys.log" | tail -20; echo "smoke: exemplar keys create printed no key" >&2; exit 1
+fi
+quiet < "$LOGS/keys.log"
+export EXEMPLAR_SMOKE_API_KEY
 client() {  # the API client, in a container on the stack's network
-  "$ENGINE" run --rm --network "$network" --entrypoint python \
+  "$ENGINE" run --rm --network "$network" --entrypoint python -e EXEMPLAR_SMOKE_API_KEY \
     -v "$PWD/docker/smoke_client.py:/smoke_client.py:ro" "$EXEMPLAR_IMAGE" /smoke_client.py "$@" 2>&1 | quiet
   return "${PIPESTATUS[0]}"
 }

@@ -7,6 +7,9 @@ must be seen by the next request to any other).
     python smoke_client.py handed-back URL ID    # the job is queued again (its workers stopped)
     python smoke_client.py finished URL ID       # ... and another worker ran it to the end
 
+The stack's API asks for keys (it listens on 0.0.0.0): EXEMPLAR_SMOKE_API_KEY is a write key
+(docker/smoke.sh makes one with `exemplar keys create`), sent as `Authorization: Bearer`.
+
 Exits non-zero at the first step that does not do what a user expects.
 """
 
@@ -14,11 +17,19 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import sys
 import time
 import uuid
 
 import httpx
+
+API_KEY = os.environ.get("EXEMPLAR_SMOKE_API_KEY", "")
+
+
+def client(url: str, timeout: float) -> httpx.Client:
+    headers = {"Authorization": f"Bearer {API_KEY}"} if API_KEY else {}
+    return httpx.Client(base_url=url, timeout=timeout, headers=headers)
 
 EXAMPLES = [
     {"question": "Tom has 3 apples and buys 2 more. How many apples does he have?",
@@ -75,6 +86,12 @@ def wait_ready(clients: list[httpx.Client], timeout_s: float) -> None:
                 last = repr(exc)
             check(time.monotonic() < deadline, f"{c.base_url} not ready in {timeout_s:.0f} s", last)
             time.sleep(3)
+
+
+@step("without a key the API answers 401")
+def needs_key(url: str) -> None:
+    with httpx.Client(base_url=url, timeout=60) as anonymous:
+        answer(anonymous.get("/v1/pools"), 401)
 
 
 @step("create a pool")
@@ -211,10 +228,11 @@ def finished(c: httpx.Client, job_id: str, timeout_s: float = 600) -> None:
 
 
 def session(urls: list[str]) -> None:
-    clients = [httpx.Client(base_url=u, timeout=180) for u in urls]
+    clients = [client(u, timeout=180) for u in urls]
     replica = itertools.cycle(clients)
     pool = f"smoke-{uuid.uuid4().hex[:8]}"
     wait_ready(clients, timeout_s=300)
+    needs_key(urls[0])
     create_pool(next(replica), pool)
     import_examples(next(replica), pool)
     list_examples(next(replica), pool)
@@ -234,7 +252,7 @@ def main(argv: list[str]) -> int:
     if mode == "session":
         session(args or ["http://api:8000"])
         return 0
-    c = httpx.Client(base_url=args[0], timeout=60)
+    c = client(args[0], timeout=60)
     if mode == "submit-long":
         print(f"job-id {submit_long(c)}", flush=True)
     elif mode == "handed-back":
