@@ -24,7 +24,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import openvino as ov  # ImportError here is how app.embeddings learns it is not installed
+
+# OpenVINO's telemetry (openvino-telemetry, on by default) sends usage events to Google Analytics
+# from every process that converts or compiles a model: a service must not phone home, and with
+# no network each API/worker start spent hundreds of DNS lookups on it. Set to 0 to send them.
+os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
+# ImportError here is how app.embeddings learns it is not installed.
+import openvino as ov  # noqa: E402
 
 log = logging.getLogger("exemplar.embeddings")
 
