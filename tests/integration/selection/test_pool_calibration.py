@@ -4,12 +4,20 @@ of the fixed prompt instead of nearly all of it."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from sqlalchemy import select
 
 from app.evaluation.calibrate import calibrate, store_calibration
 from app.selection import SelectionService
 from app.selection.features import LlmText
 from app.store.models import Pool
+
+
+@dataclass
+class Q:
+    question: str
+    passage: str | None = None
 
 
 class CountingFeatures:
@@ -48,13 +56,6 @@ def test_weight_zero_on_the_pool_means_the_feature_is_never_computed(gsm8k_pool,
 
 
 def test_calibrated_scheme1_keeps_about_the_target_number_of_examples(gsm8k_pool, embedder, test_questions):
-    from dataclasses import dataclass
-
-    @dataclass
-    class Q:
-        question: str
-        passage: str | None = None
-
     sessions, pool, _ = gsm8k_pool
     source = CountingFeatures()
     service = SelectionService(sessions, embedder, source)
@@ -74,13 +75,6 @@ def test_calibrated_scheme1_keeps_about_the_target_number_of_examples(gsm8k_pool
 
 
 def test_calibration_keeps_prompts_within_the_token_share(gsm8k_pool, embedder, test_questions):
-    from dataclasses import dataclass
-
-    @dataclass
-    class Q:
-        question: str
-        passage: str | None = None
-
     sessions, pool, _ = gsm8k_pool
     service = SelectionService(sessions, embedder, CountingFeatures())
     held_out = [Q(q) for q in test_questions[:8]]
@@ -93,14 +87,7 @@ def test_calibration_keeps_prompts_within_the_token_share(gsm8k_pool, embedder, 
 
 def test_llm_metrics_are_kept_only_when_they_answer_more_train_questions_right(
         gsm8k_pool, embedder, test_questions):
-    from dataclasses import dataclass
-
     from app.evaluation.calibrate import calibrate_metrics
-
-    @dataclass
-    class Q:
-        question: str
-        passage: str | None = None
 
     @dataclass
     class Scored:
