@@ -51,6 +51,7 @@ def report_dir(root: Path, bench: str, llm: str, *, date: str | None = None, tag
 
 def write_result(path: Path, result: Mapping[str, Any]) -> Path:
     out = Path(path) / "result.json"
+    out.parent.mkdir(parents=True, exist_ok=True)  # `--out` may name a directory not yet made
     out.write_text(json.dumps(result, indent=2, ensure_ascii=False, default=str) + "\n", encoding="utf-8")
     return out
 

@@ -104,8 +104,9 @@ def test_bench_tabletop_runs_a_trial_as_a_solve_job(bench_env, capsys):
 def test_bench_augment_writes_table_2_in_the_report_format(bench_env, capsys):
     reports = bench_env / "reports"
     assert main(["bench", "augment", "--limit", "1", "--iterations", "1", "--retries", "0",
-                 "--reports", str(reports)]) == 0
+                 "--out", str(reports / "not" / "made" / "yet")]) == 0
     out = _only_dir(reports)
+    assert out == reports / "not" / "made" / "yet"
     result = json.loads((out / "result.json").read_text())
     assert result["bench"] == "augment" and result["questions"] == 1
     assert set(result["accuracy"]["baseline"]) == {"pot-svamp-1", "pot-svamp-2", "pot-svamp-3"}
