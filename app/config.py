@@ -109,6 +109,9 @@ class Settings(BaseSettings):
         default_factory=dict, description="JSON merged into every request body")
     llm_backoff_s: float = Field(default=0.5, ge=0, description="First retry back-off")
     llm_cache: bool = Field(default=True, description="Cache temperature-0 completions")
+    llm_cut_loops: bool = Field(
+        default=True, description="llama_cpp dialect: stream greedy completions and stop one "
+        "where it starts repeating itself (app/core/repetition.py); false: PoT's plain protocol")
     llm_start: Literal["eager", "lazy"] = Field(
         default="eager", description="eager: the API starts the LLM at startup; lazy: on first use")
     llm_embedded_model_path: str = Field(default="", description="GGUF; empty: the packaged Gemma 3 270M")

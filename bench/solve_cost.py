@@ -9,13 +9,16 @@ prompt's prefix is what the server saw last, as in a fixed-prompt deployment), t
                it, so the server evaluates each prompt in full (the paper's setting: an API
                without prefix caching); llama-cpp-python ignores `cache_prompt: false`
   prefix on    the server reuses the previous prompt's longest common prefix (llama.cpp, vLLM)
-and prints, against the fixed baseline of the same run: examples, prompt tokens and LLM seconds
-per question (scheme1's concept and rough-answer calls included) as ratios, and how many
-answers were right. The pool's stored selection_params (its calibrated epsilon, delta and
+each with the LLM's loop cut (EXEMPLAR_LLM_CUT_LOOPS: a greedy answer that starts repeating
+itself is stopped there, as the service does by default) or without it (PoT's plain protocol,
+every loop running to max_tokens); `--modes` picks the passes. Each pass prints, against the
+fixed baseline of the same pass: examples, prompt tokens and LLM seconds per question (scheme1's
+concept and rough-answer calls included) as ratios, and how many answers were right. The pool's stored selection_params (its calibrated epsilon, delta and
 weights) apply. With the prefix on, scheme1 runs a second time with its examples in pool order
 (`order: pool`), so that questions sharing their first examples share the prompt's opening.
 When the pool's calibration turned the LLM metrics off, scheme1 with them (the paper's
-setting, with the epsilon and delta calibrated for them) is measured too: what they cost.
+setting, with the epsilon and delta calibrated for them) is measured too, in the passes with
+the prefix off and the loop cut: what they cost.
 """
 
 from __future__ import annotations
@@ -50,6 +53,8 @@ def measure(services, llm, pool, questions, strategy, *, reuse_prefix, use_abs, 
     n = len(rows)
     return {"examples": sum(r.examples for r in rows) / n,
             "prompt_tokens": sum(r.prompt_tokens for r in rows) / n,
+            "completion_tokens": sum(r.completion_tokens for r in rows) / n,
+            "cut": sum(r.finish_reason == "cut" for r in rows),
             "feature_s": sum(r.feature_seconds for r in rows) / n,
             "generation_s": sum(r.generation_seconds for r in rows) / n,
             "llm_s": sum(r.llm_seconds for r in rows) / n,
@@ -83,7 +88,13 @@ def main() -> int:
     ap.add_argument("--questions", type=int, default=20)
     ap.add_argument("--offset", type=int, default=0, help="skip the first questions")
     ap.add_argument("--output", type=Path, help="also write the figures (JSON) here")
+    ap.add_argument("--modes", default="prefix_off/plain,prefix_off/cut,prefix_on/cut",
+                    help="passes, comma-separated: prefix_off|prefix_on / plain|cut")
     args = ap.parse_args()
+    modes = [tuple(m.strip().split("/")) for m in args.modes.split(",") if m.strip()]
+    for mode in modes:
+        if len(mode) != 2 or mode[0] not in ("prefix_off", "prefix_on") or mode[1] not in ("plain", "cut"):
+            ap.error(f"--modes: {'/'.join(mode)} is not prefix_off|prefix_on / plain|cut")
 
     from app.services import build_services
 
@@ -91,15 +102,20 @@ def main() -> int:
         folder = Path(services.settings.data_dir)
         questions = load_math_questions(args.dataset, folder, args.offset + args.questions)[args.offset:]
         llm = services.llm.get()
+        if not hasattr(llm, "cut_loops") or (llm.dialect != "llama_cpp" and any(c == "cut" for _, c in modes)):
+            print("the loop cut needs EXEMPLAR_LLM_DIALECT=llama_cpp", file=sys.stderr)
+            return 2
         out = {"llm": llm.describe(), "pool": args.pool, "questions": len(questions),
                "dataset": args.dataset}
         llm_metrics = paper_metrics_variant(services, args.pool)
-        for mode, reuse in (("prefix_off", False), ("prefix_on", True)):
+        for prefix, cut in modes:
+            reuse = prefix == "prefix_on"
+            llm.cut_loops = cut == "cut"
             # fixed, scheme1 as the pool is calibrated, scheme1 with the paper's LLM metrics (its
             # concept and rough-answer calls) and, where the server reuses prefixes, scheme1 with
             # its examples in pool order (prompts that share examples then open alike)
             variants = {"fixed": ("fixed", None), "scheme1": ("scheme1", None)}
-            if llm_metrics:
+            if llm_metrics and not reuse and llm.cut_loops:
                 variants["scheme1_llm_metrics"] = ("scheme1", llm_metrics)
             if reuse:
                 variants["scheme1_pool_order"] = ("scheme1", {"order": "pool"})
@@ -114,12 +130,14 @@ def main() -> int:
             for name in variants:
                 if name != "fixed":
                     figures[f"ratio_{name}_to_fixed"] = ratios(figures[name], f)
+            mode = f"{prefix}/{cut}"
             out[mode] = figures
             for name in variants:
                 s = figures[name]
                 print(f"{mode} {name}: {s['examples']:.2f} examples, {s['prompt_tokens']:.0f} prompt "
-                      f"tokens, {s['llm_s']:.2f} LLM s/q ({s['feature_s']:.2f} features + "
-                      f"{s['generation_s']:.2f} generation), {s['correct']}/{s['n']} right"
+                      f"tokens, {s['completion_tokens']:.0f} completion tokens, {s['llm_s']:.2f} LLM s/q "
+                      f"({s['feature_s']:.2f} features + {s['generation_s']:.2f} generation), "
+                      f"{s['cut']} cut, {s['correct']}/{s['n']} right"
                       + (f"; /fixed: {figures[f'ratio_{name}_to_fixed']}" if name != "fixed" else ""),
                       flush=True)
     if args.output:

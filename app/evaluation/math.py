@@ -64,6 +64,7 @@ class QuestionResult:
     error: str | None = None
     code: str | None = None
     example_ids: list[int] = field(default_factory=list)
+    finish_reason: str | None = None  # the generation's: stop, length, cut (a loop, cut short)
 
     @property
     def llm_seconds(self) -> float:

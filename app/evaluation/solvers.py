@@ -173,6 +173,7 @@ def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag
             completion_tokens=first.completion_tokens, feature_calls=feat_calls,
             feature_seconds=round(feat_s, 4), generation_seconds=round(gen_s, 4),
             execution_seconds=round(execution, 4), cached_calls=feat_cached + gen_cached,
-            error=first.failure, code=out.code[:2000], example_ids=[e.id for e in out.examples])
+            error=first.failure, code=out.code[:2000], example_ids=[e.id for e in out.examples],
+            finish_reason=first.finish_reason)
 
     return run

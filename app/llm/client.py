@@ -14,6 +14,7 @@ import json
 import random
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import httpx
@@ -79,6 +80,39 @@ class OpenAICompatClient:
         _require_choices(data, "text", self.base_url)
         return data
 
+    def stream(
+        self, path: str, body: dict[str, Any], *, should_stop: Callable[[str], bool],
+        timeout_s: float | None = None,
+    ) -> dict[str, Any]:
+        """POST `path` ("/completions" or "/chat/completions") with `stream: true`, read as it
+        comes: after each piece `should_stop(text so far)` is asked, and True closes the
+        connection (the server stops generating). The answer has the shape the unstreamed call
+        returns (`text` and `message`), `finish_reason` "cut" when it was cut, and `usage` only
+        where the server sent one (an OpenAI-style final chunk)."""
+        data = self.request("POST", path, {**body, "stream": True}, timeout_s=timeout_s,
+                            stream_text=should_stop)
+        _require_choices(data, "text", self.base_url)
+        return data
+
+    def count_tokens(self, text: str, *, timeout_s: float | None = None) -> int | None:
+        """Tokens in `text` by the server's own tokenizer: llama-cpp-python's
+        `/extras/tokenize/count`, else llama.cpp's `/tokenize`; None when neither answers."""
+        root = self.base_url.removesuffix("/v1")
+        for path, field in (("/extras/tokenize/count", "count"), ("/tokenize", "tokens")):
+            try:
+                response = self._http.post(root + path, json={"input": text, "content": text},
+                                           timeout=timeout_s or self.timeout_s)
+                if response.status_code != 200:
+                    continue
+                value = response.json().get(field)
+            except (httpx.HTTPError, ValueError, AttributeError):
+                continue
+            if isinstance(value, int):
+                return value
+            if isinstance(value, list):
+                return len(value)
+        return None
+
     def chat_completions(self, body: dict[str, Any], *, timeout_s: float | None = None) -> dict[str, Any]:
         data = self.post("/chat/completions", body, timeout_s=timeout_s)
         _require_choices(data, "message", self.base_url)
@@ -95,7 +129,8 @@ class OpenAICompatClient:
         return self.request("POST", path, body, timeout_s=timeout_s)
 
     def request(
-        self, method: str, path: str, body: dict[str, Any] | None, *, timeout_s: float | None = None
+        self, method: str, path: str, body: dict[str, Any] | None, *, timeout_s: float | None = None,
+        stream_text: Callable[[str], bool] | None = None,
     ) -> dict[str, Any]:
         """One logical call: retries inside, a typed `LLMError` out, never past the budget."""
         budget = self.timeout_s if timeout_s is None else float(timeout_s)
@@ -104,7 +139,7 @@ class OpenAICompatClient:
         if not self._slots.acquire(timeout=budget):
             raise LLMTimeout(f"{url}: no free connection slot within {budget:.1f}s", endpoint=url)
         try:
-            return self._with_retries(method, url, body, deadline, budget)
+            return self._with_retries(method, url, body, deadline, budget, stream_text)
         finally:
             self._slots.release()
 
@@ -118,7 +153,8 @@ class OpenAICompatClient:
         self.close()
 
     def _with_retries(
-        self, method: str, url: str, body: dict[str, Any] | None, deadline: float, budget: float
+        self, method: str, url: str, body: dict[str, Any] | None, deadline: float, budget: float,
+        stream_text: Callable[[str], bool] | None = None,
     ) -> dict[str, Any]:
         last: LLMError | None = None
         for attempt in range(1, self.retries + 2):
@@ -127,7 +163,7 @@ class OpenAICompatClient:
                 break
             retry_after = None
             try:
-                return self._attempt(method, url, body, deadline, remaining)
+                return self._attempt(method, url, body, deadline, remaining, stream_text)
             except _Retryable as retryable:
                 last = retryable.error
                 last.attempts = attempt
@@ -145,10 +181,13 @@ class OpenAICompatClient:
         raise last
 
     def _attempt(
-        self, method: str, url: str, body: dict[str, Any] | None, deadline: float, remaining: float
+        self, method: str, url: str, body: dict[str, Any] | None, deadline: float, remaining: float,
+        stream_text: Callable[[str], bool] | None = None,
     ) -> dict[str, Any]:
         try:
             with self._http.stream(method, url, json=body, timeout=httpx.Timeout(remaining)) as response:
+                if stream_text is not None and response.status_code == 200:
+                    return _read_events(response, url, deadline, stream_text)
                 raw = bytearray()
                 for chunk in response.iter_bytes():
                     raw.extend(chunk)
@@ -192,6 +231,47 @@ class OpenAICompatClient:
         if not isinstance(data, dict):
             raise LLMBadResponse(f"{url}: answer is JSON but not an object: {_snippet(text)}", endpoint=url)
         return data
+
+
+def _read_events(
+    response: httpx.Response, url: str, deadline: float, should_stop: Callable[[str], bool]
+) -> dict[str, Any]:
+    """A completion's server-sent events, joined into one answer; leaving the `with` around
+    this call closes the connection, which is how a cut stops the server."""
+    text, finish, usage, cut = "", None, None, False
+    for line in response.iter_lines():
+        if time.monotonic() > deadline:
+            raise LLMTimeout(f"{url}: answer still arriving when the budget ran out", endpoint=url)
+        if not line.startswith("data:"):
+            continue
+        payload = line[5:].strip()
+        if payload == "[DONE]":
+            break
+        try:
+            chunk = json.loads(payload)
+        except ValueError as exc:
+            raise LLMBadResponse(f"{url}: streamed piece is not JSON: {_snippet(payload)}", endpoint=url) from exc
+        if not isinstance(chunk, dict):
+            raise LLMBadResponse(f"{url}: streamed piece is not an object: {_snippet(payload)}", endpoint=url)
+        if chunk.get("error"):
+            raise LLMBadResponse(f"{url}: error in the stream: {_snippet(json.dumps(chunk['error']))}", endpoint=url)
+        if isinstance(chunk.get("usage"), dict):
+            usage = chunk["usage"]
+        choices = chunk.get("choices")
+        if not isinstance(choices, list) or not choices or not isinstance(choices[0], dict):
+            continue
+        piece = choices[0].get("text")
+        if piece is None:
+            piece = (choices[0].get("delta") or {}).get("content")
+        if isinstance(piece, str) and piece:
+            text += piece
+        if choices[0].get("finish_reason") is not None:
+            finish = choices[0]["finish_reason"]
+        if piece and should_stop(text):
+            cut, finish = True, "cut"
+            break
+    choice = {"text": text, "message": {"role": "assistant", "content": text}, "finish_reason": finish}
+    return {"choices": [choice], "usage": usage, "cut": cut}
 
 
 class _Retryable(Exception):

@@ -111,6 +111,9 @@ class EmbeddedServer:
             "--n_threads_batch", threads,
             "--logits_all", "false",
             "--verbose", "false",
+            # by default a waiting request ends the stream being generated ([DONE] mid-answer);
+            # streamed calls (EXEMPLAR_LLM_CUT_LOOPS) must run to their end like the others
+            "--interrupt_requests", "false",
         ]  # fmt: skip
 
     def environment(self) -> dict[str, str]:

@@ -93,6 +93,7 @@ def _assemble(settings, store, base_url, model, dialect, concurrency, on_close):
         api=str(setting(settings, "llm_api") or "completions"),
         extra_body=extra,
         cache=bool(setting(settings, "llm_cache")),
+        cut_loops=bool(setting(settings, "llm_cut_loops")),
         on_close=on_close,
     )
 

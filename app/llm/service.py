@@ -11,6 +11,7 @@ from functools import partial
 from typing import Any, Literal
 
 from app import metrics
+from app.core.repetition import cut_loop, loop_start
 from app.llm import prompts
 from app.llm.client import OpenAICompatClient
 from app.llm.errors import LLMBadResponse, LLMError
@@ -79,6 +80,7 @@ class LLM:
         api: Api = "completions",
         extra_body: Mapping[str, Any] | None = None,
         cache: bool = True,
+        cut_loops: bool = False,
         on_close: Sequence[Callable[[], None]] = (),
     ):
         self.client = client
@@ -88,6 +90,10 @@ class LLM:
         self.api = api
         self.extra_body = dict(extra_body or {})
         self.cache_enabled = cache
+        # greedy calls are streamed and cut where the text starts to loop (app/core/repetition);
+        # only on llama.cpp, whose tokenizer endpoint counts the tokens a cut call leaves uncounted
+        self.cut_loops = bool(cut_loops) and dialect == "llama_cpp"
+        self._count_overhead: int | None = None
         self.counters = Counters()
         self._counters_lock = threading.Lock()
         self._on_close = list(on_close)
@@ -214,7 +220,8 @@ class LLM:
         return self.store.usage(tag=tag) if self.store is not None else UsageSummary()
 
     def describe(self) -> dict[str, Any]:
-        return {"model": self.model, "base_url": self.client.base_url, "api": self.api, "dialect": self.dialect}
+        return {"model": self.model, "base_url": self.client.base_url, "api": self.api, "dialect": self.dialect,
+                "cut_loops": self.cut_loops}
 
     # -- internals --------------------------------------------------------------------------
 
@@ -235,6 +242,8 @@ class LLM:
             params["cache_prompt"] = True
             if grammar:
                 params["grammar"] = grammar
+            if self.cut_loops and temperature == 0:
+                params["stream"] = True
         elif self.dialect == "vllm" and repeat_penalty is not None:
             params["repetition_penalty"] = float(repeat_penalty)
         params.update(self.extra_body)
@@ -253,7 +262,9 @@ class LLM:
                                   role, hit.finish_reason, latency)  # fmt: skip
         body = {"model": self.model, ("prompt" if kind == "completion" else "messages"): prompt, **params}
         try:
-            if kind == "completion":
+            if body.get("stream"):
+                data = self._streamed(kind, prompt, body, timeout_s)
+            elif kind == "completion":
                 data = self.client.completions(body, timeout_s=timeout_s)
             else:
                 data = self.client.chat_completions(body, timeout_s=timeout_s)
@@ -271,6 +282,35 @@ class LLM:
             entry = CachedCompletion(text, finish, usage.prompt_tokens, usage.completion_tokens)
             self._cache_put(key, entry, role=role, prompt=prompt, params=params)
         return Completion(text, usage, False, self.model, role, finish, latency)
+
+    def _streamed(self, kind: str, prompt: Any, body: dict[str, Any], timeout_s: float | None) -> dict[str, Any]:
+        """The call streamed and cut at a loop; the tokens it used counted by the server when
+        the stream carried no usage (llama-cpp-python sends none, and a cut stream never ends)."""
+        path = "/completions" if kind == "completion" else "/chat/completions"
+        data = self.client.stream(path, body, should_stop=lambda text: loop_start(text) is not None,
+                                  timeout_s=timeout_s)
+        choice = data["choices"][0]
+        if not data.get("cut") and choice.get("finish_reason") is None:
+            # ended early without a reason: a llama-cpp-python server started without
+            # `--interrupt_requests false` ends a stream when another request waits
+            log.warning("%s ended a stream early; asking again without streaming", self.client.base_url)
+            plain = {k: v for k, v in body.items() if k != "stream"}
+            if kind == "completion":
+                return self.client.completions(plain, timeout_s=timeout_s)
+            return self.client.chat_completions(plain, timeout_s=timeout_s)
+        generated = choice["text"]
+        if data.get("cut"):
+            choice["text"] = cut_loop(generated) or generated
+            choice["message"]["content"] = choice["text"]
+        if not data.get("usage"):
+            asked = prompt if isinstance(prompt, str) else "\n".join(m["content"] for m in prompt)
+            # the tokenizer adds what begins every prompt (Gemma's <bos>): not generated
+            if self._count_overhead is None:
+                self._count_overhead = self.client.count_tokens("") or 0
+            done = (self.client.count_tokens(generated) or 0) - self._count_overhead if generated else 0
+            data["usage"] = {"prompt_tokens": self.client.count_tokens(asked) or 0,
+                             "completion_tokens": max(0, done)}
+        return data
 
     def _cache_get(self, key: str) -> CachedCompletion | None:
         try:

@@ -96,3 +96,17 @@ def test_settings_without_endpoint_start_and_stop_the_embedded_model():
     finally:
         llm.close()
     assert not server.running
+
+
+def test_a_looping_answer_is_cut_and_counted_by_the_real_server(embedded_llm_server):
+    client = OpenAICompatClient(embedded_llm_server.base_url, timeout_s=120, max_concurrency=1)
+    prompt = "# the same line, forty times\n" + "cost_of_t_shirt = 36\n" * 6
+    with LLM(client, model=embedded_llm_server.model, dialect="llama_cpp", cut_loops=True) as cut, \
+            LLM(client, model=embedded_llm_server.model, dialect="llama_cpp", cut_loops=False) as plain:
+        whole = plain.complete(prompt, role="probe", max_tokens=96, cache=False)
+        done = cut.complete(prompt, role="probe", max_tokens=96, cache=False)
+    assert whole.finish_reason == "length" and whole.text.startswith("cost_of_t_shirt = 36\n" * 3)
+    assert done.finish_reason == "cut" and done.text == "cost_of_t_shirt = 36\n"
+    # the server stopped early: fewer tokens generated, counted by its own tokenizer
+    assert 0 < done.usage.completion_tokens < whole.usage.completion_tokens
+    assert abs(done.usage.prompt_tokens - whole.usage.prompt_tokens) <= 1
