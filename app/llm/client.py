@@ -224,13 +224,17 @@ class OpenAICompatClient:
             )
         if status >= 300:
             raise LLMBadResponse(f"{url}: unexpected redirect {status}", endpoint=url)
-        try:
-            data = json.loads(text)
-        except ValueError as exc:
-            raise LLMBadResponse(f"{url}: answer is not JSON: {_snippet(text)}", endpoint=url) from exc
-        if not isinstance(data, dict):
-            raise LLMBadResponse(f"{url}: answer is JSON but not an object: {_snippet(text)}", endpoint=url)
-        return data
+        return _json_object(text, url, "answer")
+
+
+def _json_object(text: str, url: str, what: str) -> dict[str, Any]:
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise LLMBadResponse(f"{url}: {what} is not JSON: {_snippet(text)}", endpoint=url) from exc
+    if not isinstance(data, dict):
+        raise LLMBadResponse(f"{url}: {what} is JSON but not an object: {_snippet(text)}", endpoint=url)
+    return data
 
 
 def _read_events(
@@ -247,12 +251,7 @@ def _read_events(
         payload = line[5:].strip()
         if payload == "[DONE]":
             break
-        try:
-            chunk = json.loads(payload)
-        except ValueError as exc:
-            raise LLMBadResponse(f"{url}: streamed piece is not JSON: {_snippet(payload)}", endpoint=url) from exc
-        if not isinstance(chunk, dict):
-            raise LLMBadResponse(f"{url}: streamed piece is not an object: {_snippet(payload)}", endpoint=url)
+        chunk = _json_object(payload, url, "streamed piece")
         if chunk.get("error"):
             raise LLMBadResponse(f"{url}: error in the stream: {_snippet(json.dumps(chunk['error']))}", endpoint=url)
         if isinstance(chunk.get("usage"), dict):
