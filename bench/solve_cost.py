@@ -81,16 +81,17 @@ def paper_metrics_variant(services, pool: str) -> dict | None:
     return {"weights": cand["weights"], "epsilon": cand["epsilon"], "delta": cand["delta"]}
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pool", default="bench-svamp")
     ap.add_argument("--dataset", default="svamp", choices=["svamp", "gsm8k"])
     ap.add_argument("--questions", type=int, default=20)
     ap.add_argument("--offset", type=int, default=0, help="skip the first questions")
-    ap.add_argument("--output", type=Path, help="also write the figures (JSON) here")
+    ap.add_argument("--output", type=Path, help="also write the figures here (JSON), and beside "
+                    "them the same as a Markdown table (.md)")
     ap.add_argument("--modes", default="prefix_off/plain,prefix_off/cut,prefix_on/cut",
                     help="passes, comma-separated: prefix_off|prefix_on / plain|cut")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     modes = [tuple(m.strip().split("/")) for m in args.modes.split(",") if m.strip()]
     for mode in modes:
         if len(mode) != 2 or mode[0] not in ("prefix_off", "prefix_on") or mode[1] not in ("plain", "cut"):
@@ -106,7 +107,7 @@ def main() -> int:
             print("the loop cut needs EXEMPLAR_LLM_DIALECT=llama_cpp", file=sys.stderr)
             return 2
         out = {"llm": llm.describe(), "pool": args.pool, "questions": len(questions),
-               "dataset": args.dataset}
+               "dataset": args.dataset, "offset": args.offset, "commit": _commit()}
         llm_metrics = paper_metrics_variant(services, args.pool)
         for prefix, cut in modes:
             reuse = prefix == "prefix_on"
@@ -141,8 +142,46 @@ def main() -> int:
                       + (f"; /fixed: {figures[f'ratio_{name}_to_fixed']}" if name != "fixed" else ""),
                       flush=True)
     if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(json.dumps(out, indent=2))
+        args.output.with_suffix(".md").write_text(render(out))
     return 0
+
+
+def _commit() -> str | None:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def render(out: dict) -> str:
+    """The figures as a report: one table per pass, ratios against that pass's fixed."""
+    llm = out["llm"]
+    lines = [f"# scheme1 against fixed: LLM cost per question ({out['dataset']}, first "
+             f"{out['questions']} test questions)", "",
+             f"LLM **{llm['model']}** at `{llm['base_url']}`; commit `{out.get('commit')}`; pool "
+             f"`{out['pool']}`; every call "
+             "reached the server (LLM cache off). `bench/solve_cost.py` documents the passes.", ""]
+    for mode, figures in out.items():
+        if not isinstance(figures, dict) or "fixed" not in figures:
+            continue
+        prefix, cut = mode.split("/")
+        lines += [f"## prefix cache {prefix.removeprefix('prefix_')}, loops {'cut' if cut == 'cut' else 'not cut'}", "",
+                  "| variant | examples | prompt tokens | completion tokens | LLM s/q (features + generation) "
+                  "| loops cut | right | LLM s / fixed |", "|---|---|---|---|---|---|---|---|"]
+        for name, s in figures.items():
+            if name.startswith("ratio_"):
+                continue
+            ratio = figures.get(f"ratio_{name}_to_fixed", {}).get("llm_seconds", 1.0)
+            lines.append(f"| {name} | {s['examples']:.2f} | {s['prompt_tokens']:.0f} | "
+                         f"{s.get('completion_tokens', 0):.0f} | {s['llm_s']:.2f} ({s['feature_s']:.2f} + "
+                         f"{s['generation_s']:.2f}) | {s.get('cut', 0)} | {s['correct']}/{s['n']} | {ratio:.3f} |")
+        lines.append("")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

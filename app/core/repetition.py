@@ -2,16 +2,23 @@
 repeat one line or one piece of a name until `max_tokens` runs out. The tokens after the
 second copy change nothing but the bill, so a streamed completion is cut there.
 
-A loop is a suffix of the text made of at least `repeats` copies of one period (1 to
-`max_period` characters) and at least `min_span` characters long: short runs that code does
-write (`1000000`, a `# ====` rule, a list of zeros) stay below the span.
+Two kinds of loop:
+- a suffix of the text made of at least `repeats` copies of one period (1 to `max_period`
+  characters) and at least `min_span` characters long: short runs that code does write
+  (`1000000`, a `# ====` rule, a list of zeros) stay below the span;
+- counting: the last `shape_lines` complete lines share one shape (the line with its numbers
+  blanked), line by line or every other line (`answer = answer + 1`, `+ 2`, `+ 3`, ...).
 """
 
 from __future__ import annotations
 
+import re
+
 REPEATS = 3
 MIN_SPAN = 96
 MAX_PERIOD = 160
+SHAPE_LINES = 8
+_NUMBER = re.compile(r"\d+(?:\.\d+)?")
 
 
 def loop_start(text: str, *, repeats: int = REPEATS, min_span: int = MIN_SPAN,
@@ -43,20 +50,54 @@ def loop_start(text: str, *, repeats: int = REPEATS, min_span: int = MIN_SPAN,
     return None
 
 
-def cut_loop(text: str, **kwargs: int) -> str | None:
-    """`text` with its looping tail reduced to one copy of the period, or None when it does
-    not loop. The cut ends at a line break when the copy holds one (a whole line is kept).
+def counting_end(text: str, *, lines: int = SHAPE_LINES) -> int | None:
+    """Where the last complete line of a counting loop ends (the cut keeps what came before
+    the line being written), or None.
 
-    >>> cut_loop("a = 1\\n" + "ans = a\\n" * 12)
-    'a = 1\\nans = a\\n'
-    >>> cut_loop("ok\\n") is None
+    >>> text = "a = 1\\n" + "".join(f"answer = answer + {i}\\n" for i in range(1, 9)) + "answ"
+    >>> text[:counting_end(text)].splitlines()[-1]
+    'answer = answer + 8'
+    >>> alternating = "".join(f"x = y {'+-'[i % 2]} {i}\\n" for i in range(8))
+    >>> counting_end(alternating) == len(alternating)
+    True
+    >>> counting_end("".join(f"day{i} = {i}\\n" for i in range(1, 8))) is None  # 7 lines: code
     True
     """
-    found = loop_start(text, **kwargs)
-    if found is None:
+    end = text.rfind("\n")
+    if end == -1:
         return None
-    start, period = found
-    cut = start + period
-    if "\n" in text[start:cut]:
-        cut = text.index("\n", cut - 1) + 1
-    return text[:cut]
+    tail = text[:end].split("\n")[-lines:]
+    if len(tail) < lines:
+        return None
+    shapes = [_NUMBER.sub("#", line).strip() for line in tail]
+    for period in (1, 2):
+        run = shapes[-lines:]
+        if all(run) and all(run[i] == run[i + period] for i in range(len(run) - period)):
+            return end + 1
+    return None
+
+
+def find_loop(text: str) -> int | None:
+    """Where to cut `text` because it loops, or None: after one copy of a repeated period
+    (ending at a line break when the copy holds one), or after a counting loop's last line.
+
+    >>> text = "a = 1\\n" + "ans = a\\n" * 12
+    >>> text[:find_loop(text)]
+    'a = 1\\nans = a\\n'
+    >>> find_loop("ok\\n") is None
+    True
+    """
+    found = loop_start(text)
+    if found is not None:
+        start, period = found
+        cut = start + period
+        if "\n" in text[start:cut]:
+            cut = text.index("\n", cut - 1) + 1
+        return cut
+    return counting_end(text)
+
+
+def cut_loop(text: str) -> str | None:
+    """`text` cut where it loops (`find_loop`), or None when it does not."""
+    cut = find_loop(text)
+    return None if cut is None else text[:cut]

@@ -11,7 +11,7 @@ from functools import partial
 from typing import Any, Literal
 
 from app import metrics
-from app.core.repetition import cut_loop, loop_start
+from app.core.repetition import cut_loop, find_loop
 from app.llm import prompts
 from app.llm.client import OpenAICompatClient
 from app.llm.errors import LLMBadResponse, LLMError
@@ -287,7 +287,7 @@ class LLM:
         """The call streamed and cut at a loop; the tokens it used counted by the server when
         the stream carried no usage (llama-cpp-python sends none, and a cut stream never ends)."""
         path = "/completions" if kind == "completion" else "/chat/completions"
-        data = self.client.stream(path, body, should_stop=lambda text: loop_start(text) is not None,
+        data = self.client.stream(path, body, should_stop=lambda text: find_loop(text) is not None,
                                   timeout_s=timeout_s)
         choice = data["choices"][0]
         if not data.get("cut") and choice.get("finish_reason") is None:

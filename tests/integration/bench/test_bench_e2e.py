@@ -75,6 +75,31 @@ def test_bench_math_writes_a_report_and_a_rerun_costs_nothing(bench_env, capsys)
     assert _llm_misses(bench_env / "bench.db") == misses
     assert "| scheme1 |" in capsys.readouterr().out
 
+    # bench/solve_cost.py on the pool this run calibrated: scheme1 against fixed, the loop cut
+    # off and on, each call reaching the server
+    figures = bench_env / "solve_cost.json"
+    solve_cost = _bench_script("solve_cost")
+    assert solve_cost.main(["--pool", "bench-svamp", "--questions", "1", "--output", str(figures),
+                            "--modes", "prefix_off/plain,prefix_off/cut"]) == 0
+    cost = json.loads(figures.read_text())
+    assert cost["llm"]["cut_loops"] in (True, False) and cost["questions"] == 1
+    for mode in ("prefix_off/plain", "prefix_off/cut"):
+        fixed, scheme1 = cost[mode]["fixed"], cost[mode]["scheme1"]
+        assert fixed["examples"] == 3 and 1 <= scheme1["examples"] <= 3
+        assert fixed["llm_s"] > 0 and scheme1["generation_s"] > 0 and fixed["feature_s"] == 0
+        assert cost[mode]["ratio_scheme1_to_fixed"]["examples"] == pytest.approx(scheme1["examples"] / 3, abs=1e-3)
+    assert _llm_misses(bench_env / "bench.db") > misses  # the LLM cache was not used
+
+
+def _bench_script(name: str):
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[3] / "bench" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
 
 def test_bench_math_names_a_missing_data_file(bench_env, monkeypatch, capsys):
     monkeypatch.setenv("EXEMPLAR_DATA_DIR", str(bench_env / "nothing-here"))

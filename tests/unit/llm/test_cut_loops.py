@@ -101,3 +101,12 @@ def test_cutting_is_off_for_other_dialects_and_when_disabled():
     off.complete("Q", role="r")
     assert "stream" not in server.bodies[0]
     assert off.describe()["cut_loops"] is False
+
+
+def test_a_counting_loop_is_cut_after_its_last_whole_line():
+    lines = [f"answer = answer + {i}\n" for i in range(1, 40)]
+    server = Server(["answer = 0\n"] + lines)
+    llm, _ = make(server)
+    done = llm.complete("Q", role="code_generation")
+    assert done.finish_reason == "cut"
+    assert done.text == "answer = 0\n" + "".join(lines[:8])  # 8 lines of one shape, then cut
