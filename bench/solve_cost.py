@@ -181,6 +181,7 @@ def render(out: dict) -> str:
                          f"{s.get('completion_tokens', 0):.0f} | {s['llm_s']:.2f} ({s['feature_s']:.2f} + "
                          f"{s['generation_s']:.2f}) | {s.get('cut', 0)} | {s['correct']}/{s['n']} | {ratio:.3f} |")
         lines.append("")
+    lines += [f"- {note}" for note in out.get("notes", [])]
     return "\n".join(lines)
 
 
