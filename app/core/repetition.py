@@ -7,7 +7,11 @@ Two kinds of loop:
   characters) and at least `min_span` characters long: short runs that code does write
   (`1000000`, a `# ====` rule, a list of zeros) stay below the span;
 - counting: the last `shape_lines` complete lines share one shape (the line with its numbers
-  blanked), line by line or every other line (`answer = answer + 1`, `+ 2`, `+ 3`, ...).
+  blanked), line by line or every other line (`answer = answer + 1`, `+ 2`, `+ 3`, ...);
+- enumerating: the last `shape_lines` complete lines assign, at one indent, right-hand sides of
+  one shape to names that share a stem of `stem` characters (`first_record_cost = 10 * 0.88`,
+  `second_record_cost = 10 * 0.88`, ...), or to names that grow (`cat_pet_count_dogs = 60`,
+  `cat_pet_count_dogs_pets = 60`, ...). A question rarely names eight things alike.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ REPEATS = 3
 MIN_SPAN = 96
 MAX_PERIOD = 160
 SHAPE_LINES = 8
+STEM = 8
 _NUMBER = re.compile(r"\d+(?:\.\d+)?")
+_ASSIGNMENT = re.compile(r"^(\s*)([A-Za-z_]\w*)\s*=\s*(\S.*)$")
 
 
 def loop_start(text: str, *, repeats: int = REPEATS, min_span: int = MIN_SPAN,
@@ -77,9 +83,53 @@ def counting_end(text: str, *, lines: int = SHAPE_LINES) -> int | None:
     return None
 
 
+def common_stem(names: list[str]) -> int:
+    """Length of the longest substring that every name holds.
+
+    >>> common_stem(["first_record_cost", "second_record_cost", "third_record_cost"])
+    12
+    """
+    shortest = min(names, key=len)
+    best = 0
+    for i in range(len(shortest)):
+        j = i + best + 1
+        while j <= len(shortest) and all(shortest[i:j] in n for n in names):
+            best, j = j - i, j + 1
+    return best
+
+
+def enumeration_end(text: str, *, lines: int = SHAPE_LINES, stem: int = STEM) -> int | None:
+    """Where the last complete line of an enumeration ends, or None.
+
+    >>> names = ["first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth"]
+    >>> text = "".join(f"{n}_record_cost = 10 * 0.88\\n" for n in names) + "ninth_rec"
+    >>> text[:enumeration_end(text)].splitlines()[-1]
+    'eighth_record_cost = 10 * 0.88'
+    >>> enumeration_end("".join(f"{n}_price = {i}\\n" for i, n in enumerate(names)))  # stem 6
+    >>> code = "".join(f"cost_of_{n} = {i}\\n" for i, n in enumerate(names[:7])) + "ans = 1\\n"
+    >>> enumeration_end(code) is None
+    True
+    """
+    end = text.rfind("\n")
+    if end == -1:
+        return None
+    tail = text[:end].split("\n")[-lines:]
+    if len(tail) < lines:
+        return None
+    found = [_ASSIGNMENT.match(line) for line in tail]
+    if not all(found):
+        return None
+    if len({m.group(1) for m in found}) > 1:
+        return None
+    if len({_NUMBER.sub("#", m.group(3)).rstrip() for m in found}) > 1:
+        return None
+    return end + 1 if common_stem([m.group(2) for m in found]) >= stem else None
+
+
 def find_loop(text: str) -> int | None:
     """Where to cut `text` because it loops, or None: after one copy of a repeated period
-    (ending at a line break when the copy holds one), or after a counting loop's last line.
+    (ending at a line break when the copy holds one), or after the last line of a counting
+    loop or an enumeration.
 
     >>> text = "a = 1\\n" + "ans = a\\n" * 12
     >>> text[:find_loop(text)]
@@ -94,7 +144,8 @@ def find_loop(text: str) -> int | None:
         if "\n" in text[start:cut]:
             cut = text.index("\n", cut - 1) + 1
         return cut
-    return counting_end(text)
+    counted = counting_end(text)
+    return counted if counted is not None else enumeration_end(text)
 
 
 def cut_loop(text: str) -> str | None:

@@ -184,7 +184,27 @@ def summarise(results: Iterable[QuestionResult]) -> dict[str, Any]:
         },
         "execution_seconds": round(mean([r.execution_seconds for r in rows]), 4),
         "cached_calls": sum(r.cached_calls for r in rows),
+        "by_examples": by_examples(rows),
     }
+
+
+def by_examples(rows: list[QuestionResult]) -> dict[str, dict[str, float]]:
+    """Per number of examples in the prompt: questions, accuracy, prompt and completion tokens,
+    generation seconds (where a strategy's cost goes: a small model given fewer examples can
+    write longer programs).
+
+    >>> r = QuestionResult("scheme1", 0, True, False, 1.0, 1.0, 2, 300, 120, 0, 0.0, 6.0, 0.0, 0)
+    >>> by_examples([r])["2"]["completion_tokens"]
+    120.0
+    """
+    groups: dict[int, list[QuestionResult]] = {}
+    for r in rows:
+        groups.setdefault(r.examples, []).append(r)
+    return {str(k): {"questions": len(g), "accuracy": round(sum(r.correct for r in g) / len(g), 4),
+                     "prompt_tokens": round(mean([r.prompt_tokens for r in g]), 1),
+                     "completion_tokens": round(mean([r.completion_tokens for r in g]), 1),
+                     "generation_seconds": round(mean([r.generation_seconds for r in g]), 3)}
+            for k, g in sorted(groups.items())}
 
 
 def compare(summary: dict[str, dict[str, Any]], a: str, b: str) -> dict[str, float | None]:

@@ -170,6 +170,16 @@ def math_markdown(result: Mapping[str, Any]) -> str:
             f"| {row['examples']['mean']:.2f} | {row['prompt_tokens']['mean']:.0f} | "
             f"{sec['total']:.2f} ({sec['features']:.2f} + {sec['generation']:.2f}) | "
             f"{row['feature_calls_per_question']:.2f} |")
+    varying = {name: row["by_examples"] for name, row in s.items() if len(row.get("by_examples") or {}) > 1}
+    if varying:
+        lines += ["", "## Where the generation seconds go, by examples in the prompt", "",
+                  "| strategy | examples | questions | accuracy | prompt tokens | completion tokens | "
+                  "generation s |", "|---|---|---|---|---|---|---|"]
+        for name, groups in varying.items():
+            for k, g in groups.items():
+                lines.append(f"| {name} | {k} | {g['questions']} | {pct(g['accuracy'])} | "
+                             f"{g['prompt_tokens']:.0f} | {g['completion_tokens']:.1f} | "
+                             f"{g['generation_seconds']:.2f} |")
     if result.get("comparison"):
         lines += ["", "## scheme1 against fixed", ""]
         for key, value in result["comparison"].items():

@@ -110,3 +110,36 @@ def test_a_counting_loop_is_cut_after_its_last_whole_line():
     done = llm.complete("Q", role="code_generation")
     assert done.finish_reason == "cut"
     assert done.text == "answer = 0\n" + "".join(lines[:8])  # 8 lines of one shape, then cut
+
+
+def programs_people_wrote() -> list[str]:
+    """The seed pools' programs and the public prompts' (PoT's and Code as Policies')."""
+    import os
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    data = Path(os.environ.get("EXEMPLAR_DATA_DIR") or root.parent / "shared" / "data")
+    programs = []
+    for path in [*sorted((root / "app" / "seeds").glob("*.jsonl")), *sorted((data / "pot").glob("*.jsonl"))]:
+        programs += [json.loads(line)["answer"] for line in path.read_text().splitlines() if line.strip()]
+    programs += [p.read_text() for p in sorted((data / "cap").glob("*.txt"))]
+    return programs
+
+
+def test_no_program_people_wrote_is_cut_at_any_line():
+    from app.core.repetition import find_loop
+
+    programs = programs_people_wrote()
+    assert len(programs) > 30
+    for program in programs:
+        for end in [i + 1 for i, ch in enumerate(program) if ch == "\n"] + [len(program)]:
+            assert find_loop(program[:end]) is None, program[:end][-300:]
+
+
+def test_an_enumeration_is_cut_after_eight_lines():
+    from app.core.repetition import cut_loop
+
+    ordinals = ["first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth"]
+    text = "num_copies = 10\n" + "".join(f"{o}_record_cost = 10 * 0.88\n" for o in ordinals) + "ninth_re"
+    cut = cut_loop(text)
+    assert cut is not None and cut.splitlines()[-1] == "eighth_record_cost = 10 * 0.88"
