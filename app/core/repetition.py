@@ -56,6 +56,14 @@ def loop_start(text: str, *, repeats: int = REPEATS, min_span: int = MIN_SPAN,
     return None
 
 
+def _last_lines(text: str, lines: int) -> tuple[int, list[str]] | None:
+    """(where the last complete line ends, the last `lines` complete lines), or None when
+    there are fewer."""
+    end = text.rfind("\n")
+    tail = text[:end].split("\n")[-lines:] if end != -1 else []
+    return (end, tail) if len(tail) == lines else None
+
+
 def counting_end(text: str, *, lines: int = SHAPE_LINES) -> int | None:
     """Where the last complete line of a counting loop ends (the cut keeps what came before
     the line being written), or None.
@@ -69,12 +77,10 @@ def counting_end(text: str, *, lines: int = SHAPE_LINES) -> int | None:
     >>> counting_end("".join(f"day{i} = {i}\\n" for i in range(1, 8))) is None  # 7 lines: code
     True
     """
-    end = text.rfind("\n")
-    if end == -1:
+    last = _last_lines(text, lines)
+    if last is None:
         return None
-    tail = text[:end].split("\n")[-lines:]
-    if len(tail) < lines:
-        return None
+    end, tail = last
     shapes = [_NUMBER.sub("#", line).strip() for line in tail]
     for period in (1, 2):
         run = shapes[-lines:]
@@ -110,12 +116,10 @@ def enumeration_end(text: str, *, lines: int = SHAPE_LINES, stem: int = STEM) ->
     >>> enumeration_end(code) is None
     True
     """
-    end = text.rfind("\n")
-    if end == -1:
+    last = _last_lines(text, lines)
+    if last is None:
         return None
-    tail = text[:end].split("\n")[-lines:]
-    if len(tail) < lines:
-        return None
+    end, tail = last
     found = [_ASSIGNMENT.match(line) for line in tail]
     if not all(found):
         return None
