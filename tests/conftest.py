@@ -3,7 +3,9 @@ and once against PostgreSQL (127.0.0.1:5432, trust auth; a throw-away database p
 
 from __future__ import annotations
 
+import gc
 import os
+import sys
 import uuid
 from collections.abc import Iterator
 
@@ -23,6 +25,30 @@ pytest_plugins = ["tests.llm_fixtures"]
 PG_ADMIN_URL = os.environ.get("EXEMPLAR_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 REQUIRE_PG = os.environ.get("EXEMPLAR_REQUIRE_POSTGRES") == "1"
 REQUIRE_PGVECTOR = os.environ.get("EXEMPLAR_REQUIRE_PGVECTOR") == "1"
+
+EXIT_STATUS = pytest.StashKey[int]()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config.stash[EXIT_STATUS] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave with the session's status once pytest is done, without tearing the interpreter down.
+
+    A CI run ended "803 passed" and then "Segmentation fault" (exit 139): one of the native
+    libraries this process loads (torch, OpenVINO and its TBB threads, pybullet, libpq) crashed
+    in its exit-time destructors, after every test and fixture had finished. Every fixture has
+    released what it holds by now, so nothing is lost. EXEMPLAR_TEST_FULL_EXIT=1 keeps Python's
+    own exit (to look for the crash)."""
+    status = config.stash.get(EXIT_STATUS, None)
+    if status is None or os.environ.get("EXEMPLAR_TEST_FULL_EXIT") == "1":
+        return
+    gc.collect()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 @pytest.fixture(scope="session")
