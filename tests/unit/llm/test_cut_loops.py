@@ -114,13 +114,13 @@ def test_a_counting_loop_is_cut_after_its_last_whole_line():
 
 def programs_people_wrote() -> list[str]:
     """The seed pools' programs and the public prompts' (PoT's and Code as Policies')."""
-    import os
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[3]
-    data = Path(os.environ.get("EXEMPLAR_DATA_DIR") or root.parent / "shared" / "data")
+    from app.config import PROJECT_ROOT, get_settings
+
+    data = Path(get_settings().data_dir)
     programs = []
-    for path in [*sorted((root / "app" / "seeds").glob("*.jsonl")), *sorted((data / "pot").glob("*.jsonl"))]:
+    for path in [*sorted((PROJECT_ROOT / "app" / "seeds").glob("*.jsonl")), *sorted((data / "pot").glob("*.jsonl"))]:
         programs += [json.loads(line)["answer"] for line in path.read_text().splitlines() if line.strip()]
     programs += [p.read_text() for p in sorted((data / "cap").glob("*.txt"))]
     return programs
