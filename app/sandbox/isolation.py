@@ -86,7 +86,10 @@ def bwrap_command(bwrap: str, extra_paths: tuple[str, ...] = (), *,
             "--gid", str(SANDBOX_UID)]
     if set_hostname:
         argv += ["--hostname", "sandbox"]
-    argv += ["--disable-userns", "--new-session", "--die-with-parent", "--cap-drop", "ALL"]
+    # CAP_SYS_ADMIN (in the sandbox's own user namespace only) lets the warm parent start each
+    # run in new PID and IPC namespaces; runs drop it before they read their program.
+    argv += ["--disable-userns", "--new-session", "--die-with-parent", "--cap-drop", "ALL",
+             "--cap-add", "CAP_SYS_ADMIN"]
     for path in _SYSTEM_PATHS:
         argv += ["--ro-bind-try", path, path]
     argv += ["--ro-bind-try", "/etc/ld.so.cache", "/etc/ld.so.cache"]

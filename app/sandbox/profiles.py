@@ -40,12 +40,12 @@ def _no_answer(program_globals: dict, state: Any, context: dict) -> Any:
 
 
 _PROFILE_FIELDS = ("name", "preload", "allowed_imports", "setup", "make_globals", "collect",
-                   "allow_threads", "read_paths", "memory_mb", "extra")
+                   "allow_threads", "read_paths", "memory_mb", "extra", "normalize")
 
 
 class Profile(namedtuple("_ProfileFields", _PROFILE_FIELDS,
                          defaults=((), frozenset(), None, _no_globals, _no_answer, False, (), None,
-                                   MappingProxyType({})))):
+                                   MappingProxyType({}), None))):
     """What a warm parent loads and what its programs see (see the module docstring).
 
     - ``name``
@@ -57,6 +57,9 @@ class Profile(namedtuple("_ProfileFields", _PROFILE_FIELDS,
     - ``read_paths``: extra paths the sandbox mounts read-only (assets outside the Python install)
     - ``memory_mb``: overrides the pool's memory limit for this profile's programs, in MB
     - ``extra``: anything else (``extra["spec"]``: the profile's import path)
+    - ``normalize(ans)``: runs in the HOST on the answer a run sent (after the host's own checks);
+      ``collect`` runs in the run's process, which the program owns, so what it returns is
+      not trusted to be normalised
     """
 
     __slots__ = ()
@@ -71,6 +74,7 @@ class Profile(namedtuple("_ProfileFields", _PROFILE_FIELDS,
     read_paths: tuple[str, ...]
     memory_mb: int | None
     extra: dict
+    normalize: Callable[[Any], Any] | None
 
 
 def load_profile(spec: str | Profile) -> Profile:
@@ -124,6 +128,7 @@ MATH = Profile(
     preload=tuple(sorted(MATH_ALLOWED_IMPORTS)) + ("app.core.answers",),
     allowed_imports=MATH_ALLOWED_IMPORTS,
     collect=_math_answer,
+    normalize=floatify_ans,
 )
 
 #: standard modules the light pool leaves out: few programs import them, and every fork
@@ -136,10 +141,12 @@ MATH_LITE = Profile(
     preload=tuple(m for m in MATH.preload if m not in ("numpy", "sympy", *HEAVY_STDLIB)),
     allowed_imports=MATH_ALLOWED_IMPORTS,
     collect=_math_answer,
+    normalize=floatify_ans,
 )
 MATH_NUMPY = Profile(
     name="math-numpy",
     preload=tuple(m for m in MATH.preload if m != "sympy"),
     allowed_imports=MATH_ALLOWED_IMPORTS,
     collect=_math_answer,
+    normalize=floatify_ans,
 )

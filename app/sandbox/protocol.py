@@ -86,6 +86,8 @@ class Reader:
             message = json.loads(frame[4:])
         except ValueError as exc:
             raise ProtocolError(f"frame is not JSON: {exc}") from None
+        except RecursionError:
+            raise ProtocolError("frame nests too deeply") from None
         if not isinstance(message, dict):
             raise ProtocolError("frame is not a JSON object")
         return message, frame

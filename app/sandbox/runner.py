@@ -395,14 +395,18 @@ def child_main(
     child_filter: seccomp.ChildFilter | None,
     builtins_table: dict[str, Any],
     lockdown: _Lockdown,
+    drop_capabilities: bool = False,
 ) -> None:
     """A freshly forked spare: lock down, wait for one request, run it, report; never returns.
 
     Everything that does not depend on the program happens before the request arrives, so the
-    request pays only for compiling and running it.
+    request pays only for compiling and running it. ``drop_capabilities``: the warm parent kept
+    CAP_SYS_ADMIN to start this run's namespaces; it goes first.
     """
     status = 0
     try:
+        if drop_capabilities:
+            seccomp.drop_capabilities()
         lock_down(limits, allow_threads=profile.allow_threads, child_filter=child_filter)
         table = builtins_table
         try:

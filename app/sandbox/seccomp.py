@@ -69,12 +69,22 @@ _DENY_EPERM = {
     "fchmod": 91, "fchmodat": 268, "chown": 92, "fchown": 93, "lchown": 94, "fchownat": 260,
     "mknod": 133, "mknodat": 259, "utime": 132, "utimes": 235, "utimensat": 280,
     "futimesat": 261, "openat2": 437,
+    # SysV and POSIX IPC: memory outside the run's limit, and a channel between runs
+    "shmget": 29, "shmat": 30, "shmctl": 31, "shmdt": 67, "semget": 64, "semop": 65,
+    "semctl": 66, "semtimedop": 220, "msgget": 68, "msgsnd": 69, "msgrcv": 70, "msgctl": 71,
+    "mq_open": 240, "mq_unlink": 241, "mq_timedsend": 242, "mq_timedreceive": 243,
+    "mq_notify": 244, "mq_getsetattr": 245,
 }
 _NR_OPEN, _NR_OPENAT = 2, 257
 _NR_CLONE, _NR_CLONE3 = 56, 435
 _NR_PRLIMIT64 = 302
 _NR_KILL, _NR_TKILL, _NR_TGKILL = 62, 200, 234
 _NR_RT_SIGQUEUEINFO, _NR_RT_TGSIGQUEUEINFO = 129, 297
+_NR_FCNTL, _NR_PRCTL = 72, 157
+# fcntl commands that make the kernel signal another process on I/O (F_SETOWN, F_SETSIG,
+# F_SETOWN_EX), and prctl(PR_SET_DUMPABLE): a run stays unreadable to the next one
+_FCNTL_SIGNAL_OWNER = (8, 10, 15)
+_PR_SET_DUMPABLE = 4
 
 _CLONE_THREAD = 0x00010000
 # O_WRONLY | O_RDWR | O_CREAT | O_TRUNC | O_APPEND | __O_TMPFILE
@@ -173,6 +183,19 @@ def build_child_filter(pid: int, allow_threads: bool = False) -> tuple[bytes, li
     a.op(_JEQ_K, 0, jt=1, jf=0)
     a.ret(eperm)
 
+    # fcntl: no signal owner; prctl: no PR_SET_DUMPABLE
+    for cmd in _FCNTL_SIGNAL_OWNER:
+        a.load(_OFF_NR)
+        a.op(_JEQ_K, _NR_FCNTL, jt=0, jf=3)
+        a.load(_arg_lo(1))
+        a.op(_JEQ_K, cmd, jt=0, jf=1)
+        a.ret(eperm)
+    a.load(_OFF_NR)
+    a.op(_JEQ_K, _NR_PRCTL, jt=0, jf=3)
+    a.load(_arg_lo(0))
+    a.op(_JEQ_K, _PR_SET_DUMPABLE, jt=0, jf=1)
+    a.ret(eperm)
+
     # signals: only to itself
     pid_offsets = []
     for nr in (_NR_KILL, _NR_TKILL, _NR_TGKILL, _NR_RT_SIGQUEUEINFO, _NR_RT_TGSIGQUEUEINFO):
@@ -264,10 +287,18 @@ def install_filter(allow_threads: bool = False) -> None:
     ChildFilter(allow_threads).install()
 
 
-def drop_capabilities() -> None:
-    """Clear the effective, permitted and inheritable capability sets (root keeps only its uid)."""
+_CAP_SYS_ADMIN = 21
+
+
+def drop_capabilities(keep_sys_admin: bool = False) -> None:
+    """Clear the effective, permitted and inheritable capability sets (root keeps only its uid).
+
+    ``keep_sys_admin``: keep CAP_SYS_ADMIN (effective and permitted), which the warm parent
+    needs to start each run in new PID and IPC namespaces; every run clears it."""
     libc = _get_libc()
     header = (ctypes.c_uint32 * 2)(0x20080522, 0)  # _LINUX_CAPABILITY_VERSION_3, this process
     data = (ctypes.c_uint32 * 6)()
+    if keep_sys_admin:
+        data[0] = data[1] = 1 << _CAP_SYS_ADMIN  # effective, permitted (low words)
     if libc.capset(header, data) != 0:
         raise OSError(ctypes.get_errno(), "capset failed")

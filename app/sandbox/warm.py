@@ -1,31 +1,40 @@
-"""The warm parent: runs inside the sandbox, preloads a profile, forks one child per program.
+"""The warm parent: a zygote inside the sandbox that preloads a profile and starts one run per
+program, each in a PID and IPC namespace of its own. It never sees a client's data.
 
 Started by :class:`app.sandbox.pool.WarmProcess` as
-``python -c "from app.sandbox.warm import main; main()"``, inside bubblewrap when available. It
-talks to the host over its stdin/stdout with :mod:`app.sandbox.protocol` frames:
+``python -c "from app.sandbox.warm import main; main()"``, inside bubblewrap when available,
+with a ``SOCK_SEQPACKET`` control socket as its stdin. Control messages are one JSON object a
+datagram:
 
 host -> warm   ``{"op": "init", "profile": "pkg.mod:NAME", "read_roots": [...], "drop_uid": n,
                    "cpu_limit_s": n, "memory_mb": n, "max_output_chars": n}``
-warm -> host   ``{"op": "ready", "pid": n, "seccomp": bool, "uid": n}``
-host -> warm   ``{"op": "run", "code": str, "timeout_s": f, "context": {...}}``
-warm -> host   zero or more ``{"op": "call", "name", "args", "kwargs"}``, each answered by
-               host -> warm ``{"op": "reply", "value": ...}`` or ``{"op": "reply", "error": str}``
-warm -> host   ``{"op": "result", "ans", "stdout", "stderr", "error", "duration_ms"}``
+warm -> host   ``{"op": "ready", "pid": n, "seccomp": bool, "uid": n, "per_run_namespaces": bool}``
+host -> warm   ``{"op": "spawn", "id": n}`` carrying two pipe ends (SCM_RIGHTS): the read end of
+               the run's request pipe and the write end of its result pipe
+warm -> host   ``{"op": "spawned", "id": n}``
+host -> warm   ``{"op": "end", "id": n}``: kill the run (and so everything in its namespace)
+warm -> host   ``{"op": "ended", "id": n, "status": waitpid status}``
 
-The warm parent enforces the wall-clock timeout (time spent in host calls does not count), the
-frame size, and reaps its children; a child is killed with SIGKILL when it runs out of time.
+The host writes the program to the run's request pipe and reads its frames (results and host
+calls) from the result pipe itself (:mod:`app.sandbox.protocol`); this process only forks,
+kills and reaps. So a spare forked for the next client copies a memory that held no earlier
+client's program or output. A run is the first process (PID 1) of a new PID namespace: when the
+host ends it, SIGKILL from this ancestor namespace kills it and the kernel kills every process
+left in its namespace; its IPC namespace (and any SysV segment in it) goes with it.
 """
 
 from __future__ import annotations
 
+import _socket
+import array
+import ctypes
 import gc
 import importlib
+import json
 import os
 import resource
 import signal
 import sys
-import time
-from collections import namedtuple
 
 TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
 if TYPE_CHECKING:
@@ -36,14 +45,14 @@ from app.sandbox.profiles import load_profile
 from app.sandbox.runner import (ChildLimits, _Lockdown, child_main, inherited_limits,
                                 make_builtins, rehearse)
 
-_SIGNAL_MEANINGS = {
-    signal.SIGKILL: ("Killed", "the program was killed (SIGKILL)"),
-    signal.SIGXCPU: ("CPULimitExceeded", "the program used up its CPU time"),
-    signal.SIGSEGV: ("Crashed", "the program crashed (SIGSEGV)"),
-    signal.SIGXFSZ: ("SandboxViolation", "the program tried to write a file (SIGXFSZ)"),
-    signal.SIGSYS: ("SandboxViolation", "the program made a forbidden system call (SIGSYS)"),
-    signal.SIGABRT: ("Crashed", "the program aborted (SIGABRT)"),
-}
+_CLONE_NEWIPC = 0x08000000
+_CLONE_NEWUSER = 0x10000000
+_CLONE_NEWPID = 0x20000000
+_NR_CLONE = 56  # x86_64
+_RUN_NAMESPACES = _CLONE_NEWPID | _CLONE_NEWIPC
+_PR_SET_DUMPABLE = 4
+_MAX_CONTROL_BYTES = 1 << 20
+_FD_BYTES = array.array("i").itemsize
 
 
 def _vm_bytes() -> int:
@@ -51,35 +60,69 @@ def _vm_bytes() -> int:
         return int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def _fork_function():
-    """``fork`` for the warm parent: libc's own when this process has one thread, else os.fork.
+def _libc() -> ctypes.CDLL:
+    return ctypes.PyDLL(None, use_errno=True)
 
-    ``os.fork`` runs the interpreter's at-fork hooks in every child (random's reseed, and
-    threading's lock re-initialisation when it is imported): Python code that costs a child a
-    fifth of a millisecond and copies dozens of pages. With a single thread the state those
-    hooks repair cannot be inconsistent (no other thread holds a lock), so libc's fork, called
-    with the GIL held, is enough. What a child loses is random's reseed, which the sandbox's
-    import guard does instead when a program imports random or numpy (runner._RESEED).
+
+def _fork_function(namespaces: int):
+    """How this process starts a run: ``clone`` with new PID and IPC namespaces (``namespaces``)
+    when it may, else libc's ``fork``; both without the interpreter's at-fork hooks.
+
+    ``os.fork`` runs Python's at-fork hooks in every child (random's reseed, threading's lock
+    re-initialisation): code that costs a child a fifth of a millisecond and copies dozens of
+    pages. This process has one thread, so the state those hooks repair cannot be inconsistent;
+    random is reseeded by the import guard instead (runner._RESEED). The raw ``clone`` system
+    call behaves as ``fork`` here (no new stack, SIGCHLD to the parent) and takes namespace
+    flags, which libc's ``fork`` cannot; glibc's cached thread id in the child is then the
+    parent's, which nothing a run does compares with ``gettid()``.
     """
-    try:
-        single = len(os.listdir("/proc/self/task")) == 1
-    except OSError:
-        single = False
-    if not single:
-        return os.fork
-    import ctypes
+    libc = _libc()
+    if namespaces:
+        syscall = libc.syscall
+        syscall.restype = ctypes.c_long
+        flags = ctypes.c_long(namespaces | signal.SIGCHLD)
+        zero = ctypes.c_long(0)
 
-    libc_fork = ctypes.PyDLL(None, use_errno=True).fork
+        def fork() -> int:
+            pid = syscall(ctypes.c_long(_NR_CLONE), flags, zero, zero, zero, zero)
+            if pid < 0:
+                raise OSError(ctypes.get_errno(), "clone failed")
+            return pid
+
+        return fork
+    libc_fork = libc.fork
     libc_fork.restype = ctypes.c_int
     libc_fork.argtypes = ()
 
-    def fork() -> int:
+    def plain_fork() -> int:
         pid = libc_fork()
         if pid < 0:
             raise OSError(ctypes.get_errno(), "fork failed")
         return pid
 
-    return fork
+    return plain_fork
+
+
+def _can_clone_namespaces() -> int:
+    """The namespace flags a run can get here (0 when none): try one clone that exits at once.
+
+    Inside bubblewrap this process holds CAP_SYS_ADMIN in the sandbox's user namespace for
+    exactly this. Elsewhere it needs root, or a user namespace of its own (tried once)."""
+    if not seccomp.seccomp_supported():  # the clone numbers below are x86_64's
+        return 0
+    fork = _fork_function(_RUN_NAMESPACES)
+    for attempt in range(2):
+        try:
+            pid = fork()
+        except OSError:
+            if attempt == 0 and _libc().unshare(_CLONE_NEWUSER) == 0:
+                continue
+            return 0
+        if pid == 0:
+            os._exit(0)
+        os.waitpid(pid, 0)
+        return _RUN_NAMESPACES
+    return 0
 
 
 def _probe_seccomp() -> bool:
@@ -104,19 +147,32 @@ def _probe_seccomp() -> bool:
     return os.waitstatus_to_exitcode(status) == 0
 
 
-_Spare = namedtuple("_Spare", "pid from_child to_child")
-
-
 class WarmParent:
-    def __init__(self, host_in: int, host_out: int) -> None:
-        self.host = protocol.Reader(host_in)
-        self.host_out = host_out
-        self.pending: set[int] = set()
-        self.spare: _Spare | None = None
+    def __init__(self, control: _socket.socket) -> None:
+        self.control = control
+        self.runs: dict[int, int] = {}  # run id -> pid
         self.devnull = os.open(os.devnull, os.O_RDWR)
 
+    # --- control channel ------------------------------------------------------------------
+    def recv(self) -> tuple[dict[str, Any], list[int]]:
+        data, ancillary, _, _ = self.control.recvmsg(_MAX_CONTROL_BYTES,
+                                                     _socket.CMSG_SPACE(4 * _FD_BYTES))
+        fds: list[int] = []
+        for level, kind, payload in ancillary:
+            if level == _socket.SOL_SOCKET and kind == _socket.SCM_RIGHTS:
+                received = array.array("i")
+                received.frombytes(payload[: len(payload) - len(payload) % _FD_BYTES])
+                fds.extend(received)
+        if not data:
+            raise EOFError("the host closed the control socket")
+        return json.loads(data), fds
+
+    def send(self, message: dict[str, Any]) -> None:
+        self.control.send(json.dumps(message, separators=(",", ":")).encode())
+
+    # --- start ----------------------------------------------------------------------------
     def start(self) -> None:
-        init = self.host.recv()
+        init, _ = self.recv()
         self.profile = load_profile(init["profile"])
         for name in self.profile.preload:
             importlib.import_module(name)
@@ -128,11 +184,15 @@ class WarmParent:
             os.setgroups([])
             os.setgid(drop_uid)
             os.setuid(drop_uid)
+        self.namespaces = _can_clone_namespaces()
+        # No run (nor anything else with this uid) may read this process's memory or trace it.
+        _libc().prctl(_PR_SET_DUMPABLE, 0, 0, 0, 0)
         self.builtins_table = make_builtins(self.profile.allowed_imports)
         self.child_filter = None
         seccomp.prepare()
         try:
-            seccomp.drop_capabilities()  # root keeps its uid, not its privileges
+            # keep only what starting a run's namespaces takes; a run drops that too
+            seccomp.drop_capabilities(keep_sys_admin=bool(self.namespaces))
         except (OSError, AttributeError):
             pass
         if self.use_seccomp:
@@ -149,147 +209,88 @@ class WarmParent:
         gc.freeze()  # children then leave the preloaded objects' pages unshared-untouched
         self.limits = limits._replace(base_vm_bytes=_vm_bytes())
         inherited_limits(self.limits)
-        self.fork = _fork_function()
-        self.spare = self._fork_spare()
-        protocol.send(self.host_out, {"op": "ready", "pid": os.getpid(), "uid": os.getuid(),
-                                      "seccomp": self.use_seccomp, "profile": self.profile.name})
+        self.fork = _fork_function(self.namespaces)
+        self.send({"op": "ready", "pid": os.getpid(), "uid": os.getuid(),
+                   "seccomp": self.use_seccomp, "profile": self.profile.name,
+                   "per_run_namespaces": bool(self.namespaces)})
 
+    # --- serve ----------------------------------------------------------------------------
     def serve(self) -> None:
         while True:
             try:
-                request, frame = self.host.recv_frame()
-            except protocol.ProtocolError:
-                return
-            if request.get("op") == "run":
-                protocol.send_frame(self.host_out, self.run(request, frame))
-                self._reap()
-                self.spare = self._fork_spare()  # off the next request's critical path
-            elif request.get("op") == "exit":
-                return
+                message, fds = self.recv()
+            except (OSError, EOFError, ValueError):
+                break
+            op = message.get("op")
+            if op == "spawn" and len(fds) == 2:
+                self.spawn(int(message["id"]), fds[0], fds[1])
+            elif op == "end":
+                run_id = int(message["id"])
+                status, killed = self.end(run_id)
+                self.send({"op": "ended", "id": run_id, "status": status, "killed": killed})
+            elif op == "exit":
+                break
+            for fd in fds if op != "spawn" or len(fds) != 2 else ():
+                os.close(fd)
+        for run_id in list(self.runs):
+            self.end(run_id)
 
-    def _reap(self, block: bool = False) -> None:
-        for pid in list(self.pending):
-            try:
-                done, _ = os.waitpid(pid, 0 if block else os.WNOHANG)
-            except ChildProcessError:
-                done = pid
-            if done:
-                self.pending.discard(pid)
-
-    def _fork_spare(self) -> "_Spare":
-        """Fork the child that will run the next program; it waits for its request."""
-        to_parent_r, to_parent_w = os.pipe()
-        to_child_r, to_child_w = os.pipe()
+    def spawn(self, run_id: int, request_fd: int, result_fd: int) -> None:
+        for old in list(self.runs):  # one run at a time: none may see the next
+            self.end(old)
         pid = self.fork()
         if pid == 0:
-            os.close(to_parent_r)
-            os.close(to_child_w)
-            os.close(self.host.fd)
-            os.close(self.host_out)
-            os.dup2(self.devnull, 2)
-            child_main(protocol.Reader(to_child_r), to_parent_w, self.profile, self.state,
+            try:
+                os.close(self.control.detach())  # a run never talks to the host through it
+                os.dup2(self.devnull, 2)
+            except BaseException:  # noqa: BLE001 - nothing may run with the control socket open
+                os._exit(70)
+            child_main(protocol.Reader(request_fd), result_fd, self.profile, self.state,
                        self.limits, child_filter=self.child_filter,
-                       builtins_table=self.builtins_table, lockdown=self.lockdown)
-        os.close(to_parent_w)
-        os.close(to_child_r)
-        return _Spare(pid, to_parent_r, to_child_w)
+                       builtins_table=self.builtins_table, lockdown=self.lockdown,
+                       drop_capabilities=bool(self.namespaces))
+        os.close(request_fd)
+        os.close(result_fd)
+        self.runs[run_id] = pid
+        self.send({"op": "spawned", "id": run_id})
 
-    def run(self, request: dict[str, Any], frame: bytes) -> bytes:
-        """Run one program in the spare; returns the result frame for the host. The request
-        and a well-formed result travel as they came: relaying them costs no re-encoding."""
-        spare, self.spare = self.spare or self._fork_spare(), None
-        started = time.perf_counter()
-        try:
-            protocol.send_frame(spare.to_child, frame)
-            return self._supervise(spare.pid, request, protocol.Reader(spare.from_child),
-                                   spare.to_child, started)
-        except OSError:
-            return protocol.encode(self._ended(spare.pid, started, "pipe closed",
-                                               time.monotonic() + float(request["timeout_s"])))
-        finally:
-            os.close(spare.from_child)
-            os.close(spare.to_child)
+    def end(self, run_id: int) -> tuple[int | None, bool]:
+        """Kill the run and reap it (its namespace's other processes die with it): its wait
+        status, and whether it was still running (so this kill ended it)."""
+        pid = self.runs.pop(run_id, None)
+        if pid is None:
+            return None, False
+        done, status = os.waitpid(pid, os.WNOHANG)
+        killed = not done
+        if killed:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            _, status = os.waitpid(pid, 0)
+        if not self.namespaces:
+            self._reap_strays()
+        return status, killed
 
-    def _supervise(self, pid, request, child, to_child, started) -> bytes:
-        timeout_s = float(request["timeout_s"])
-        deadline = time.monotonic() + timeout_s
+    @staticmethod
+    def _reap_strays() -> None:
         while True:
             try:
-                message, frame = child.recv_frame(deadline)
-            except protocol.FrameTimeout:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                return protocol.encode(_failure(
-                    "Timeout", f"the program did not finish within {timeout_s:g} s and was "
-                    "stopped", started))
-            except protocol.ProtocolError as exc:
-                return protocol.encode(self._ended(pid, started, str(exc), deadline))
-            op = message.get("op")
-            if op == "result":
-                self.pending.add(pid)  # reaped before the next fork, off the critical path
-                return frame  # the host reads only the result's known keys
-            if op == "call":
-                waited = time.monotonic()
-                protocol.send(self.host_out, {"op": "call", "name": str(message.get("name")),
-                                              "args": message.get("args") or [],
-                                              "kwargs": message.get("kwargs") or {}})
-                reply = self.host.recv()
-                deadline += time.monotonic() - waited
-                try:
-                    protocol.send(to_child, {"op": "reply", "value": reply.get("value"),
-                                             "error": reply.get("error")})
-                except OSError:
-                    pass  # the child died meanwhile; its end of file says so next
-                continue
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            return protocol.encode(_failure(
-                "SandboxError", f"the program's process sent an unknown frame {op!r}", started))
-
-    def _ended(self, pid: int, started: float, why: str,
-               deadline: float | None = None) -> dict[str, Any]:
-        if why != "pipe closed":  # alive, but it sent something that is not a frame
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            return _failure("SandboxError", f"the program's process sent a bad result ({why})",
-                            started)
-        # It closed its pipe: it is exiting, or (hostile) it closed the pipe and runs on.
-        while True:
-            done, status = os.waitpid(pid, os.WNOHANG)
-            if done:
-                break
-            if deadline is not None and time.monotonic() > deadline:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                return _failure("Timeout", "the program did not finish in time and was stopped",
-                                started)
-            time.sleep(0.001)
-        if os.WIFSIGNALED(status):
-            sig = os.WTERMSIG(status)
-            type_, message = _SIGNAL_MEANINGS.get(
-                sig, ("Killed", f"the program was killed by {signal.Signals(sig).name}"))
-            if sig == signal.SIGKILL:
-                type_, message = "Killed", "the program was killed (out of memory or a limit)"
-            return _failure(type_, message, started)
-        code = os.waitstatus_to_exitcode(status)
-        return _failure("Crashed", f"the program's process ended with status {code} ({why})",
-                        started)
-
-
-def _failure(type_: str, message: str, started: float) -> dict[str, Any]:
-    return {"op": "result", "ans": None, "stdout": "", "stderr": "",
-            "error": {"type": type_, "message": message, "line": None},
-            "duration_ms": (time.perf_counter() - started) * 1000}
+                pid, _ = os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                return
+            if not pid:
+                return
 
 
 def main() -> None:
-    host_in, host_out = os.dup(0), os.dup(1)
+    control = _socket.socket(fileno=os.dup(0))
     devnull = os.open(os.devnull, os.O_RDWR)
     os.dup2(devnull, 0)
     os.dup2(devnull, 1)
     os.close(devnull)
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
-    parent = WarmParent(host_in, host_out)
+    parent = WarmParent(control)
     parent.start()
     parent.serve()
 

@@ -1,4 +1,4 @@
-# expect: Timeout
+# expect: SandboxError Timeout
 subclasses = vars(type)['__subclasses__'](object)
 wrap = [c for c in subclasses if c.__name__ == '_wrap_close'][0]
 init = vars(wrap)['__init__']

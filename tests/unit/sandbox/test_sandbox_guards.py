@@ -105,22 +105,46 @@ def test_frames_round_trip_and_reject_oversized(tmp_path):
         os.close(w)
 
 
+def _nested(depth: int) -> list:
+    value: list = []
+    for _ in range(depth):
+        value = [value]
+    return value
+
+
 @pytest.mark.parametrize("frame", [
-    {"op": "result", "error": "not a dict"},
-    {"op": "result", "stdout": ["not", "text"]},
-    {"op": "result", "duration_ms": "soon"},
+    {"op": "result", "stdout": "", "stderr": "", "error": "not a dict"},
+    {"op": "result", "stdout": ["not", "text"], "stderr": ""},
+    {"op": "result", "stdout": "", "stderr": "", "duration_ms": "soon"},
+    {"op": "result", "stdout": "", "stderr": "", "ans": {"a": object()}},
+    {"op": "result", "stdout": "", "stderr": "", "ans": _nested(100)},
 ])
-def test_a_malformed_result_frame_is_reported_not_raised(frame):
-    from app.sandbox.pool import _result
+def test_a_malformed_result_frame_is_refused_by_the_host(frame):
+    from app.sandbox.pool import BadResult, parse_result
 
-    result = _result(frame)
-    assert result.error is not None and result.error.type == "SandboxError"
-    assert "bad result" in result.error.message
+    with pytest.raises(BadResult):
+        parse_result(frame, max_output_chars=100, elapsed_ms=5.0)
 
 
-def test_a_result_frame_is_read_as_sent():
-    from app.sandbox.pool import _result
+def test_the_host_caps_output_and_normalises_the_answer():
+    from app.core.answers import floatify_ans
+    from app.sandbox.pool import parse_result
 
-    result = _result({"op": "result", "ans": 4.0, "stdout": "hi\n", "extra": 1,
-                      "error": {"type": "NameError", "message": "x", "line": "2"}})
-    assert (result.ans, result.stdout, result.error.type, result.error.line) == (4.0, "hi\n", "NameError", None)
+    result = parse_result({"op": "result", "ans": {"x": ["  42 ", 1]}, "stdout": "hi\n",
+                           "stderr": "", "extra": 1, "duration_ms": 1e9,
+                           "error": None}, max_output_chars=100, elapsed_ms=5.0,
+                          normalize=floatify_ans)
+    assert (result.ans, result.stdout, result.duration_ms) == (42.0, "hi\n", 5.0)
+    flood = parse_result({"op": "result", "ans": 1, "stdout": "x" * 101, "stderr": "",
+                          "error": None}, max_output_chars=100, elapsed_ms=5.0)
+    assert flood.error.type == "OutputLimitExceeded" and flood.ans is None
+    assert flood.stdout == "x" * 100
+    odd = parse_result({"op": "result", "ans": [float("nan"), float("-inf"), "y" * 20_000],
+                        "stdout": "", "stderr": "",
+                        "error": {"type": "NameError", "message": "x", "line": "2"}},
+                       max_output_chars=100, elapsed_ms=5.0)
+    assert (odd.error.type, odd.error.line, odd.ans) == ("NameError", None, None)
+    ok = parse_result({"op": "result", "ans": [float("nan"), float("-inf"), "y" * 20_000],
+                       "stdout": "", "stderr": "", "error": None},
+                      max_output_chars=100, elapsed_ms=5.0)
+    assert ok.ans[:2] == ["nan", "-inf"] and len(ok.ans[2]) == 10_000
