@@ -306,7 +306,8 @@ class WarmProcess:
                 run, self._spare = self._spare, None
             assert run is not None
             result = self._drive(run, request, handler, started)
-            self._spawn()  # the next run starts while the caller reads this result
+            if self._spare is None:
+                self._spawn()  # the next run starts while the caller reads this result
             return result
         except (ControlError, OSError) as exc:
             self.kill()
@@ -324,7 +325,10 @@ class WarmProcess:
                 op = message.get("op")
                 if op == "result":
                     elapsed_ms = (time.perf_counter() - started) * 1e3
-                    self._end(run, wait=False)  # whatever it sent, and whatever it still does
+                    # whatever it sent and whatever it still does: the warm parent kills and
+                    # reaps this run before it forks the next one, which it does right away
+                    run.close()
+                    self._spawn()
                     try:
                         return parse_result(message, elapsed_ms=elapsed_ms,
                                             normalize=self.normalize,

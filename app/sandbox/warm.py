@@ -12,6 +12,7 @@ warm -> host   ``{"op": "ready", "pid": n, "seccomp": bool, "uid": n, "per_run_n
 host -> warm   ``{"op": "spawn", "id": n}`` carrying two pipe ends (SCM_RIGHTS): the read end of
                the run's request pipe and the write end of its result pipe
 warm -> host   ``{"op": "spawned", "id": n}``
+               (a spawn first ends every earlier run, as ``end`` does)
 host -> warm   ``{"op": "end", "id": n}``: kill the run (and so everything in its namespace)
 warm -> host   ``{"op": "ended", "id": n, "status": waitpid status}``
 

@@ -104,8 +104,14 @@ def run_program(
         return Episode({"success": False, "error": error, "actions": [], "final_poses": {},
                         "stderr": run.stderr[-2000:]})
     result = dict(run.ans)
-    images = {name: base64.b64decode(data)
-              for name, data in (result.pop(IMAGES_KEY, None) or {}).items()}
+    try:  # the run's process is the program's: its answer may be anything JSON
+        images = {str(name): base64.b64decode(data, validate=True)
+                  for name, data in (result.pop(IMAGES_KEY, None) or {}).items()}
+    except (AttributeError, TypeError, ValueError):
+        error = {"type": "SandboxError", "message": "the episode returned malformed renders",
+                 "line": None}
+        return Episode({"success": False, "error": error, "actions": [], "final_poses": {},
+                        "stderr": run.stderr[-2000:]})
     result["stdout"] = run.stdout
     result["duration_ms"] = run.duration_ms
     return Episode(result, images)
