@@ -1,5 +1,10 @@
 """Runs untrusted, LLM-written Python in separate, limited processes: a pool of warm parents.
 
+A program is assumed to own its process (docs/security.md): each run is PID 1 of its own PID
+and IPC namespace, started by a warm parent that never sees client data, and killed with all it
+started when its result arrives or its time is up; the host talks to the run over the run's
+own pipes and trusts nothing it reads beyond a bounded, checked frame.
+
 Untrusted code never runs in the calling process. :class:`SandboxPool` keeps ``workers`` warm
 parents, each inside bubblewrap when it works here (new user/pid/net/ipc/uts namespaces, no
 capabilities, a read-only root with only the Python install and ``app/``), with its profile's

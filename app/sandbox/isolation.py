@@ -100,6 +100,14 @@ def bwrap_command(bwrap: str, extra_paths: tuple[str, ...] = (), *,
     return argv
 
 
+def make_undumpable() -> None:
+    """PR_SET_DUMPABLE=0 for this process: no process of its uid without CAP_SYS_PTRACE may
+    read its memory (/proc/<pid>/mem), trace it or open its file descriptors."""
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(4, 0, 0, 0, 0)
+
+
 @dataclass(frozen=True)
 class Plan:
     """How to start a warm parent, and what isolation that gives."""

@@ -450,6 +450,10 @@ class SandboxPool:
             profile = load_profile(self.profile_spec)
             self._normalize = profile.normalize
             self.plan = isolation.plan(self.isolation_mode, profile.read_paths)
+            if self.plan.mode == "process":
+                # Without bubblewrap a run sees this host's /proc: as its uid it could read
+                # this process's memory there, unless the process is not dumpable.
+                isolation.make_undumpable()
             self._read_roots = isolation.read_roots(profile.read_paths)
             self._memory_mb = profile.memory_mb or self.memory_mb
             self._spawner = ThreadPoolExecutor(1, thread_name_prefix="sandbox-spawn")
