@@ -36,7 +36,7 @@ run: $(STAMP)
 # the whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432), the pgvector ones against PostgreSQL 16 +
 # pgvector started by pgserver.
 test: $(STAMP)
-	$(BIN)/pytest -q -p no:cacheprovider --doctest-modules app --ignore=app/store/migrations
+	$(BIN)/pytest -q -p no:cacheprovider --doctest-modules app
 	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} EXEMPLAR_REQUIRE_PGVECTOR=$${EXEMPLAR_REQUIRE_PGVECTOR:-1} $(BIN)/pytest -q -p no:cacheprovider tests
 
 # The container image (docker/Dockerfile). On machines without PyTorch's CPU index:

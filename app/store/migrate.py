@@ -1,6 +1,7 @@
 """Run Alembic migrations from code (CLI, app start, tests), safely from many replicas at once.
 
-The migration scripts ship inside the package (`app/store/migrations`), so `exemplar migrate`
+The migration scripts live in `migrations/` and ship inside the package (as `app/store/migrations`,
+see setup.py), so `exemplar migrate`
 works the same from a checkout and after `pip install .`; `alembic.ini` at the checkout root
 points the `alembic` command at the same directory.
 
@@ -25,7 +26,25 @@ from sqlalchemy.engine import make_url
 
 from app.store.db import make_engine
 
-MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
+def _migrations_dir() -> Path:
+    """The Alembic scripts: migrations/ at the top of a checkout, or app/store/migrations in an
+    installed wheel (setup.py maps the one to the other)."""
+    checkout = Path(__file__).resolve().parents[2] / "migrations"
+    if (checkout / "env.py").is_file():
+        return checkout
+    return Path(__file__).resolve().parent / "migrations"
+
+
+MIGRATIONS_DIR = _migrations_dir()
+#: revision ids before they were all ``NNNN_topic``: a database stamped with one is moved to its
+#: new name before Alembic reads it
+RENAMED_REVISIONS = {
+    "20261216_pgvector": "0005_pgvector",
+    "20261216_api_keys": "0006_api_keys",
+    "20261216_pool_embedding_model": "0007_pool_embedding_model",
+    "20261216_hnsw_params": "0008_hnsw_params",
+    "20261216_pool_stats_indexes": "0009_pool_stats_indexes",
+}
 # pg_advisory_xact_lock key: any constant bigint other applications on the database do not use
 _PG_LOCK_KEY = 0x6578656D706C6172  # "exemplar"
 
@@ -48,11 +67,32 @@ def upgrade(database_url: str, revision: str = "head") -> None:
                     if conn.dialect.name == "postgresql":
                         conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_LOCK_KEY})
                     cfg.attributes["connection"] = conn
+                    cfg.attributes["embedding_dim"] = _embedding_dim()
+                    _rename_revisions(conn)
                     command.upgrade(cfg, revision)
                     if revision == "head":
                         _late_pgvector(conn)
         finally:
             engine.dispose()
+
+
+def _embedding_dim() -> int:
+    """The vector size a pgvector column gets when the database has none yet (the migrations
+    read it from their config's attributes, not from settings)."""
+    from app.config import get_settings
+    from app.store import pgvector
+
+    return pgvector.model_dim(get_settings().embedding_model)
+
+
+def _rename_revisions(conn) -> None:
+    from sqlalchemy import inspect
+
+    if not inspect(conn).has_table("alembic_version"):
+        return
+    for old, new in RENAMED_REVISIONS.items():
+        conn.execute(text("UPDATE alembic_version SET version_num = :new WHERE version_num = :old"),
+                     {"new": new, "old": old})
 
 
 @contextmanager

@@ -112,7 +112,7 @@ class Job(Base):
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
     finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
-    # 20261216_api_keys: who enqueued it (per-key job limit) and the request it came from (logs).
+    # 0006_api_keys: who enqueued it (per-key job limit) and the request it came from (logs).
     key_id: Mapped[str | None] = mapped_column(String(32), index=True)
     request_id: Mapped[str | None] = mapped_column(String(100))
 

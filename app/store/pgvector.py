@@ -2,7 +2,7 @@
 
 The float32 blobs (`app/store/vectors.py`) stay the one copy every backend reads: SQLite and a
 PostgreSQL without the `vector` extension select in numpy over a cached pool matrix. Where the
-extension can be created, migration `20261216_pgvector` adds `examples.question_vector
+extension can be created, migration `0005_pgvector` adds `examples.question_vector
 vector(D)` beside the blob, fills it, and indexes it with HNSW (cosine), so /v1/select fetches
 only its K candidates with one query instead of reading the pool.
 

@@ -1,4 +1,4 @@
-"""Migration 20261216_pool_embedding_model: pools written before it take their examples'
+"""Migration 0007_pool_embedding_model: pools written before it take their examples'
 model and dimension; an empty pool stays NULL (both databases)."""
 
 from __future__ import annotations

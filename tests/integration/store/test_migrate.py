@@ -94,7 +94,7 @@ def test_later_pgvector_revisions_rebuild_the_hnsw_index_and_add_the_pool_stats_
                 return {n for n in pgvector.STATS_INDEXES
                         if conn.execute(text("SELECT to_regclass(:n)"), {"n": n}).scalar()}
 
-        upgrade(url, "20261216_pool_embedding_model")
+        upgrade(url, "0007_pool_embedding_model")
         with engine.begin() as conn:  # the indexes as the earlier revisions built them
             for name in pgvector.STATS_INDEXES:
                 conn.execute(text(f"DROP INDEX {name}"))
@@ -105,9 +105,29 @@ def test_later_pgvector_revisions_rebuild_the_hnsw_index_and_add_the_pool_stats_
         upgrade(url)
         assert options() == {"m": "32", "ef_construction": "200"}
         assert stats_indexes() == set(pgvector.STATS_INDEXES)
-        command.downgrade(alembic_config(url), "20261216_pool_embedding_model")
+        command.downgrade(alembic_config(url), "0007_pool_embedding_model")
         assert options() == {"m": "16", "ef_construction": "64"}
         assert stats_indexes() == set()
     finally:
         engine.dispose()
         drop()
+
+
+def test_a_database_stamped_with_an_old_revision_id_upgrades(tmp_path):
+    """Revision ids were renamed to one scheme (NNNN_topic): a database stamped before that is
+    moved to the new names and upgrades to the head."""
+    from sqlalchemy import text as sql
+
+    from app.store.db import make_engine as engine_for
+    from app.store.migrate import RENAMED_REVISIONS, upgrade
+
+    url = f"sqlite:///{tmp_path / 'old.db'}"
+    upgrade(url, "0009_pool_stats_indexes")
+    engine = engine_for(url)
+    with engine.begin() as conn:
+        conn.execute(sql("UPDATE alembic_version SET version_num = '20261216_pool_stats_indexes'"))
+    upgrade(url)
+    with engine.connect() as conn:
+        (version,) = conn.execute(sql("SELECT version_num FROM alembic_version")).one()
+    engine.dispose()
+    assert version not in RENAMED_REVISIONS and version[:4].isdigit()

@@ -1,7 +1,7 @@
 """api keys: the api_keys table (hashes only); jobs remember their key and request id
 
-Revision ID: 20261216_api_keys
-Revises: 20261216_pgvector
+Revision ID: 0006_api_keys
+Revises: 0005_pgvector
 Create Date: 2026-12-16
 """
 from __future__ import annotations
@@ -9,8 +9,8 @@ from __future__ import annotations
 import sqlalchemy as sa
 from alembic import op
 
-revision = "20261216_api_keys"
-down_revision = "20261216_pgvector"
+revision = "0006_api_keys"
+down_revision = "0005_pgvector"
 branch_labels = None
 depends_on = None
 

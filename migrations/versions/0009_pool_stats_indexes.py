@@ -4,16 +4,16 @@ them in the pgvector column?, complexity range) without reading the pool's rows
 Where the pgvector column exists only (the numpy path reads the pool anyway). See
 `app.store.pgvector.STATS_INDEXES`.
 
-Revision ID: 20261216_pool_stats_indexes
-Revises: 20261216_hnsw_params
+Revision ID: 0009_pool_stats_indexes
+Revises: 0008_hnsw_params
 Create Date: 2026-12-16
 """
 from __future__ import annotations
 
 from alembic import op
 
-revision = "20261216_pool_stats_indexes"
-down_revision = "20261216_hnsw_params"
+revision = "0009_pool_stats_indexes"
+down_revision = "0008_hnsw_params"
 branch_labels = None
 depends_on = None
 

@@ -3,7 +3,7 @@
 On SQLite and on a PostgreSQL without the `vector` extension this revision changes nothing (the
 numpy path over the float32 blobs serves them). See app/store/pgvector.py.
 
-Revision ID: 20261216_pgvector
+Revision ID: 0005_pgvector
 Revises: 0004_workers
 Create Date: 2026-12-16
 """
@@ -11,14 +11,15 @@ from __future__ import annotations
 
 from alembic import op
 
-revision = "20261216_pgvector"
+revision = "0005_pgvector"
 down_revision = "0004_workers"
 branch_labels = None
 depends_on = None
 
 
 def upgrade() -> None:
-    from app.config import get_settings
+    from alembic import context
+
     from app.store import pgvector
 
     if op.get_context().as_sql:  # offline (--sql): it needs to ask the server; run it online
@@ -26,7 +27,7 @@ def upgrade() -> None:
     conn = op.get_bind()
     if conn.dialect.name != "postgresql":
         return
-    dim = pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding_model)
+    dim = pgvector.stored_dim(conn) or int(context.config.attributes.get("embedding_dim") or 384)
     pgvector.install(conn, dim)
 
 

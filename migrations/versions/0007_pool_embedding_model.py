@@ -4,8 +4,8 @@ Existing pools take their examples' model and dimension (every example records i
 dimension is the question vector's length in float32s). An empty pool stays NULL and takes the
 encoder of its first write.
 
-Revision ID: 20261216_pool_embedding_model
-Revises: 20261216_api_keys
+Revision ID: 0007_pool_embedding_model
+Revises: 0006_api_keys
 Create Date: 2026-12-16
 """
 from __future__ import annotations
@@ -13,8 +13,8 @@ from __future__ import annotations
 import sqlalchemy as sa
 from alembic import op
 
-revision = "20261216_pool_embedding_model"
-down_revision = "20261216_api_keys"
+revision = "0007_pool_embedding_model"
+down_revision = "0006_api_keys"
 branch_labels = None
 depends_on = None
 

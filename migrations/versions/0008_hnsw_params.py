@@ -5,16 +5,16 @@ Only where the column exists (PostgreSQL with pgvector); elsewhere nothing chang
 reads every indexed row (16 s for 21k rows of 384 floats on two cores); pgvector builds fastest
 when the graph fits in maintenance_work_mem.
 
-Revision ID: 20261216_hnsw_params
-Revises: 20261216_pool_embedding_model
+Revision ID: 0008_hnsw_params
+Revises: 0007_pool_embedding_model
 Create Date: 2026-12-16
 """
 from __future__ import annotations
 
 from alembic import op
 
-revision = "20261216_hnsw_params"
-down_revision = "20261216_pool_embedding_model"
+revision = "0008_hnsw_params"
+down_revision = "0007_pool_embedding_model"
 branch_labels = None
 depends_on = None
 
