@@ -11,7 +11,7 @@ import sys
 import typer
 from typer.exceptions import TyperException
 
-from app.commands import augment, keys, reembed, service, tune, worker
+from app.commands import augment, jobs, keys, reembed, service, tune, worker
 from app.commands import bench as bench_commands
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
@@ -42,6 +42,11 @@ keys_cli.command("create")(keys.create)
 keys_cli.command("list")(keys.list_)
 keys_cli.command("revoke")(keys.revoke)
 cli.add_typer(keys_cli, name="keys")
+
+jobs_cli = typer.Typer(no_args_is_help=True, help="The job queue: purge old jobs, retry a failed one.")
+jobs_cli.command("purge")(jobs.purge)
+jobs_cli.command("retry")(jobs.retry)
+cli.add_typer(jobs_cli, name="jobs")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -179,6 +179,17 @@ class Settings(BaseSettings):
     job_wait_timeout_s: float = Field(
         default=30.0, ge=0, description="Longest wait of `?wait=true` before it answers 202."
     )
+    job_retry_backoff_s: float = Field(
+        default=5.0, ge=0, description="Back-off before a job's second attempt after a retryable "
+        "failure (an LLM outage, say), doubled for each further attempt (capped at 300 s), with "
+        "jitter: between half and all of it. 0: retry at once.")
+    job_retention_days: float = Field(
+        default=0.0, ge=0, description="Workers remove finished jobs (succeeded, failed, "
+        "cancelled), their images and attempts this many days after they finished, in batches "
+        "(0: keep them; `exemplar jobs purge --older-than` removes them by hand).")
+    job_purge_interval_s: float = Field(
+        default=600.0, gt=0, description="How often a worker looks for jobs past their retention.")
+    job_purge_batch: int = Field(default=500, ge=1, description="Jobs removed per transaction.")
     tabletop_timeout_s: float = Field(default=60.0, gt=0, description="Per robot program.")
     tabletop_max_actions: int = Field(default=200, ge=1, description="Robot actions per program.")
 

@@ -10,7 +10,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from fastapi_offline import FastAPIOffline
 
-from app import __version__
+from app import __version__, telemetry
 from app.api import examples, health, pools
 from app.api import execute as execute_api
 from app.api import jobs as jobs_api
@@ -56,6 +56,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         finally:
             if owned:
                 await run_in_threadpool(services.close)
+                await run_in_threadpool(telemetry.shutdown)
 
     # /docs and /redoc with Swagger UI's and ReDoc's assets served by the app (no CDN).
     # No default_response_class: for routes with a response model FastAPI writes JSON bytes
@@ -69,6 +70,11 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         lifespan=lifespan,
     )
     app.state.services = services
+    # Traces when OTEL_EXPORTER_OTLP_ENDPOINT is set (app/telemetry.py); nothing otherwise.
+    tracing = telemetry.setup("exemplar-api")
+    if tracing is not None:
+        tracing.instrument_app(app)
+        tracing.instrument_engine(services.engine)
 
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_import_bytes)
     # Outermost: every answer gets its X-Request-ID and is timed.

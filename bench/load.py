@@ -1,6 +1,9 @@
 """HTTP load: /v1/execute and /v1/select under concurrent clients, against the sandbox pool alone.
 
     .venv/bin/python bench/load.py [--seconds 60] [--clients 50] [--workers 1]
+    # the compose stack's shape: two API processes and two job workers on one PostgreSQL
+    .venv/bin/python bench/load.py --postgres postgresql+psycopg://postgres@127.0.0.1:5432/postgres \
+        --replicas 2 --job-workers 2 --jobs 8
 
 In one run, on this machine:
   1. baseline: the sandbox pool itself (app.sandbox, the settings' workers, fed by 2 threads per
@@ -14,6 +17,13 @@ In one run, on this machine:
      HTTP/1.1 client to show how much of the machine httpx itself takes.
 Prints requests/s, p50/p99 latency and errors for each route, and /v1/execute's throughput as a
 ratio of the pool's programs/s (goal of issue 15: >= 0.60).
+
+With --replicas N the service is N separate API processes (each its own port, as the compose
+file's replicas behind its service name), client i talking to replica i mod N; --postgres makes
+a throw-away database on that server (dropped at the end) instead of SQLite; --job-workers
+starts that many `exemplar worker` processes on the same database, and --jobs submits that many
+tabletop episodes (POST /v1/execute kind "tabletop", spread over the replicas) when the load
+starts, then checks that every one succeeded on its first attempt.
 """
 
 from __future__ import annotations
@@ -114,16 +124,51 @@ def pool_programs_per_s(seconds: float) -> tuple[float, int, float]:
     return done[0] / elapsed, settings.sandbox_workers, cpu / max(1, done[0])
 
 
-def start_server(workers: int, tmp: Path) -> tuple[subprocess.Popen, str]:
+def service_env(url: str) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT), "HF_HUB_OFFLINE": "1",
+            "EXEMPLAR_DATABASE_URL": url, "EXEMPLAR_LLM_BASE_URL": f"http://127.0.0.1:{free_port()}/v1",
+            "EXEMPLAR_LLM_START": "lazy", "EXEMPLAR_LLM_RETRIES": "0", "EXEMPLAR_SANDBOX_PRESTART": "1"}
+
+
+def fresh_postgres(admin_url: str) -> tuple[str, callable]:
+    """(url of a new empty database on that server, drop())."""
+    import uuid
+
+    from sqlalchemy import text
+    from sqlalchemy.engine import make_url
+
+    from app.store.db import make_engine
+
+    admin = make_engine(admin_url)
+    name = f"exemplar_load_{uuid.uuid4().hex[:8]}"
+    with admin.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+
+    def drop() -> None:
+        with admin.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+    return make_url(admin_url).set(database=name).render_as_string(hide_password=False), drop
+
+
+def start_job_workers(n: int, url: str, tmp: Path) -> list[subprocess.Popen]:
+    env = {**service_env(url), "EXEMPLAR_WORKER_POLL_S": "0.2"}
+    return [subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--log-level", "WARNING"],
+                             cwd=ROOT, env=env, stdout=open(tmp / f"worker-{i}.log", "wb"),
+                             stderr=subprocess.STDOUT) for i in range(n)]
+
+
+def start_server(workers: int, tmp: Path, url: str | None = None,
+                 name: str = "server") -> tuple[subprocess.Popen, str]:
     from app.store.migrate import upgrade
 
-    url = f"sqlite:///{tmp / 'load.db'}"
-    upgrade(url)
+    if url is None:
+        url = f"sqlite:///{tmp / 'load.db'}"
+        upgrade(url)
     port = free_port()
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "HF_HUB_OFFLINE": "1",
-           "EXEMPLAR_DATABASE_URL": url, "EXEMPLAR_LLM_BASE_URL": f"http://127.0.0.1:{free_port()}/v1",
-           "EXEMPLAR_LLM_START": "lazy", "EXEMPLAR_LLM_RETRIES": "0", "EXEMPLAR_SANDBOX_PRESTART": "1"}
-    log = open(tmp / "server.log", "wb")
+    env = service_env(url)
+    log = open(tmp / f"{name}.log", "wb")
     proc = subprocess.Popen(
         [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app", "--host", "127.0.0.1",
          "--port", str(port), "--workers", str(workers), "--log-level", "warning",
@@ -132,7 +177,7 @@ def start_server(workers: int, tmp: Path) -> tuple[subprocess.Popen, str]:
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise SystemExit(f"server exited:\n{(tmp / 'server.log').read_text()[-3000:]}")
+            raise SystemExit(f"server exited:\n{(tmp / f'{name}.log').read_text()[-3000:]}")
         try:
             if httpx.get(f"{base}/readyz", timeout=2).status_code in (200, 503):
                 return proc, base
@@ -153,6 +198,41 @@ def seed_pool(base: str) -> None:
                     for i in range(40)]
         r = c.post("/v1/pools/load/examples", json={"examples": examples})
         assert r.status_code == 201, r.text
+
+
+def submit_jobs(bases: list[str], n: int) -> list[str]:
+    """POST n tabletop episodes (UA-UI tasks, hand-written programs) over the replicas."""
+    from app.tabletop.tasks import UNSEEN_TEMPLATES, fill_program, make_task
+
+    programs = ROOT / "tests" / "data" / "tabletop_programs"
+    ids = []
+    for i in range(n):
+        template = UNSEEN_TEMPLATES[i % len(UNSEEN_TEMPLATES)]
+        seed = i // len(UNSEEN_TEMPLATES)
+        code = fill_program((programs / f"{template}.py").read_text(),
+                            make_task(template, seed=seed, split="unseen"))
+        r = httpx.post(f"{bases[i % len(bases)]}/v1/execute", timeout=60, json={
+            "kind": "tabletop", "code": code,
+            "task": {"template": template, "seed": seed, "split": "unseen"}})
+        assert r.status_code == 202, r.text
+        ids.append(r.json()["id"])
+    return ids
+
+
+def report_jobs(base: str, ids: list[str], timeout_s: float = 1800) -> None:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        jobs = [httpx.get(f"{base}/v1/jobs/{i}", timeout=30).json() for i in ids]
+        if all(j["status"] in ("succeeded", "failed", "cancelled") for j in jobs):
+            break
+        if time.monotonic() > deadline:
+            raise SystemExit("the tabletop jobs did not finish")
+        time.sleep(1.0)
+    ok = sum(1 for j in jobs if (j["result"] or {}).get("success"))
+    twice = sum(1 for j in jobs if j["attempts"] != 1)
+    workers = {a["worker_id"] for j in jobs for a in j.get("history", [])}
+    print(f"tabletop jobs during the load: {ok}/{len(jobs)} succeeded, {twice} ran more than once, "
+          f"{len(workers)} worker(s) took them")
 
 
 class RawClient:
@@ -226,17 +306,23 @@ async def drive_raw(base: str, path: str, body: dict, clients: int, seconds: flo
             "errors": errors}
 
 
-async def drive(base: str, path: str, body: dict, clients: int, seconds: float,
-                check, server_pid: int) -> dict:
+async def drive(bases: list[str], path: str, body: dict, clients: int, seconds: float,
+                check, server_pids: list[int]) -> dict:
+    """`clients` concurrent clients, client i on bases[i % len(bases)]."""
+    from contextlib import AsyncExitStack
+
     latencies: list[float] = []
     errors: dict[str, int] = {}
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
-    async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30) as client:
+    per_base = -(-clients // len(bases))
+    limits = httpx.Limits(max_connections=per_base, max_keepalive_connections=per_base)
+    async with AsyncExitStack() as stack:
+        pool = [await stack.enter_async_context(httpx.AsyncClient(base_url=b, limits=limits, timeout=30))
+                for b in bases]
         # Warm every server process (and its sandbox pool) before the clock starts.
-        await asyncio.gather(*(client.post(path, json=body) for _ in range(clients * 2)))
+        await asyncio.gather(*(pool[i % len(pool)].post(path, json=body) for i in range(clients * 2)))
         deadline = time.perf_counter() + seconds
 
-        async def one_client() -> None:
+        async def one_client(client: httpx.AsyncClient) -> None:
             while time.perf_counter() < deadline:
                 t0 = time.perf_counter()
                 try:
@@ -249,11 +335,12 @@ async def drive(base: str, path: str, body: dict, clients: int, seconds: float,
                 if key:
                     errors[key] = errors.get(key, 0) + 1
 
-        server_cpu0, client_cpu0 = tree_cpu_s(server_pid), own_cpu_s()
+        server_cpu0, client_cpu0 = sum(map(tree_cpu_s, server_pids)), own_cpu_s()
         t0 = time.perf_counter()
-        await asyncio.gather(*(one_client() for _ in range(clients)))
+        await asyncio.gather(*(one_client(pool[i % len(pool)]) for i in range(clients)))
         elapsed = time.perf_counter() - t0
-        server_cpu, client_cpu = tree_cpu_s(server_pid) - server_cpu0, own_cpu_s() - client_cpu0
+        server_cpu = sum(map(tree_cpu_s, server_pids)) - server_cpu0
+        client_cpu = own_cpu_s() - client_cpu0
     n = max(1, len(latencies))
     return {"requests": len(latencies), "rps": len(latencies) / elapsed,
             "server_cpu_ms": server_cpu / n * 1000, "client_cpu_ms": client_cpu / n * 1000,
@@ -266,6 +353,13 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="per route")
     parser.add_argument("--clients", type=int, default=50)
     parser.add_argument("--workers", type=int, default=1, help="uvicorn server processes")
+    parser.add_argument("--replicas", type=int, default=1,
+                        help="separate API processes (each --workers uvicorn processes)")
+    parser.add_argument("--postgres", default=None, metavar="ADMIN_URL",
+                        help="run on a throw-away database of this PostgreSQL server")
+    parser.add_argument("--job-workers", type=int, default=0, help="`exemplar worker` processes")
+    parser.add_argument("--jobs", type=int, default=0,
+                        help="tabletop episodes submitted when the load starts (needs --job-workers)")
     parser.add_argument("--pool-seconds", type=float, default=None,
                         help="baseline duration (default: --seconds / 3, at least 5)")
     parser.add_argument("--routes", default="execute,select")
@@ -279,34 +373,66 @@ def main() -> None:
           f"{pool_cpu * 1000:.2f} ms CPU per program; load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")
 
+    if args.jobs and not args.job_workers:
+        parser.error("--jobs needs --job-workers")
+    if args.client == "raw" and args.replicas > 1:
+        parser.error("--client raw talks to one replica")
+    drop = None
     with tempfile.TemporaryDirectory(prefix="exemplar-load-") as tmp:
-        proc, base = start_server(args.workers, Path(tmp))
+        url = None
+        if args.postgres:
+            from app.store.migrate import upgrade
+
+            url, drop = fresh_postgres(args.postgres)
+            upgrade(url)
+        servers = [start_server(args.workers, Path(tmp), url, name=f"server-{i}")
+                   for i in range(args.replicas)]
+        procs = [p for p, _ in servers]
+        bases = [b for _, b in servers]
+        base = bases[0]
+        job_workers = start_job_workers(args.job_workers, url or f"sqlite:///{Path(tmp) / 'load.db'}",
+                                        Path(tmp)) if args.job_workers else []
+        proc = procs[0]
+        print(f"service: {args.replicas} API process(es) x {args.workers} uvicorn worker(s), "
+              f"{args.job_workers} job worker(s), database "
+              f"{'PostgreSQL' if url else 'SQLite'}")
         try:
             seed_pool(base)
+            job_ids = submit_jobs(bases, args.jobs)
             results = {}
             routes = {"execute": ("/v1/execute", EXECUTE_BODY,
                                   lambda b: b.get("ans") == 60 and b.get("correct") is True),
                       "select": ("/v1/select", SELECT_BODY, lambda b: len(b.get("examples", [])) > 0)}
             for name in args.routes.split(","):
                 path, body, check = routes[name]
-                driver = drive if args.client == "httpx" else drive_raw
-                r = asyncio.run(driver(base, path, body, args.clients, args.seconds, check, proc.pid))
+                if args.client == "httpx":
+                    r = asyncio.run(drive(bases, path, body, args.clients, args.seconds, check,
+                                          [p.pid for p in procs]))
+                else:
+                    r = asyncio.run(drive_raw(base, path, body, args.clients, args.seconds, check,
+                                              proc.pid))
                 results[name] = r
                 errs = sum(r["errors"].values())
                 print(f"POST {path:12s} {args.clients} clients, {args.seconds:g} s, "
-                      f"{args.workers} server process(es), {args.client} client: "
+                      f"{args.replicas} x {args.workers} server process(es), {args.client} client: "
                       f"{r['rps']:,.0f} req/s, "
                       f"p50 {r['p50_ms']:.1f} ms, p99 {r['p99_ms']:.1f} ms, "
                       f"errors {errs}{' ' + str(r['errors']) if errs else ''} "
                       f"({r['requests']:,} requests); CPU per request: server "
                       f"{r['server_cpu_ms']:.2f} ms (sandbox included), client "
                       f"{r['client_cpu_ms']:.2f} ms")
+            if job_ids:
+                report_jobs(base, job_ids)
         finally:
-            proc.terminate()
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            for p in procs + job_workers:
+                p.terminate()
+            for p in procs + job_workers:
+                try:
+                    p.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+            if drop is not None:
+                drop()
     if "execute" in results:
         ratio = results["execute"]["rps"] / pool_rate
         print(f"/v1/execute over HTTP / sandbox pool alone: {ratio:.2f} (goal >= 0.60); "

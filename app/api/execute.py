@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from pydantic import Discriminator, Tag
 from starlette.concurrency import run_in_threadpool
 
+from app import telemetry
 from app.api.deps import ServicesDep
 from app.api.params import WaitS
 from app.api.errors import error_responses
@@ -64,9 +65,12 @@ async def execute(
         raise InvalidInput(f"timeout_s: at most {settings.sandbox_timeout_max_s:g} s "
                            "(EXEMPLAR_SANDBOX_TIMEOUT_MAX_S)", field="timeout_s")
     try:
-        out = await run_in_threadpool(
-            execute_python, services.math_pool, body.code, timeout_s=body.timeout_s,
-            expected=body.expected, rel_tol=body.rel_tol, use_abs=body.use_abs)
+        with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",
+                                            "exemplar.sandbox.timeout_s": body.timeout_s}) as span:
+            out = await run_in_threadpool(
+                execute_python, services.math_pool, body.code, timeout_s=body.timeout_s,
+                expected=body.expected, rel_tol=body.rel_tol, use_abs=body.use_abs)
+            telemetry.set_attributes(span, {"exemplar.sandbox.error": (out.get("error") or {}).get("type")})
     except SandboxUnavailable as exc:
         raise Unavailable(f"the sandbox is not available: {exc}") from None
     return ExecuteOut(**out)

@@ -1,4 +1,5 @@
-"""/v1/jobs: the queue's recent jobs; a job's status, progress and result, its images, and cancellation."""
+"""/v1/jobs: the queue's recent jobs; a job's status, progress and result, its images,
+cancellation and retry."""
 
 from __future__ import annotations
 
@@ -53,3 +54,12 @@ def get_job_image(job_id: str, name: str, queue: QueueDep) -> Response:
              responses=error_responses(404, 409, s409="the job already finished"))
 def cancel_job(job_id: str, queue: QueueDep) -> JobOut:
     return service.cancel_job(queue, job_id)
+
+
+@router.post("/{job_id}/retry", response_model=JobOut,
+             summary="Run a failed job once more",
+             responses=error_responses(404, 409, s409="the job has not failed"))
+def retry_job(job_id: str, queue: QueueDep) -> JobOut:
+    """Queues a failed job again with one more attempt allowed; it runs as soon as a worker is
+    free. Its `history` keeps the attempts before (and their errors)."""
+    return service.retry_job(queue, job_id)

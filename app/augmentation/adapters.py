@@ -9,6 +9,7 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from app import telemetry
 from app.core.augmentation import Item
 from app.core.consistency import RunOutcome
 
@@ -90,7 +91,11 @@ class SandboxExecutor:
         self.timeout_s = timeout_s
 
     def run(self, program: str, item: Item) -> list[RunOutcome]:
-        result = self.pool.run(program, timeout_s=self.timeout_s)
+        with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",
+                                            "exemplar.sandbox.timeout_s": self.timeout_s}) as span:
+            result = self.pool.run(program, timeout_s=self.timeout_s)
+            telemetry.set_attributes(span, {"exemplar.sandbox.error":
+                                            result.error.type if result.error else None})
         if result.error is not None:
             return [RunOutcome(error=f"{result.error.type}: {result.error.message}"[:300])]
         if result.ans is None:

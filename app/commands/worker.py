@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import logging
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
+
+if TYPE_CHECKING:
+    from app.config import Settings
+    from app.telemetry import Tracing
 
 
 def worker(
@@ -19,11 +23,9 @@ def worker(
         "EXEMPLAR_HOST (default EXEMPLAR_WORKER_METRICS_PORT; 0: none)")] = None,
 ) -> None:
     """Claim and run jobs (tabletop episodes, augmentation runs) until SIGTERM."""
+    from app import telemetry
     from app.config import get_settings
     from app.job_kinds import register_job_kinds
-    from app.jobs.worker import run_worker
-    from app.services import build_services
-
     from app.logs import configure_logging
 
     settings = get_settings()
@@ -33,7 +35,22 @@ def worker(
 
         upgrade(settings.database_url)
     register_job_kinds()
+    # Traces when OTEL_EXPORTER_OTLP_ENDPOINT is set: each job continues its request's trace.
+    tracing = telemetry.setup("exemplar-worker")
+    try:
+        _serve(settings, concurrency, metrics_port, tracing)
+    finally:
+        telemetry.shutdown()  # flushes the last spans
+
+
+def _serve(settings: Settings, concurrency: int | None, metrics_port: int | None,
+           tracing: Tracing | None) -> None:
+    from app.jobs.worker import run_worker
+    from app.services import build_services
+
     with build_services(settings) as services:
+        if tracing is not None:
+            tracing.instrument_engine(services.engine)
         port = settings.worker_metrics_port if metrics_port is None else metrics_port
         if port:
             from app.metrics import serve_metrics

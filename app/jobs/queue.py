@@ -9,6 +9,14 @@ Life of a job::
       │                                                   failed once attempts = max_attempts
       └──request_cancel──> cancelled
 
+    failed ──retry (POST /v1/jobs/{id}/retry)──> queued, with one more attempt allowed
+
+Every attempt is a row of `job_attempts` (who ran it, when, how it ended, its error): a retried
+job keeps the history of the attempts before. A retryable failure goes back to the queue with a
+`not_before` time (exponential back-off with jitter, `retry_delay_s`), so a job that failed
+because the LLM was down is not retried at once. `purge` deletes finished jobs, their images and
+attempts, in batches (the worker runs it for EXEMPLAR_JOB_RETENTION_DAYS; `exemplar jobs purge`).
+
 A worker holds a job through a `Lease` (job id, worker id, attempt number). Every write a worker
 makes (heartbeat, progress, result) is an UPDATE fenced by all three, so a worker whose lease
 expired and was taken over by another cannot touch the job any more: each result is written
@@ -28,6 +36,7 @@ claimer whether it won.
 from __future__ import annotations
 
 import enum
+import random
 import time
 import uuid
 from collections.abc import Iterable, Iterator, Mapping
@@ -36,11 +45,23 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
 from typing import Any
 
-from sqlalchemy import Connection, Engine, and_, false, func, insert, or_, select, true, update
+from sqlalchemy import (
+    Connection,
+    Engine,
+    and_,
+    delete,
+    false,
+    func,
+    insert,
+    or_,
+    select,
+    true,
+    update,
+)
 
-from app import context
+from app import context, telemetry
 from app.errors import TooManyRequests
-from app.store.models import Job, JobImage
+from app.store.models import Job, JobAttempt, JobImage
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled"})
@@ -51,6 +72,26 @@ _SUMMARY_COLUMNS = ("id", "kind", "status", "progress", "attempts", "max_attempt
 
 _jobs = Job.__table__
 _images = JobImage.__table__
+_attempts = JobAttempt.__table__
+
+
+def retry_delay_s(attempt: int, base_s: float, *, cap_s: float = 300.0,
+                  rand: random.Random | None = None) -> float:
+    """Seconds before attempt `attempt + 1` after attempt `attempt` failed: `base_s` doubled per
+    attempt, capped at `cap_s`, with "equal jitter" (between half and all of it) so that jobs
+    failed by one outage do not all come back at the same instant.
+
+    >>> [retry_delay_s(n, 2.0, rand=random.Random(0)) <= 2.0 * 2 ** (n - 1) for n in (1, 2, 3)]
+    [True, True, True]
+    >>> retry_delay_s(1, 2.0, rand=random.Random(0)) >= 1.0, retry_delay_s(30, 2.0, cap_s=60) <= 60
+    (True, True)
+    >>> retry_delay_s(3, 0.0)
+    0.0
+    """
+    if base_s <= 0:
+        return 0.0
+    full = min(cap_s, base_s * 2.0 ** max(0, attempt - 1))
+    return full / 2 + (rand or random).uniform(0, full / 2)
 
 
 def utcnow() -> datetime:
@@ -76,6 +117,8 @@ class Lease:
     max_attempts: int
     request_id: str | None = None  # the request that enqueued it (the worker's logs carry it)
     key_id: str | None = None
+    trace_context: dict[str, str] | None = None  # its trace (app.telemetry), when tracing is on
+    claimed_at: datetime | None = None
 
 
 class LeaseState(enum.Enum):
@@ -163,12 +206,14 @@ class JobQueue:
                     created_at=utcnow(),
                     key_id=key_id,
                     request_id=context.current_request_id.get(),
+                    trace_context=telemetry.inject(),
                 )
             )
         return job_id
 
     def get(self, job_id: str) -> dict[str, Any] | None:
-        """The job as plain data (timestamps UTC-aware, image names listed), or None."""
+        """The job as plain data (timestamps UTC-aware, image names listed, its attempts in
+        order as `history`), or None."""
         with self.engine.connect() as conn:
             row = conn.execute(select(_jobs).where(_jobs.c.id == job_id)).mappings().first()
             if row is None:
@@ -178,7 +223,15 @@ class JobQueue:
             ).scalars()
             view = dict(row)
             view["images"] = list(names)
-        for key in ("created_at", "started_at", "finished_at", "lease_expires_at"):
+            attempts = conn.execute(
+                select(_attempts.c.attempt, _attempts.c.worker_id, _attempts.c.outcome,
+                       _attempts.c.error, _attempts.c.started_at, _attempts.c.finished_at)
+                .where(_attempts.c.job_id == job_id).order_by(_attempts.c.id)
+            ).mappings()
+            view["history"] = [
+                {**a, "started_at": as_utc(a["started_at"]), "finished_at": as_utc(a["finished_at"])}
+                for a in attempts]
+        for key in ("created_at", "started_at", "finished_at", "lease_expires_at", "not_before"):
             view[key] = as_utc(view[key])
         return view
 
@@ -235,6 +288,48 @@ class JobQueue:
             )
         return self.get(job_id)
 
+    def retry(self, job_id: str) -> dict[str, Any] | None:
+        """Queue a failed job once more: it may run one more attempt than it has used, at once
+        (no back-off), and keeps its earlier attempts in its history. A job in any other state
+        is left alone. Returns the job after the change (None: no such job)."""
+        with self._write() as conn:
+            conn.execute(
+                update(_jobs)
+                .where(_jobs.c.id == job_id, _jobs.c.status == "failed")
+                .values(status="queued", max_attempts=_jobs.c.attempts + 1, worker_id=None,
+                        lease_expires_at=None, finished_at=None, not_before=None,
+                        cancel_requested=False, error=None, result=None)
+            )
+        return self.get(job_id)
+
+    def purge(self, older_than_s: float, *, batch_size: int = 500,
+              max_batches: int | None = None) -> int:
+        """Delete finished jobs (succeeded, failed, cancelled) that finished more than
+        `older_than_s` ago, with their images and attempts, `batch_size` jobs per transaction
+        (no long lock on a busy queue); return how many jobs went."""
+        if batch_size < 1:
+            raise ValueError("batch_size must be >= 1")
+        cutoff = utcnow() - timedelta(seconds=max(0.0, older_than_s))
+        removed = batches = 0
+        while max_batches is None or batches < max_batches:
+            pick = (select(_jobs.c.id)
+                    .where(_jobs.c.status.in_(sorted(TERMINAL_STATUSES)),
+                           _jobs.c.finished_at < cutoff)
+                    .order_by(_jobs.c.finished_at).limit(batch_size))
+            if self._postgres:  # two workers purging at once split the rows
+                pick = pick.with_for_update(skip_locked=True)
+            with self._write() as conn:
+                ids = list(conn.execute(pick).scalars())
+                if ids:
+                    conn.execute(delete(_images).where(_images.c.job_id.in_(ids)))
+                    conn.execute(delete(_attempts).where(_attempts.c.job_id.in_(ids)))
+                    conn.execute(delete(_jobs).where(_jobs.c.id.in_(ids)))
+            removed += len(ids)
+            batches += 1
+            if len(ids) < batch_size:
+                break
+        return removed
+
     def wait(self, job_id: str, timeout_s: float, *, poll_s: float = 0.1) -> dict[str, Any] | None:
         """Poll until the job is finished or `timeout_s` has passed; return it as `get` does."""
         deadline = time.monotonic() + max(0.0, timeout_s)
@@ -256,7 +351,8 @@ class JobQueue:
         self.expire_stale()
         now = utcnow()
         runnable = or_(
-            _jobs.c.status == "queued",
+            and_(_jobs.c.status == "queued",
+                 or_(_jobs.c.not_before.is_(None), _jobs.c.not_before <= now)),
             and_(
                 _jobs.c.status == "running",
                 _jobs.c.lease_expires_at < now,
@@ -281,14 +377,21 @@ class JobQueue:
                 attempts=_jobs.c.attempts + 1,
                 lease_expires_at=now + timedelta(seconds=lease_s),
                 started_at=func.coalesce(_jobs.c.started_at, now),
+                not_before=None,
             )
             .returning(
                 _jobs.c.id, _jobs.c.kind, _jobs.c.payload, _jobs.c.attempts, _jobs.c.max_attempts,
-                _jobs.c.request_id, _jobs.c.key_id,
+                _jobs.c.request_id, _jobs.c.key_id, _jobs.c.trace_context,
             )
         )
         with self._write() as conn:
             row = conn.execute(stmt).first()
+            if row is not None:
+                # an attempt still "running" here belonged to a worker whose lease expired
+                self._end_attempts(conn, [row.id], "lease_expired", now)
+                conn.execute(insert(_attempts).values(
+                    job_id=row.id, attempt=row.attempts, worker_id=worker_id, outcome="running",
+                    started_at=now))
         if row is None:
             return None
         return Lease(
@@ -300,7 +403,21 @@ class JobQueue:
             max_attempts=row.max_attempts,
             request_id=row.request_id,
             key_id=row.key_id,
+            trace_context=row.trace_context,
+            claimed_at=now,
         )
+
+    @staticmethod
+    def _end_attempts(conn: Connection, job_ids: list[str], outcome: str, now: datetime, *,
+                      attempt: int | None = None, error: Mapping[str, Any] | None = None) -> None:
+        """Close the still-running attempt rows of these jobs (of one attempt number, if given)."""
+        if not job_ids:
+            return
+        where = [_attempts.c.job_id.in_(job_ids), _attempts.c.outcome == "running"]
+        if attempt is not None:
+            where.append(_attempts.c.attempt == attempt)
+        conn.execute(update(_attempts).where(*where).values(
+            outcome=outcome, finished_at=now, error=dict(error) if error is not None else None))
 
     def expire_stale(self) -> int:
         """Finish running jobs whose worker died and that may not run again; return how many.
@@ -310,27 +427,23 @@ class JobQueue:
         """
         now = utcnow()
         expired = and_(_jobs.c.status == "running", _jobs.c.lease_expires_at < now)
+        error = {"type": "LeaseExpired", "message": "the worker running the job stopped "
+                 "heartbeating, and the job has used all its attempts"}
         with self._write() as conn:
-            cancelled = conn.execute(
+            cancelled = list(conn.execute(
                 update(_jobs)
                 .where(self._unlocked(expired, _jobs.c.cancel_requested == true()))
                 .values(status="cancelled", finished_at=now, lease_expires_at=None)
-            ).rowcount
-            failed = conn.execute(
+                .returning(_jobs.c.id)
+            ).scalars())
+            failed = list(conn.execute(
                 update(_jobs)
                 .where(self._unlocked(expired, _jobs.c.attempts >= _jobs.c.max_attempts))
-                .values(
-                    status="failed",
-                    finished_at=now,
-                    lease_expires_at=None,
-                    error={
-                        "type": "LeaseExpired",
-                        "message": "the worker running the job stopped heartbeating, and the "
-                        "job has used all its attempts",
-                    },
-                )
-            ).rowcount
-        return cancelled + failed
+                .values(status="failed", finished_at=now, lease_expires_at=None, error=error)
+                .returning(_jobs.c.id)
+            ).scalars())
+            self._end_attempts(conn, cancelled + failed, "lease_expired", now, error=error)
+        return len(cancelled) + len(failed)
 
     def _unlocked(self, *conditions):
         """Rows matching `conditions` that no other transaction holds: on PostgreSQL, workers
@@ -381,6 +494,8 @@ class JobQueue:
             if conn.execute(update(_jobs).where(self._fence(lease)).values(**values)).rowcount != 1:
                 conn.rollback()
                 return False
+            self._end_attempts(conn, [lease.job_id], "succeeded", values["finished_at"],
+                               attempt=lease.attempt)
             if images:
                 conn.execute(
                     insert(_images),
@@ -397,16 +512,29 @@ class JobQueue:
                 )
         return True
 
-    def fail(self, lease: Lease, error: Mapping[str, Any], *, retry: bool = False) -> bool:
-        """Record an error: back to the queue when `retry` and attempts remain, else failed."""
+    def fail(self, lease: Lease, error: Mapping[str, Any], *, retry: bool = False,
+             backoff_s: float = 0.0) -> bool:
+        """Record an error: back to the queue when `retry` and attempts remain (claimable again
+        after `retry_delay_s(attempt, backoff_s)`), else failed."""
         requeue = retry and lease.attempt < lease.max_attempts
+        now = utcnow()
         values: dict[str, Any] = {"error": dict(error), "lease_expires_at": None}
         if requeue:
-            values.update(status="queued", worker_id=None)
+            delay = retry_delay_s(lease.attempt, backoff_s)
+            values.update(status="queued", worker_id=None,
+                          not_before=now + timedelta(seconds=delay) if delay > 0 else None)
         else:
-            values.update(status="failed", finished_at=utcnow())
+            values.update(status="failed", finished_at=now)
+        return self._finish(lease, values, "retry" if requeue else "failed", now, error=error)
+
+    def _finish(self, lease: Lease, values: dict[str, Any], outcome: str, now: datetime, *,
+                error: Mapping[str, Any] | None = None) -> bool:
         with self._write() as conn:
-            return conn.execute(update(_jobs).where(self._fence(lease)).values(**values)).rowcount == 1
+            if conn.execute(update(_jobs).where(self._fence(lease)).values(**values)).rowcount != 1:
+                return False
+            self._end_attempts(conn, [lease.job_id], outcome, now, attempt=lease.attempt,
+                               error=error)
+            return True
 
     def mark_cancelled(self, lease: Lease, *, result: Mapping[str, Any] | None = None) -> bool:
         """The handler stopped because a cancel was requested; record that (and any partial result)."""
@@ -417,22 +545,11 @@ class JobQueue:
         }
         if result is not None:
             values["result"] = dict(result)
-        with self._write() as conn:
-            return conn.execute(update(_jobs).where(self._fence(lease)).values(**values)).rowcount == 1
+        return self._finish(lease, values, "cancelled", values["finished_at"])
 
     def release(self, lease: Lease) -> bool:
-        """Give a job back to the queue unfinished (graceful shutdown); the attempt is not counted."""
-        with self._write() as conn:
-            return (
-                conn.execute(
-                    update(_jobs)
-                    .where(self._fence(lease))
-                    .values(
-                        status="queued",
-                        worker_id=None,
-                        lease_expires_at=None,
-                        attempts=_jobs.c.attempts - 1,
-                    )
-                ).rowcount
-                == 1
-            )
+        """Give a job back to the queue unfinished (graceful shutdown); the attempt is not counted
+        (its row in the history says `released`)."""
+        return self._finish(lease, {"status": "queued", "worker_id": None,
+                                    "lease_expires_at": None, "attempts": _jobs.c.attempts - 1},
+                            "released", utcnow())

@@ -16,6 +16,22 @@ class JobImageRef(BaseModel):
     url: str = Field(description="GET it for the PNG")
 
 
+AttemptOutcome = Literal["running", "succeeded", "failed", "retry", "cancelled", "released",
+                         "lease_expired"]
+
+
+class JobAttemptOut(BaseModel):
+    """One attempt at the job: retry (a retryable failure, queued again), released (handed back
+    at a worker's shutdown, not counted), lease_expired (its worker stopped heartbeating)."""
+
+    attempt: int
+    worker_id: str | None = None
+    outcome: AttemptOutcome
+    error: dict[str, Any] | None = None
+    started_at: UTCDateTime | None = None
+    finished_at: UTCDateTime | None = None
+
+
 class JobOut(BaseModel):
     id: str
     kind: str
@@ -35,6 +51,12 @@ class JobOut(BaseModel):
     created_at: UTCDateTime | None = None
     started_at: UTCDateTime | None = None
     finished_at: UTCDateTime | None = None
+    not_before: UTCDateTime | None = Field(
+        default=None, description="Queued after a retryable failure: not run before this time "
+        "(EXEMPLAR_JOB_RETRY_BACKOFF_S)")
+    history: list[JobAttemptOut] = Field(
+        default_factory=list, description="Every attempt so far, oldest first (a retried job "
+        "keeps the attempts before its retry)")
 
 
 def job_out(job: dict[str, Any]) -> JobOut:
@@ -56,6 +78,8 @@ def job_out(job: dict[str, Any]) -> JobOut:
         created_at=job.get("created_at"),
         started_at=job.get("started_at"),
         finished_at=job.get("finished_at"),
+        not_before=job.get("not_before"),
+        history=[JobAttemptOut(**a) for a in job.get("history", [])],
     )
 
 

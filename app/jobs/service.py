@@ -1,4 +1,4 @@
-"""Job operations the API calls: look up, wait for, cancel (for every kind of job)."""
+"""Job operations the API calls: look up, wait for, cancel, retry (for every kind of job)."""
 
 from __future__ import annotations
 
@@ -61,3 +61,16 @@ def cancel_job(queue: JobQueue, job_id: str) -> JobOut:
     if before["status"] in TERMINAL_STATUSES and before["status"] != "cancelled":
         raise Conflict(f"job {job_id} already {before['status']}; there is nothing to cancel")
     return job_out(queue.request_cancel(job_id))
+
+
+def retry_job(queue: JobQueue, job_id: str) -> JobOut:
+    """Queue a failed job for one more attempt (its history kept); any other state is a 409."""
+    before = queue.get(job_id)
+    if before is None:
+        raise NotFound(f"no job {job_id!r}", field="job_id")
+    if before["status"] != "failed":
+        raise Conflict(f"job {job_id} is {before['status']}; only a failed job can be retried")
+    after = queue.retry(job_id)
+    if after is None or after["status"] == "failed":  # purged or changed in between
+        raise Conflict(f"job {job_id} could not be queued again; GET it to see its state")
+    return job_out(after)

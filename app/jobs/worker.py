@@ -7,6 +7,12 @@ job was cancelled or its lease was lost. SIGTERM (or Ctrl-C) stops claiming, let
 finish for `shutdown_grace_s`, then asks them to stop and gives unfinished jobs back to the
 queue; a second signal skips the wait.
 
+Between claims the worker also removes finished jobs older than `retention_s` (with their images
+and attempts; `JobQueue.purge`, a bounded number of batches each `purge_interval_s`), and a
+retryable failure goes back to the queue after a back-off (`retry_backoff_s`, doubled per attempt,
+with jitter). Each attempt runs in a `job <kind>` span continuing the trace of the request that
+enqueued it (app.telemetry; nothing when tracing is off).
+
     worker = Worker(JobQueue(engine), concurrency=2, lease_s=30)
     worker.install_signal_handlers()
     worker.run()
@@ -26,6 +32,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from app import telemetry
 from app.context import bound
 from app.jobs.queue import JobQueue, Lease, LeaseState
 from app.jobs.registry import (
@@ -83,6 +90,11 @@ class Worker:
         shutdown_grace_s: float = 10.0,
         kinds: Iterable[str] | None = None,
         services: Any = None,
+        retry_backoff_s: float = 0.0,
+        retention_s: float = 0.0,
+        purge_interval_s: float = 600.0,
+        purge_batch: int = 500,
+        purge_max_batches: int = 20,
     ):
         if concurrency < 1:
             raise ValueError("concurrency must be >= 1")
@@ -97,6 +109,13 @@ class Worker:
         self.shutdown_grace_s = float(shutdown_grace_s)
         self.kinds = list(kinds) if kinds is not None else None
         self.services = services  # handed to every handler as ctx.services
+        self.retry_backoff_s = max(0.0, float(retry_backoff_s))
+        self.retention_s = max(0.0, float(retention_s))  # 0: keep finished jobs
+        self.purge_interval_s = max(0.1, float(purge_interval_s))
+        self.purge_batch = purge_batch
+        self.purge_max_batches = purge_max_batches
+        self._next_purge = 0.0
+        self.jobs_purged = 0
         self._slots = threading.BoundedSemaphore(concurrency)
         self._running: dict[str, _Running] = {}
         self._running_lock = threading.Lock()
@@ -136,6 +155,7 @@ class Worker:
             while not self._stopping.is_set():
                 if max_jobs is not None and started >= max_jobs:
                     break
+                self._maybe_purge()
                 if not self._slots.acquire(timeout=self.poll_s):
                     continue
                 try:
@@ -174,12 +194,39 @@ class Worker:
                  lease.attempt, extra={"job_id": lease.job_id, "request_id": lease.request_id})
         running.thread.start()
 
+    def _maybe_purge(self) -> None:
+        """Remove jobs past their retention, a bounded amount at a time (no claim waits long)."""
+        if self.retention_s <= 0 or time.monotonic() < self._next_purge:
+            return
+        try:
+            removed = self.queue.purge(self.retention_s, batch_size=self.purge_batch,
+                                       max_batches=self.purge_max_batches)
+        except Exception:  # noqa: BLE001 - the database may be restarting; jobs matter more
+            log.exception("worker %s: purging old jobs failed", self.worker_id)
+            removed = 0
+        self.jobs_purged += removed
+        more = removed >= self.purge_batch * self.purge_max_batches
+        self._next_purge = time.monotonic() + (0.0 if more else self.purge_interval_s)
+        if removed:
+            log.info("worker %s: removed %d jobs finished over %.0f s ago", self.worker_id,
+                     removed, self.retention_s)
+
     def _run_job(self, running: _Running) -> None:
         lease = running.lease
         try:
-            # The enqueuing request's id and key follow the job into this thread's log records.
-            with bound(request_id=lease.request_id, key_id=lease.key_id):
-                self._finish(running, *self._call_handler(running))
+            # The enqueuing request's id and key follow the job into this thread's log records,
+            # its trace into this thread's spans.
+            with bound(request_id=lease.request_id, key_id=lease.key_id), telemetry.continued(
+                    f"job {lease.kind}", lease.trace_context, {
+                        "exemplar.job.id": lease.job_id, "exemplar.job.kind": lease.kind,
+                        "exemplar.job.attempt": lease.attempt,
+                        "exemplar.worker.id": self.worker_id,
+                        "exemplar.request_id": lease.request_id}) as span:
+                outcome, value = self._call_handler(running)
+                telemetry.set_attributes(span, {"exemplar.job.outcome": outcome})
+                if outcome in ("failed", "retry"):
+                    telemetry.mark_error(span, f"{value.get('type')}: {value.get('message')}")
+                self._finish(running, outcome, value)
         except Exception:  # a database error while finishing: the lease expires, job retried
             log.exception("worker %s: could not record job %s", self.worker_id, lease.job_id)
         finally:
@@ -216,7 +263,7 @@ class Worker:
             else:
                 written = q.mark_cancelled(lease)
         else:
-            written = q.fail(lease, value, retry=outcome == "retry")
+            written = q.fail(lease, value, retry=outcome == "retry", backoff_s=self.retry_backoff_s)
         if not written:
             log.warning("worker %s: job %s was taken over; outcome %s dropped", self.worker_id, lease.job_id, outcome)
         else:
@@ -295,6 +342,10 @@ def run_worker(services: Any, *, concurrency: int | None = None) -> None:
         poll_s=settings.worker_poll_s,
         shutdown_grace_s=settings.worker_shutdown_grace_s,
         services=services,
+        retry_backoff_s=settings.job_retry_backoff_s,
+        retention_s=settings.job_retention_days * 86400.0,
+        purge_interval_s=settings.job_purge_interval_s,
+        purge_batch=settings.job_purge_batch,
     )
     worker.install_signal_handlers()
     worker.run()

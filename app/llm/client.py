@@ -6,10 +6,16 @@ each attempt gets the budget that is left, the body is read in chunks against th
 deadline (a server that trickles bytes is cut off too), and waiting for a concurrency slot
 counts against it. Connection errors, 429 and 5xx are retried with exponential back-off and
 jitter; a timeout is not (the budget is spent). Every failure is an `app.llm.errors` type.
+
+With tracing on (app.telemetry), each logical call is a CLIENT span named by the GenAI
+conventions ("text_completion gemma-3-270m", "chat ...") with the model, the request's
+max_tokens and temperature, and the server-counted tokens (`gen_ai.usage.input_tokens`,
+`gen_ai.usage.output_tokens`); its HTTP attempts are the httpx spans under it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import random
 import threading
@@ -19,6 +25,7 @@ from typing import Any
 
 import httpx
 
+from app import telemetry
 from app.llm.errors import (
     LLMBadResponse,
     LLMError,
@@ -136,12 +143,18 @@ class OpenAICompatClient:
         budget = self.timeout_s if timeout_s is None else float(timeout_s)
         deadline = time.monotonic() + budget
         url = self.base_url + path
-        if not self._slots.acquire(timeout=budget):
-            raise LLMTimeout(f"{url}: no free connection slot within {budget:.1f}s", endpoint=url)
-        try:
-            return self._with_retries(method, url, body, deadline, budget, stream_text)
-        finally:
-            self._slots.release()
+        spanned = telemetry.span(*_span_of(path, body, url), client=True) \
+            if telemetry.active() is not None else contextlib.nullcontext()
+        with spanned as span:
+            if not self._slots.acquire(timeout=budget):
+                raise LLMTimeout(f"{url}: no free connection slot within {budget:.1f}s", endpoint=url)
+            try:
+                data = self._with_retries(method, url, body, deadline, budget, stream_text)
+            finally:
+                self._slots.release()
+            if span is not None:
+                telemetry.set_attributes(span, _usage_attributes(data))
+            return data
 
     def close(self) -> None:
         self._http.close()
@@ -225,6 +238,46 @@ class OpenAICompatClient:
         if status >= 300:
             raise LLMBadResponse(f"{url}: unexpected redirect {status}", endpoint=url)
         return _json_object(text, url, "answer")
+
+
+_OPERATIONS = {"/completions": "text_completion", "/chat/completions": "chat"}
+
+
+def _span_of(path: str, body: dict[str, Any] | None,
+             url: str) -> tuple[str, dict[str, str | int | float | bool | None]]:
+    """The span's name and request attributes (OpenTelemetry's GenAI conventions)."""
+    operation = _OPERATIONS.get(path, path.strip("/") or "request")
+    body = body or {}
+    model = body.get("model") if isinstance(body.get("model"), str) else None
+    parsed = httpx.URL(url)
+
+    def number(key: str) -> int | float | None:
+        value = body.get(key)
+        return value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+    return (f"{operation} {model}" if model else operation), {
+        "gen_ai.operation.name": operation, "gen_ai.request.model": model,
+        "gen_ai.request.max_tokens": number("max_tokens"),
+        "gen_ai.request.temperature": number("temperature"),
+        "gen_ai.request.stream": bool(body.get("stream")) if "stream" in body else None,
+        "server.address": parsed.host, "server.port": parsed.port}
+
+
+def _usage_attributes(data: dict[str, Any]) -> dict[str, str | int | bool | list[str] | None]:
+    usage = data.get("usage") if isinstance(data.get("usage"), dict) else {}
+    choices = data.get("choices") if isinstance(data.get("choices"), list) else []
+    first = choices[0] if choices and isinstance(choices[0], dict) else {}
+
+    def count(key: str) -> int | None:
+        value = usage.get(key)
+        return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+    finish = first.get("finish_reason")
+    return {"gen_ai.usage.input_tokens": count("prompt_tokens"),
+            "gen_ai.usage.output_tokens": count("completion_tokens"),
+            "gen_ai.response.model": data.get("model") if isinstance(data.get("model"), str) else None,
+            "gen_ai.response.finish_reasons": [str(finish)] if finish is not None else None,
+            "exemplar.llm.cut": True if data.get("cut") else None}
 
 
 def _json_object(text: str, url: str, what: str) -> dict[str, Any]:

@@ -31,6 +31,7 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app import telemetry
 from app.core import metrics as m
 from app.core.texts import embedded_text
 from app.core.selection import (
@@ -240,7 +241,24 @@ class SelectionService:
     ) -> list[SelectOut]:
         """`select` once per variant (knobs over `overrides` that leave the candidates and the
         weights alone, such as epsilon and delta): the pool, the question's features and the
-        candidates' metrics are computed once (calibration's grid)."""
+        candidates' metrics are computed once (calibration's grid). With tracing on, a
+        `selection` span holds one span per step (pool, features, candidates, select, render)."""
+        with telemetry.span("selection", {"exemplar.pool": pool,
+                                          "exemplar.selection.strategy": strategy}) as span:
+            outs = self._select_variants(pool, question, passage=passage, overrides=overrides,
+                                         strategy=strategy, order=order, session=session,
+                                         variants=variants)
+            telemetry.set_attributes(span, {
+                "exemplar.selection.examples": len(outs[0].examples),
+                "exemplar.selection.candidates": outs[0].candidates,
+                "exemplar.selection.stop_reason": outs[0].stop_reason,
+                "exemplar.selection.prompt_tokens": outs[0].prompt_tokens,
+                "exemplar.selection.llm_calls": outs[0].llm_calls} if outs else {})
+        return outs
+
+    def _select_variants(self, pool: str, question: str, *, passage: str | None,
+                         overrides: dict | None, strategy: str, order: PromptOrder | None,
+                         session: Session | None, variants: Sequence[dict]) -> list[SelectOut]:
         t0 = time.perf_counter()
         if strategy not in STRATEGIES:
             raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES)}", field="strategy")
@@ -249,39 +267,47 @@ class SelectionService:
         own = session is None
         session = session or self.sessions()
         try:
-            info = self.pool_info(session, pool)
-            check_selectable(info.name, info.embedding_model, info.embedding_dim, self.embedder)
-            params = resolve_params(self.defaults, info.selection_params, overrides)
-            vector_search = self.uses_vector_search(session, info, strategy)
-            matrix = None if vector_search else self.pool_matrix(session, info)
+            with telemetry.span("selection.pool"):
+                info = self.pool_info(session, pool)
+                check_selectable(info.name, info.embedding_model, info.embedding_dim, self.embedder)
+                params = resolve_params(self.defaults, info.selection_params, overrides)
+                vector_search = self.uses_vector_search(session, info, strategy)
+                matrix = None if vector_search else self.pool_matrix(session, info)
             if own:
                 session.close()  # no connection held while the encoder runs
             t_pool = time.perf_counter()
 
             # only Scheme 1 reads the concept and similarity metrics, and only with a weight on them
             uses_llm = strategy in USES_LLM_FEATURES
-            feats, _cached = self.query_features(
-                question, passage, info.domain,
-                want_concepts=uses_llm and params.weights[1] != 0,
-                want_rough_answer=uses_llm and params.weights[3] != 0)
+            with telemetry.span("selection.features") as span:
+                feats, _cached = self.query_features(
+                    question, passage, info.domain,
+                    want_concepts=uses_llm and params.weights[1] != 0,
+                    want_rough_answer=uses_llm and params.weights[3] != 0)
+                telemetry.set_attributes(span, {"exemplar.cached": _cached,
+                                                "exemplar.llm_calls": feats.llm_calls})
             t_feat = time.perf_counter()
             if vector_search:
-                matrix = self.candidate_matrix(session, info, feats.question_vector, params)
+                with telemetry.span("selection.candidates", {"exemplar.vector_search": True}):
+                    matrix = self.candidate_matrix(session, info, feats.question_vector, params)
         finally:
             if own:
                 session.close()
 
-        rows, inputs = self.selection_inputs(matrix, feats, params, strategy)
+        with telemetry.span("selection.metrics"):
+            rows, inputs = self.selection_inputs(matrix, feats, params, strategy)
         fixed_tokens = self._fixed_tokens(info, question, passage)
         outs = []
         for variant in variants:
             t_start = time.perf_counter()
             chosen = resolve_params(self.defaults, info.selection_params, {**(overrides or {}), **variant}) \
                 if variant else params
-            selection = get_strategy(strategy)(inputs, params_for_budget(chosen, fixed_tokens))
+            with telemetry.span("selection.select"):
+                selection = get_strategy(strategy)(inputs, params_for_budget(chosen, fixed_tokens))
             t_sel = time.perf_counter()
-            examples = chosen_out(selection, order or self.prompt_order, matrix, rows, inputs)
-            prompt = render_prompt(info, examples, question, passage)
+            with telemetry.span("selection.render"):
+                examples = chosen_out(selection, order or self.prompt_order, matrix, rows, inputs)
+                prompt = render_prompt(info, examples, question, passage)
             t_render = time.perf_counter()
             outs.append(SelectOut(
                 pool=info.name, strategy=strategy, examples=examples, prompt=prompt,

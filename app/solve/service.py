@@ -32,6 +32,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from app import telemetry
 from app.core import solve as core
 from app.errors import InvalidInput, Unavailable
 from app.solve.schemas import (
@@ -253,8 +254,12 @@ def _math_runner(services: Any, spec: SolveIn) -> Runner:
             execution = {"ans": None, "stdout": "", "error": EMPTY_PROGRAM}
         else:
             try:
-                execution = execute_python(services.math_pool, code, timeout_s=spec.timeout_s,
-                                           expected=spec.expected, use_abs=spec.use_abs)
+                with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",
+                                                    "exemplar.sandbox.timeout_s": spec.timeout_s}) as span:
+                    execution = execute_python(services.math_pool, code, timeout_s=spec.timeout_s,
+                                               expected=spec.expected, use_abs=spec.use_abs)
+                    telemetry.set_attributes(span, {"exemplar.sandbox.error":
+                                                    (execution.get("error") or {}).get("type")})
             except SandboxUnavailable as exc:
                 raise Unavailable(f"the sandbox is not available: {exc}") from None
         fields = {"ans": execution.get("ans"), "stdout": execution.get("stdout", ""),

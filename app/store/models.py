@@ -95,7 +95,8 @@ class Job(Base):
     """A unit of work for `exemplar worker` (tabletop episodes, augmentation runs, …)."""
 
     __tablename__ = "jobs"
-    __table_args__ = (Index("ix_jobs_status_created_at", "status", "created_at"),)
+    __table_args__ = (Index("ix_jobs_status_created_at", "status", "created_at"),
+                      Index("ix_jobs_status_finished_at", "status", "finished_at"))
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True, default=lambda: str(uuid.uuid4()))
     kind: Mapped[str] = mapped_column(String(40), nullable=False, index=True)
@@ -115,6 +116,27 @@ class Job(Base):
     # 20261216_api_keys: who enqueued it (per-key job limit) and the request it came from (logs).
     key_id: Mapped[str | None] = mapped_column(String(32), index=True)
     request_id: Mapped[str | None] = mapped_column(String(100))
+    # 20261221_ops_jobs_history: the enqueuing request's W3C trace context ({"traceparent": ...},
+    # only when tracing is on) and the earliest time a retried job may be claimed (back-off).
+    trace_context: Mapped[dict[str, str] | None] = mapped_column(JSON)
+    not_before: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+
+
+class JobAttempt(Base):
+    """One attempt at a job: who ran it, when, and how it ended (`running` while it runs)."""
+
+    __tablename__ = "job_attempts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    job_id: Mapped[str] = mapped_column(
+        ForeignKey("jobs.id", ondelete="CASCADE"), nullable=False, index=True)
+    attempt: Mapped[int] = mapped_column(Integer, nullable=False)
+    worker_id: Mapped[str | None] = mapped_column(String(100))
+    # running | succeeded | failed | retry | cancelled | released | lease_expired
+    outcome: Mapped[str] = mapped_column(String(20), nullable=False)
+    error: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
 
 
 class ApiKey(Base):

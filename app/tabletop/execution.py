@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from app import telemetry
 from app.tabletop.sandbox_profile import ACTION_CALL, IMAGES_KEY, PROGRAM, SPEC
 
 # The episode's own clock (run_episode's timeout) excludes LLM time, as does the sandbox's;
@@ -95,8 +96,13 @@ def run_program(
     Raises `SandboxUnavailable` when no sandbox could start."""
     context = {"code": code, "scene": scene, "task": task, "timeout_s": timeout_s,
                "max_actions": max_actions, "report_actions": report_actions}
-    run = pool.run(PROGRAM, timeout_s=timeout_s + SANDBOX_MARGIN_S, context=context,
-                   host_handler=host_handler)
+    with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "tabletop",
+                                        "exemplar.sandbox.timeout_s": timeout_s}) as span:
+        run = pool.run(PROGRAM, timeout_s=timeout_s + SANDBOX_MARGIN_S, context=context,
+                       host_handler=host_handler)
+        telemetry.set_attributes(span, {
+            "exemplar.sandbox.error": run.error.type if run.error else None,
+            "exemplar.sandbox.duration_ms": run.duration_ms})
     if run.error is not None or not isinstance(run.ans, dict):
         error = run.error.as_dict() if run.error is not None else {
             "type": "SandboxError", "message": f"the episode returned {type(run.ans).__name__}",

@@ -49,6 +49,7 @@ class WorkerProcs:
             "EXEMPLAR_WORKER_CONCURRENCY": str(concurrency),
             "EXEMPLAR_WORKER_SHUTDOWN_GRACE_S": str(grace_s),
             "EXEMPLAR_WORKER_HANDLER_MODULES": "jobs_fake_handlers",
+            "EXEMPLAR_JOB_RETRY_BACKOFF_S": "0",  # tests of back-off set their own
             "PYTHONPATH": os.pathsep.join([str(ROOT), str(HERE)]),
         })
         env.update(extra_env or {})
