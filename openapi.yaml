@@ -983,6 +983,58 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+  /v1/jobs/{job_id}/retry:
+    post:
+      tags:
+      - jobs
+      summary: Run a failed job once more
+      description: 'Queues a failed job again with one more attempt allowed; it runs as soon as a worker
+        is
+
+        free. Its `history` keeps the attempts before (and their errors).'
+      operationId: retry_job_v1_jobs__job_id__retry_post
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: the job has not failed
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/augment:
     post:
       tags:
@@ -1929,6 +1981,54 @@ components:
       - duplicates
       - header_set
       title: ImportOut
+    JobAttemptOut:
+      properties:
+        attempt:
+          type: integer
+          title: Attempt
+        worker_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Worker Id
+        outcome:
+          type: string
+          enum:
+          - running
+          - succeeded
+          - failed
+          - retry
+          - cancelled
+          - released
+          - lease_expired
+          title: Outcome
+        error:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Error
+        started_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Started At
+        finished_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Finished At
+      type: object
+      required:
+      - attempt
+      - outcome
+      title: JobAttemptOut
+      description: 'One attempt at the job: retry (a retryable failure, queued again), released (handed
+        back
+
+        at a worker''s shutdown, not counted), lease_expired (its worker stopped heartbeating).'
     JobImageRef:
       properties:
         name:
@@ -2030,6 +2130,20 @@ components:
             format: date-time
           - type: 'null'
           title: Finished At
+        not_before:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Not Before
+          description: 'Queued after a retryable failure: not run before this time (EXEMPLAR_JOB_RETRY_BACKOFF_S)'
+        history:
+          items:
+            $ref: '#/components/schemas/JobAttemptOut'
+          type: array
+          title: History
+          description: Every attempt so far, oldest first (a retried job keeps the attempts before its
+            retry)
       type: object
       required:
       - id

@@ -66,15 +66,24 @@ class Tracing:
     def instrument_app(self, app: FastAPI) -> None:
         from opentelemetry.instrumentation.fastapi import FastAPIInstrumentor
 
-        FastAPIInstrumentor.instrument_app(app, tracer_provider=self.provider)
+        # no spans for each ASGI send/receive message: the request's span is what matters
+        FastAPIInstrumentor.instrument_app(app, tracer_provider=self.provider,
+                                           exclude_spans=["receive", "send"])
 
     def instrument_engine(self, engine: Engine) -> None:
         # EngineTracer (what SQLAlchemyInstrumentor.instrument(engine=...) builds) directly: the
         # instrumentor is a process-wide singleton that instruments once, and a process may
         # hold several engines (tests do).
         from opentelemetry.instrumentation.sqlalchemy.engine import EngineTracer
+        from opentelemetry.metrics import get_meter
+        from opentelemetry.semconv._incubating.metrics.db_metrics import (
+            create_db_client_connection_count,
+        )
 
-        self._engines.append(EngineTracer(self.tracer, engine, enable_commenter=False))
+        meter = get_meter("opentelemetry.instrumentation.sqlalchemy")
+        self._engines.append(EngineTracer(
+            self.provider.get_tracer("opentelemetry.instrumentation.sqlalchemy"), engine,
+            create_db_client_connection_count(meter)))
 
     def instrument_httpx(self) -> None:
         from opentelemetry.instrumentation.httpx import HTTPXClientInstrumentor
@@ -90,9 +99,10 @@ class Tracing:
 
             HTTPXClientInstrumentor().uninstrument()
             self._httpx = False
-        for engine_tracer in self._engines:
+        if self._engines:
+            # a class-wide list: every EngineTracer's listeners go (a process has one Tracing)
             with contextlib.suppress(Exception):
-                engine_tracer.remove_all_event_listeners()
+                self._engines[0].remove_all_event_listeners()
         self._engines.clear()
         self.provider.shutdown()
 

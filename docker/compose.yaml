@@ -13,6 +13,15 @@
 # resolves to both); no host port is published, since two replicas cannot share one. Put a
 # proxy on the network, or publish one with a single replica (`--scale api=1` and a `ports:`
 # override).
+#
+# Traces (optional): the `tracing` profile adds Jaeger, and OTEL_EXPORTER_OTLP_ENDPOINT turns
+# the API's and the workers' OpenTelemetry export on (unset: off, nothing set up). One command,
+# then open http://127.0.0.1:16686 (service exemplar-api; a /v1/solve's trace holds its job):
+#
+#   OTEL_EXPORTER_OTLP_ENDPOINT=http://jaeger:4318 docker compose -f docker/compose.yaml --profile tracing up -d
+#
+# Any other OTLP/HTTP collector (Tempo, an OpenTelemetry Collector, Phoenix, Langfuse) works the
+# same way: point OTEL_EXPORTER_OTLP_ENDPOINT (and OTEL_EXPORTER_OTLP_HEADERS) at it.
 name: exemplar
 
 x-podman:
@@ -29,6 +38,11 @@ x-app: &app
     EXEMPLAR_LLM_MAX_CONCURRENCY: ${EXEMPLAR_LLM_MAX_CONCURRENCY:-2}
     EXEMPLAR_SANDBOX_ISOLATION: ${EXEMPLAR_SANDBOX_ISOLATION:-auto}
     EXEMPLAR_WORKER_SHUTDOWN_GRACE_S: ${EXEMPLAR_WORKER_SHUTDOWN_GRACE_S:-10}
+    EXEMPLAR_JOB_RETENTION_DAYS: ${EXEMPLAR_JOB_RETENTION_DAYS:-30}
+    EXEMPLAR_JOB_RETRY_BACKOFF_S: ${EXEMPLAR_JOB_RETRY_BACKOFF_S:-5}
+    OTEL_EXPORTER_OTLP_ENDPOINT: ${OTEL_EXPORTER_OTLP_ENDPOINT:-}
+    OTEL_TRACES_SAMPLER: ${OTEL_TRACES_SAMPLER:-parentbased_always_on}
+    OTEL_PYTHON_FASTAPI_EXCLUDED_URLS: ${OTEL_PYTHON_FASTAPI_EXCLUDED_URLS:-healthz,readyz,metrics}
   # The sandbox's bubblewrap mounts a fresh /proc for its own PID namespace; the kernel allows
   # that only where the container's /proc is not partly masked. This unmasks /proc (no
   # capability, no --privileged; the service runs as a non-root user). podman also takes the
@@ -95,6 +109,17 @@ services:
     # SIGTERM: running jobs get EXEMPLAR_WORKER_SHUTDOWN_GRACE_S to finish, then go back to the
     # queue for another worker; the stop timeout leaves room for both.
     stop_grace_period: 30s
+
+  jaeger:
+    # Only with `--profile tracing`: receives OTLP on 4318 (HTTP) and 4317 (gRPC), keeps traces
+    # in memory, serves its UI on the host's 127.0.0.1:16686.
+    profiles: ["tracing"]
+    image: ${EXEMPLAR_JAEGER_IMAGE:-jaegertracing/jaeger:2.13.0}
+    command: ["--set", "receivers.otlp.protocols.http.endpoint=0.0.0.0:4318",
+              "--set", "receivers.otlp.protocols.grpc.endpoint=0.0.0.0:4317"]
+    expose: ["4317", "4318"]
+    ports: ["127.0.0.1:16686:16686"]
+    restart: unless-stopped
 
 volumes:
   db-data:
