@@ -15,6 +15,8 @@ class MemoryQueue:
         self.calls = []
         self.state = LeaseState.HELD
         self.lock = threading.Lock()
+        self.backoffs = []
+        self.purgeable = []  # jobs each purge call removes
 
     def claim(self, worker_id, *, lease_s, kinds=None):
         with self.lock:
@@ -28,9 +30,14 @@ class MemoryQueue:
         self.calls.append(("complete", lease.job_id, result, dict(images or {})))
         return True
 
-    def fail(self, lease, error, *, retry=False):
+    def fail(self, lease, error, *, retry=False, backoff_s=0.0):
         self.calls.append(("fail", lease.job_id, error["type"], retry))
+        self.backoffs.append(backoff_s)
         return True
+
+    def purge(self, older_than_s, *, batch_size, max_batches):
+        self.calls.append(("purge", older_than_s, batch_size, max_batches))
+        return self.purgeable.pop(0) if self.purgeable else 0
 
     def mark_cancelled(self, lease, *, result=None):
         self.calls.append(("cancelled", lease.job_id))
@@ -84,3 +91,24 @@ def test_cancel_request_ends_as_cancelled():
     queue.state = LeaseState.CANCEL_REQUESTED
     Worker(queue, poll_s=0.01, lease_s=5).run(stop_when_idle=True)
     assert _finished(queue, "cancelled") == [("cancelled", "job-0")]
+
+
+def test_retryable_failures_go_back_with_the_workers_back_off():
+    queue = MemoryQueue(["unit-retry", "unit-error"])
+    Worker(queue, poll_s=0.01, lease_s=5, retry_backoff_s=7.5).run(stop_when_idle=True)
+    assert queue.backoffs == [7.5, 7.5]
+
+
+def test_retention_purges_in_bounded_rounds_and_only_when_set():
+    queue = MemoryQueue([])
+    Worker(queue, poll_s=0.01, lease_s=5).run(stop_when_idle=True)
+    assert not _finished(queue, "purge")  # no retention: nothing is ever removed
+
+    queue = MemoryQueue(["unit-ok"])
+    queue.purgeable = [2 * 3, 1]  # a full round (2 batches of 3), then the rest
+    worker = Worker(queue, poll_s=0.01, lease_s=5, retention_s=86400, purge_batch=3,
+                    purge_max_batches=2, purge_interval_s=3600)
+    worker.run(stop_when_idle=True)
+    # a full round comes back at once; after a short one the worker waits for the interval
+    assert _finished(queue, "purge") == [("purge", 86400, 3, 2), ("purge", 86400, 3, 2)]
+    assert worker.jobs_purged == 7
