@@ -30,12 +30,16 @@ import contextlib
 import logging
 import os
 from collections.abc import Iterator, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the SDK is imported only when tracing is on
     from fastapi import FastAPI
+    from opentelemetry.context import Context
+    from opentelemetry.instrumentation.sqlalchemy.engine import EngineTracer
     from opentelemetry.sdk.trace import SpanProcessor, TracerProvider
-    from opentelemetry.trace import Span, Tracer
+    from opentelemetry.sdk.trace.sampling import Sampler, SamplingResult
+    from opentelemetry.trace import Link, Span, SpanKind, Tracer, TraceState
+    from opentelemetry.util.types import Attributes
     from sqlalchemy import Engine
 
 log = logging.getLogger("exemplar.telemetry")
@@ -60,7 +64,7 @@ class Tracing:
 
         self.provider = provider
         self.tracer: Tracer = provider.get_tracer("exemplar", __version__)
-        self._engines: list[Any] = []
+        self._engines: list[EngineTracer] = []
         self._httpx = False
 
     def instrument_app(self, app: FastAPI) -> None:
@@ -233,11 +237,13 @@ def _endpoint() -> str:
 class _NoClientRoots:
     """Sampler: CLIENT spans without a parent are dropped; the rest is `root`'s decision."""
 
-    def __init__(self, root: Any) -> None:
+    def __init__(self, root: Sampler) -> None:
         self.root = root
 
-    def should_sample(self, parent_context, trace_id, name, kind=None, attributes=None,
-                      links=None, trace_state=None):
+    def should_sample(self, parent_context: Context | None, trace_id: int, name: str,
+                      kind: SpanKind | None = None, attributes: Attributes = None,
+                      links: Sequence[Link] | None = None,
+                      trace_state: TraceState | None = None) -> SamplingResult:
         from opentelemetry.sdk.trace.sampling import Decision, SamplingResult
         from opentelemetry.trace import SpanKind
 

@@ -387,8 +387,8 @@ class JobQueue:
         with self._write() as conn:
             row = conn.execute(stmt).first()
             if row is not None:
-                # an attempt still "running" here belonged to a worker whose lease expired
-                self._end_attempts(conn, [row.id], "lease_expired", now)
+                if row.attempts > 1:  # one still "running" was a worker's whose lease expired
+                    self._end_attempts(conn, [row.id], "lease_expired", now)
                 conn.execute(insert(_attempts).values(
                     job_id=row.id, attempt=row.attempts, worker_id=worker_id, outcome="running",
                     started_at=now))
