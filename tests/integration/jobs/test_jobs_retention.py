@@ -137,3 +137,20 @@ def test_claim_leaves_a_job_alone_until_its_back_off_ends(queue):
     assert job["status"] == "queued" and job["not_before"] is not None
     assert queue.claim("w", lease_s=30) is None
     assert [a["outcome"] for a in job["history"]] == ["retry"]
+
+
+def test_history_says_which_attempts_ended_with_a_dead_worker_or_a_shutdown(queue):
+    import time
+
+    job_id = queue.enqueue("sleep", {}, max_attempts=3)
+    first = queue.claim("dead", lease_s=0.01)
+    time.sleep(0.05)  # the lease runs out: the next claim takes the job over
+    second = queue.claim("alive", lease_s=30)
+    assert second.job_id == job_id and second.attempt == 2
+    assert not queue.complete(first, {"late": True})  # the dead worker's write is fenced off
+    assert queue.release(second)  # shutdown: handed back, the attempt not counted
+    third = queue.claim("alive", lease_s=30)
+    assert third.attempt == 2 and queue.complete(third, {"ok": True})
+    history = queue.get(job_id)["history"]
+    assert [(a["attempt"], a["worker_id"], a["outcome"]) for a in history] == [
+        (1, "dead", "lease_expired"), (2, "alive", "released"), (2, "alive", "succeeded")]
