@@ -8,6 +8,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.routing import APIRoute
 from fastapi_offline import FastAPIOffline
 
 from app import __version__
@@ -67,6 +68,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         "with an LLM, selects the few that fit each question, and executes the code an LLM "
         "returns in a sandbox or a simulated tabletop.",
         lifespan=lifespan,
+        generate_unique_id_function=operation_id,
     )
     app.state.services = services
 
@@ -86,6 +88,13 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     # The console at /ui (its pages check keys themselves: read to browse, write to change).
     install_ui(app)
     return app
+
+
+def operation_id(route: APIRoute) -> str:
+    """An operation's id in openapi.yaml is its route's name (the function's, or `name=`):
+    `create_pool`, `select_examples`, ..., the method names of a generated client.
+    tests/integration/api/test_contract.py holds them unique."""
+    return route.name
 
 
 def _warm_up(services: Services) -> None:

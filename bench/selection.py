@@ -1,4 +1,5 @@
-"""POST /v1/select latency against its floor and against LangChain's example selectors.
+"""POST /v1/select latency against its floor and against LangChain's example selectors, and
+POST /v1/select:batch throughput against single calls.
 
     .venv/bin/python bench/selection.py                      # pools of 1k and 10k examples
     .venv/bin/python bench/selection.py --sizes 1000,10000,100000 --requests 200
@@ -26,6 +27,11 @@ every contender alike), it measures:
   LangChain semantic / MMR   SemanticSimilarityExampleSelector / MaxMarginalRelevanceExampleSelector
                     (k=4, fetch_k=20) over langchain_core's InMemoryVectorStore, same embedder,
                     called in-process (no HTTP: in their favour)
+
+and the throughput of POST /v1/select:batch (--batch questions in one request: one encoder
+call for all their texts) against the same number of single /select calls one after another,
+scheme1, fresh questions for both, alternating which goes first over --batch-rounds rounds:
+printed as questions per second and their ratio.
 
 With --backend pgvector it also prints the candidates' recall: the rows the index returns
 against the exact top 32 by relevance, at each --recall-ef-search, with the query's time.
@@ -268,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--recall-ef-search", default=None,
                     help="pgvector: hnsw.ef_search values (comma-separated) to measure the "
                     "candidates' recall and query time at (default: the service's setting)")
+    ap.add_argument("--batch", type=int, default=32, help="questions per /v1/select:batch request")
+    ap.add_argument("--batch-rounds", type=int, default=3)
     ap.add_argument("--serve", default=None, help=argparse.SUPPRESS)  # internal: the API child
     ap.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -423,8 +431,12 @@ def main(argv: list[str] | None = None) -> int:
                     modes[m](q)
                     timings[m].append(1000 * (time.perf_counter() - t0))
             results[n] = timings
-            extra[n] = {"first_ms": first_ms, "rss_mb": rss_mb(api.pid)}
+            extra[n] = {"first_ms": first_ms, "rss_mb": rss_mb(api.pid),
+                        **batch_throughput(client, name, pool_qs, args.batch, args.batch_rounds)}
             report_size(n, timings)
+            print(f"  {args.batch} questions: /select:batch {extra[n]['batch_qps']:.1f} q/s, "
+                  f"{args.batch} single /select {extra[n]['single_qps']:.1f} q/s: "
+                  f"batch / single {extra[n]['batch_qps'] / extra[n]['single_qps']:.2f}x", flush=True)
             print(f"  API resident memory after this pool: {extra[n]['rss_mb']:.0f} MB", flush=True)
             if args.backend == "pgvector":
                 print(f"  pgvector candidates (40 fetched, as for K = 32) over {min(50, len(pool_qs))} "
@@ -445,6 +457,37 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(server.pgdata.parent, ignore_errors=True)
     summary(results, extra)
     return 0
+
+
+def batch_throughput(client, name: str, questions: list[str], batch: int, rounds: int) -> dict:
+    """Questions per second: one /v1/select:batch of `batch` questions against `batch` single
+    /v1/select calls in a row. Each round's questions carry a round and side tag, so neither
+    side meets a question whose features the service has cached."""
+    base = (questions * (batch // max(len(questions), 1) + 1))[:batch]
+    spent = {"batch": 0.0, "single": 0.0}
+
+    def run_batch(qs):
+        r = client.post("/v1/select:batch", json={"pool": name, "strategy": "scheme1",
+                                                  "questions": [{"question": q} for q in qs]})
+        if r.status_code != 200 or len(r.json()["results"]) != len(qs):
+            raise RuntimeError(r.text[:500])
+
+    def run_single(qs):
+        for q in qs:
+            r = client.post("/v1/select", json={"pool": name, "question": q, "strategy": "scheme1"})
+            if r.status_code != 200:
+                raise RuntimeError(r.text[:500])
+
+    run_batch([f"{q} [warm]" for q in base[:4]])
+    for i in range(rounds):
+        sides = [("batch", run_batch), ("single", run_single)]
+        for side, fn in (sides if i % 2 == 0 else sides[::-1]):
+            qs = [f"{q} [{side} {i}]" for q in base]
+            t = time.perf_counter()
+            fn(qs)
+            spent[side] += time.perf_counter() - t
+    total = batch * rounds
+    return {"batch_qps": total / spent["batch"], "single_qps": total / spent["single"]}
 
 
 def candidate_recall(sessions, name: str, qmat: np.ndarray, questions: list[str], embedder,
@@ -508,6 +551,9 @@ def summary(results: dict[int, dict[str, list[float]]], extra: dict[int, dict]) 
                      f", LangChain semantic / top_k {percentile(t['LangChain semantic'], 50) / tk:.2f}x")
         print(line)
         e = extra.get(n, {})
+        if "batch_qps" in e:
+            print(f"           /select:batch throughput / single /select {e['batch_qps'] / e['single_qps']:.2f}x "
+                  f"({e['batch_qps']:.1f} against {e['single_qps']:.1f} questions/s)")
         print(f"           first /select after start {e.get('first_ms', float('nan')):.0f} ms (goal <= 1000 at 100k), "
               f"top_k p50 {tk:.1f} ms (goal <= 40), scheme1 / floor {s1 / f3:.2f}x (goal <= 1.1), API resident "
               f"{e.get('rss_mb', float('nan')):.0f} MB ({e.get('rss_mb', float('nan')) - extra[smallest]['rss_mb']:+.0f} MB "

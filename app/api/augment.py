@@ -19,7 +19,7 @@ from app.jobs.service import get_job
 router = APIRouter(prefix="/v1", tags=["augment"])
 
 
-@router.post("/augment", status_code=202, response_model=JobOut,
+@router.post("/augment", status_code=202, response_model=JobOut, name="augment_pool",
              summary="Augment a pool's examples with the LLM (a job)",
              responses=error_responses(404, 422, s404="no such pool",
                                        s422="bad stages, iterations, retries or example_ids"))

@@ -2,7 +2,7 @@
 and the statuses that come from the request layer rather than from a route.
 
 Routes declare what they can answer themselves (``responses=error_responses(404, 409)``);
-this adds, for every operation, the 422 of request validation (with ErrorOut in place of
+this adds the server's longest wait as the maximum of every `wait_s`, and, for every operation, the 422 of request validation (with ErrorOut in place of
 FastAPI's HTTPValidationError, which this service never sends), and for every operation with a
 body the 413 of the body-size limit and, for a JSON body, the 400 of a body that is not JSON.
 """
@@ -14,6 +14,7 @@ from typing import Any
 from fastapi import FastAPI
 
 from app.api.errors import ERROR_DESCRIPTIONS, ErrorOut
+from app.api.params import bound_wait_params
 
 _REF = "#/components/schemas/ErrorOut"
 _METHODS = {"get", "put", "post", "delete", "patch", "head", "options"}
@@ -58,7 +59,9 @@ def install_contract(app: FastAPI) -> None:
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = apply_contract(generate())
+            spec = apply_contract(generate())
+            bound_wait_params(spec, app.state.services.settings.job_wait_timeout_s)
+            app.openapi_schema = spec
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

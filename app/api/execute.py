@@ -37,28 +37,33 @@ ExecuteBody = Annotated[
 
 
 @router.post("/execute", response_model=ExecuteOut, response_model_exclude_unset=True,
+             name="execute_program",
              summary="Run a Python program in the sandbox",
              responses={**error_responses(503, s503="the sandbox could not be started"),
+                        201: {"model": JobOut, "description": 'kind "tabletop" with wait=true: '
+                              "the job, finished within the wait (succeeded, failed or "
+                              "cancelled)"},
                         202: {"model": JobOut, "description": 'kind "tabletop": the job, queued '
                               "or running; poll GET /v1/jobs/{id}"}})
 async def execute(
     body: ExecuteBody,
     services: ServicesDep,
+    wait_s: WaitS,
     wait: Annotated[bool, Query(description='kind "tabletop": wait for the job to finish '
-                                "(up to wait_s) and answer 200 with it")] = False,
-    wait_s: WaitS = None,
+                                "(up to wait_s) and answer 201 with it")] = False,
 ) -> ExecuteOut:
     """Runs `code` in a fresh sandboxed process. A program that fails, times out or is stopped
     is still a 200, with `error` set: the request was fine, the program was not.
 
     With `"kind": "tabletop"` the robot program runs in the simulator as a job: 202 with the
-    job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 200 with the
-    finished job when it finishes within the wait."""
+    job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 201 with the
+    finished job when it finishes within the wait. 200 is always the python `ExecuteOut`."""
     settings = services.settings
     if isinstance(body, TabletopExecuteIn):
         status_code, job = await submit_tabletop(services.queue, body, settings, wait=wait,
                                                  wait_s=wait_s)
-        return JSONResponse(jsonable_encoder(job), status_code=status_code,
+        finished = status_code == 200  # (submit_tabletop's 200): 201 here, one body per status
+        return JSONResponse(jsonable_encoder(job), status_code=201 if finished else 202,
                             headers={"Location": f"/v1/jobs/{job.id}"})
     if body.timeout_s is not None and body.timeout_s > settings.sandbox_timeout_max_s:
         raise InvalidInput(f"timeout_s: at most {settings.sandbox_timeout_max_s:g} s "

@@ -28,13 +28,13 @@ class AliveOut(BaseModel):
     status: Literal["ok"]
 
 
-@router.get("/healthz", response_model=AliveOut)
+@router.get("/healthz", response_model=AliveOut, name="get_health")
 def healthz() -> dict[str, str]:
     """The process is alive (no dependency checked)."""
     return {"status": "ok"}
 
 
-@router.get("/readyz", response_model=ReadyOut,
+@router.get("/readyz", response_model=ReadyOut, name="get_readiness",
             responses={503: {"model": ReadyOut, "description": "a dependency is not ready"}})
 def readyz(services: ServicesDep) -> JSONResponse:
     """Ready when the database answers and the embedder is loaded; lists each component (the

@@ -2,23 +2,28 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response
 
-from app.api.deps import QueueDep, SettingsDep
+from app.api.deps import QueueDep
 from app.api.errors import error_responses
+from app.api.params import PollWaitS
+from app.job_kinds import JOB_KINDS
 from app.jobs import service
 from app.jobs.schemas import JobList, JobOut, JobStatus
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+
+JobKind = Literal["tabletop", "augment", "solve", "reembed"]
+assert set(JobKind.__args__) == set(JOB_KINDS)  # type: ignore[attr-defined]
 
 
 @router.get("", response_model=JobList, summary="The newest jobs, and how many are in each state")
 def list_jobs(
     queue: QueueDep,
     status: JobStatus | None = None,
-    kind: Annotated[str | None, Query(max_length=40, description="e.g. tabletop, augment, solve")] = None,
+    kind: JobKind | None = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> JobList:
     return service.list_jobs(queue, status=status, kind=kind, limit=limit)
@@ -28,13 +33,9 @@ def list_jobs(
 async def get_job(
     job_id: str,
     queue: QueueDep,
-    settings: SettingsDep,
-    wait_s: Annotated[
-        float, Query(ge=0, description="Wait up to this long for the job to finish "
-                     "(capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)")
-    ] = 0.0,
+    wait_s: PollWaitS,
 ) -> JobOut:
-    return await service.wait_for_job(queue, job_id, min(wait_s, settings.job_wait_timeout_s))
+    return await service.wait_for_job(queue, job_id, wait_s)
 
 
 @router.get(

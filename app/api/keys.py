@@ -46,20 +46,21 @@ def _out(info: ApiKeyInfo) -> KeyOut:
                   revoked_at=info.revoked_at)
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=NewKeyOut,
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=NewKeyOut, name="create_key",
              summary="Create an API key (shown once)")
 async def create(body: KeyIn, session: SessionDep) -> NewKeyOut:
     key, info = await run_in_threadpool(create_key, session, scope=body.scope, name=body.name)
     return NewKeyOut(key=key, **_out(info).model_dump())
 
 
-@router.get("", response_model=KeyList, summary="List API keys (ids and scopes, never keys)")
+@router.get("", response_model=KeyList, name="list_keys", summary="List API keys (ids and scopes, never keys)")
 async def list_all(session: SessionDep, include_revoked: bool = False) -> KeyList:
     infos = await run_in_threadpool(list_keys, session, include_revoked=include_revoked)
     return KeyList(items=[_out(i) for i in infos])
 
 
-@router.delete("/{key_id}", response_model=KeyOut, summary="Revoke an API key",
+@router.delete("/{key_id}", response_model=KeyOut, name="revoke_key",
+               summary="Revoke an API key",
                responses=error_responses(404, 409, s404="no such key",
                                          s409="the key making the request"))
 async def revoke(key_id: str, session: SessionDep, request: Request) -> KeyOut:

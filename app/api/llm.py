@@ -40,7 +40,7 @@ class LLMStatsOut(BaseModel):
     roles: list[RoleUsageOut]
 
 
-@router.get("/stats", response_model=LLMStatsOut)
+@router.get("/stats", response_model=LLMStatsOut, name="get_llm_stats")
 def llm_stats(
     services: ServicesDep,
     tag: Annotated[str | None, Query(max_length=100, description="Only calls made with this tag "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request, Response, status
 from fastapi.encoders import jsonable_encoder
@@ -21,6 +21,9 @@ from app.jobs.service import get_job
 from app.store.db import session_scope
 
 router = APIRouter(prefix="/v1/pools", tags=["pools"])
+
+ImportFormat = Literal["auto", "jsonl", "json", "cap"]
+assert ImportFormat.__args__ == FORMATS  # type: ignore[attr-defined]
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut,
@@ -50,6 +53,7 @@ def delete_pool(name: PoolName, session: SessionDep) -> Response:
 
 @router.post(
     "/{name}/import",
+    name="import_examples",
     response_model=ImportOut,
     responses=error_responses(404, 503),
     openapi_extra={"requestBody": {"required": True, "content": {
@@ -64,7 +68,8 @@ async def import_file(
     session: SessionDep,
     embedder: EmbedderDep,
     settings: SettingsDep,
-    format: Annotated[str, Query(description=f"one of {', '.join(FORMATS)}")] = "auto",
+    format: Annotated[ImportFormat, Query(description="the file's format; auto tells JSONL, "
+                                          "a JSON list and a CaP prompt apart")] = "auto",
 ) -> ImportOut:
     text = service.decode_import(await request.body(), settings.max_import_bytes)
     pool = service.get_pool(session, name)
@@ -92,10 +97,10 @@ def export_pool(name: PoolName, session: SessionDep, services: ServicesDep) -> S
                              headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})
 
 
-@router.post("/{name}/reembed", status_code=202, response_model=JobOut,
+@router.post("/{name}/reembed", status_code=202, response_model=JobOut, name="reembed_pool",
              summary="Rebuild a pool's vectors with this service's encoder (a job)",
-             responses={404: {"description": "no such pool"}})
-async def reembed(name: str, session: SessionDep, settings: SettingsDep,
+             responses=error_responses(404, s404="no such pool"))
+async def reembed(name: PoolName, session: SessionDep, settings: SettingsDep,
                   queue: QueueDep) -> JSONResponse:
     """Queues a job (kind `reembed`) that recomputes every example's question, answer and
     concepts vectors with the workers' encoder, then in one transaction writes them and records

@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import ServicesDep
+from app.api.errors import ErrorOut, error_responses
 from app.api.params import WaitS
 from app.jobs.schemas import JobOut
 from app.solve import SolveIn, SolveOut, check_request, solve
@@ -18,23 +19,24 @@ from app.solve.service import TABLETOP_DOMAIN
 
 router = APIRouter(prefix="/v1", tags=["solve"])
 
-ERROR = {"description": "`{detail, field?}`", "content": {"application/json": {"example": {
-    "detail": "no pool named 'nope'; ...", "field": "pool"}}}}
+_ERROR_BODY = {"model": ErrorOut}
 
 
 @router.post("/solve", response_model=SolveOut, summary="Solve a question: select, prompt, generate, run, retry",
              responses={202: {"model": JobOut, "description": "tabletop: the `solve` job, queued or running; "
                               "poll GET /v1/jobs/{id} (its result is this endpoint's 200 body)"},
-                        404: ERROR, 422: ERROR,
-                        502: {"description": "the LLM failed (bad answer, refused request) or the solve job failed"},
-                        503: {"description": "the LLM or the sandbox is not available"},
-                        504: {"description": "the LLM did not answer in time"}})
+                        **error_responses(404, 409, s409="tabletop with wait=true: the solve job was "
+                                          "cancelled (`job_id` names it)"),
+                        502: {**_ERROR_BODY, "description": "the LLM failed (bad answer, refused "
+                              "request) or the solve job failed (`job_id` names it)"},
+                        503: {**_ERROR_BODY, "description": "the LLM or the sandbox is not available"},
+                        504: {**_ERROR_BODY, "description": "the LLM did not answer in time"}})
 async def solve_question(
     body: SolveIn,
     services: ServicesDep,
+    wait_s: WaitS,
     wait: Annotated[bool, Query(description="tabletop: wait for the solve job (up to wait_s) and answer "
                                 "200 with the finished solve")] = False,
-    wait_s: WaitS = None,
 ) -> SolveOut:
     """Selects the pool's examples for the question (`strategy`, `select` knobs), renders the
     pool's prompt, asks the LLM for a program and runs it: math in the sandbox, now; robot code
@@ -52,7 +54,7 @@ async def solve_question(
         error = job.error or {}
         detail = (f"the solve job {job.id} {job.status}: {error.get('type', 'error')}: "
                   f"{error.get('message', '')}".rstrip(": "))
-        return JSONResponse({"detail": detail, "job_id": job.id},
+        return JSONResponse({"detail": detail, "field": None, "job_id": job.id},
                             status_code=job_error_status(job.error) if job.status == "failed" else 409,
                             headers=headers)
     return JSONResponse(jsonable_encoder(job), status_code=202, headers=headers)

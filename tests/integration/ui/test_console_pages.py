@@ -36,8 +36,8 @@ def test_job_listing_newest_first_with_counts(client, settings):
     engine = make_engine(settings.database_url)
     queue = JobQueue(engine)
     try:
-        first = queue.enqueue("fake", {})
-        second = queue.enqueue("other", {})
+        first = queue.enqueue("augment", {})
+        second = queue.enqueue("solve", {})
         queue.request_cancel(first)
     finally:
         engine.dispose()
@@ -45,7 +45,8 @@ def test_job_listing_newest_first_with_counts(client, settings):
     assert [j["id"] for j in listing["items"]] == [second, first]
     assert listing["counts"] == {"queued": 1, "running": 0, "succeeded": 0, "failed": 0, "cancelled": 1}
     assert [j["id"] for j in client.get("/v1/jobs", params={"status": "cancelled"}).json()["items"]] == [first]
-    assert [j["id"] for j in client.get("/v1/jobs", params={"kind": "other"}).json()["items"]] == [second]
+    assert [j["id"] for j in client.get("/v1/jobs", params={"kind": "solve"}).json()["items"]] == [second]
+    assert client.get("/v1/jobs", params={"kind": "other"}).status_code == 422
     assert client.get("/v1/jobs", params={"status": "done"}).status_code == 422
     page = client.get("/ui/jobs", params={"status": "queued"})
     assert page.status_code == 200 and second[:8] in page.text and first[:8] not in page.text
