@@ -9,9 +9,9 @@ paths:
     get:
       tags:
       - health
-      summary: Healthz
+      summary: Get Health
       description: The process is alive (no dependency checked).
-      operationId: healthz_healthz_get
+      operationId: get_health
       responses:
         '200':
           description: Successful Response
@@ -23,11 +23,11 @@ paths:
     get:
       tags:
       - health
-      summary: Readyz
+      summary: Get Readiness
       description: 'Ready when the database answers and the embedder is loaded; lists each component (the
 
         LLM with the endpoint this process calls) and the workers seen lately with theirs.'
-      operationId: readyz_readyz_get
+      operationId: get_readiness
       responses:
         '200':
           description: Successful Response
@@ -51,7 +51,7 @@ paths:
         runs by outcome (this process), and jobs by kind and state with the oldest queued job''s age
 
         (from the database). Open unless EXEMPLAR_METRICS_REQUIRE_KEY is set.'
-      operationId: get_metrics_metrics_get
+      operationId: get_metrics
       responses:
         '200':
           description: Prometheus text exposition format 0.0.4
@@ -67,7 +67,7 @@ paths:
       tags:
       - pools
       summary: List Pools
-      operationId: list_pools_v1_pools_get
+      operationId: list_pools
       responses:
         '200':
           description: Successful Response
@@ -77,11 +77,23 @@ paths:
                 $ref: '#/components/schemas/PoolList'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
       security:
       - bearer: []
       - apiKey: []
@@ -89,7 +101,7 @@ paths:
       tags:
       - pools
       summary: Create Pool
-      operationId: create_pool_v1_pools_post
+      operationId: create_pool
       requestBody:
         content:
           application/json:
@@ -111,8 +123,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '409':
           description: a pool of that name exists
           content:
@@ -134,6 +154,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
       security:
       - bearer: []
       - apiKey: []
@@ -142,7 +166,7 @@ paths:
       tags:
       - pools
       summary: Get Pool
-      operationId: get_pool_v1_pools__name__get
+      operationId: get_pool
       security:
       - bearer: []
       - apiKey: []
@@ -165,8 +189,16 @@ paths:
                 $ref: '#/components/schemas/PoolOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -182,11 +214,15 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     delete:
       tags:
       - pools
       summary: Delete Pool
-      operationId: delete_pool_v1_pools__name__delete
+      operationId: delete_pool
       security:
       - bearer: []
       - apiKey: []
@@ -205,8 +241,16 @@ paths:
           description: Successful Response
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -222,12 +266,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/import:
     post:
       tags:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
-      operationId: import_file_v1_pools__name__import_post
+      operationId: import_examples
       security:
       - bearer: []
       - apiKey: []
@@ -245,11 +293,16 @@ paths:
         in: query
         required: false
         schema:
+          enum:
+          - auto
+          - jsonl
+          - json
+          - cap
           type: string
-          description: one of auto, jsonl, json, cap
+          description: the file's format; auto tells JSONL, a JSON list and a CaP prompt apart
           default: auto
           title: Format
-        description: one of auto, jsonl, json, cap
+        description: the file's format; auto tells JSONL, a JSON list and a CaP prompt apart
       responses:
         '200':
           description: Successful Response
@@ -259,8 +312,16 @@ paths:
                 $ref: '#/components/schemas/ImportOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -282,6 +343,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '503':
           description: A dependency is not available yet; retry
           content:
@@ -302,7 +367,7 @@ paths:
       tags:
       - pools
       summary: Export a pool as JSONL (import reads it back)
-      operationId: export_pool_v1_pools__name__export_get
+      operationId: export_pool
       security:
       - bearer: []
       - apiKey: []
@@ -325,8 +390,16 @@ paths:
                 type: string
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -342,6 +415,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/reembed:
     post:
       tags:
@@ -354,7 +431,7 @@ paths:
         the encoder''s model and dimension on the pool: selections see the old vectors or the new
 
         ones, never a mix. Poll GET /v1/jobs/{id} (progress `done` / `total`).'
-      operationId: reembed_v1_pools__name__reembed_post
+      operationId: reembed_pool
       security:
       - bearer: []
       - apiKey: []
@@ -364,7 +441,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
           title: Name
+        description: The pool's name
       responses:
         '202':
           description: Successful Response
@@ -374,10 +454,22 @@ paths:
                 $ref: '#/components/schemas/JobOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: no such pool
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '422':
           description: A field is invalid (`field` names it)
           content:
@@ -387,12 +479,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/examples:
     post:
       tags:
       - examples
       summary: Add Examples
-      operationId: add_examples_v1_pools__name__examples_post
+      operationId: add_examples
       security:
       - bearer: []
       - apiKey: []
@@ -427,8 +523,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -456,6 +560,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '503':
           description: A dependency is not available yet; retry
           content:
@@ -466,7 +574,7 @@ paths:
       tags:
       - examples
       summary: List Examples
-      operationId: list_examples_v1_pools__name__examples_get
+      operationId: list_examples
       security:
       - bearer: []
       - apiKey: []
@@ -547,8 +655,16 @@ paths:
                 $ref: '#/components/schemas/ExamplePage'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -564,12 +680,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/examples/{example_id}:
     get:
       tags:
       - examples
       summary: Get Example
-      operationId: get_example_v1_pools__name__examples__example_id__get
+      operationId: get_example
       security:
       - bearer: []
       - apiKey: []
@@ -609,8 +729,16 @@ paths:
                 $ref: '#/components/schemas/ExampleOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -626,11 +754,15 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     delete:
       tags:
       - examples
       summary: Delete Example
-      operationId: delete_example_v1_pools__name__examples__example_id__delete
+      operationId: delete_example
       security:
       - bearer: []
       - apiKey: []
@@ -659,8 +791,16 @@ paths:
           description: Successful Response
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -676,6 +816,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/execute:
     post:
       tags:
@@ -688,10 +832,10 @@ paths:
 
         With `"kind": "tabletop"` the robot program runs in the simulator as a job: 202 with the
 
-        job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 200 with the
+        job (its result, renders and status at /v1/jobs/{id}), or with `?wait=true` 201 with the
 
-        finished job when it finishes within the wait.'
-      operationId: execute_v1_execute_post
+        finished job when it finishes within the wait. 200 is always the python `ExecuteOut`.'
+      operationId: execute_program
       security:
       - bearer: []
       - apiKey: []
@@ -701,22 +845,25 @@ paths:
         required: false
         schema:
           type: boolean
-          description: 'kind "tabletop": wait for the job to finish (up to wait_s) and answer 200 with
+          description: 'kind "tabletop": wait for the job to finish (up to wait_s) and answer 201 with
             it'
           default: false
           title: Wait
-        description: 'kind "tabletop": wait for the job to finish (up to wait_s) and answer 200 with it'
+        description: 'kind "tabletop": wait for the job to finish (up to wait_s) and answer 201 with it'
       - name: wait_s
         in: query
         required: false
         schema:
           anyOf:
           - type: number
-            exclusiveMinimum: 0
+            minimum: 0
+            maximum: 30.0
           - type: 'null'
-          description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          description: 'With wait=true: the longest wait in seconds, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S
+            (the schema''s maximum; default: that setting)'
           title: Wait S
-        description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+        description: 'With wait=true: the longest wait in seconds, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S
+          (the schema''s maximum; default: that setting)'
       requestBody:
         required: true
         content:
@@ -733,6 +880,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ExecuteOut'
+        '201':
+          description: 'kind "tabletop" with wait=true: the job, finished within the wait (succeeded,
+            failed or cancelled)'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobOut'
         '202':
           description: 'kind "tabletop": the job, queued or running; poll GET /v1/jobs/{id}'
           content:
@@ -747,8 +901,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '413':
           description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
           content:
@@ -764,6 +926,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '503':
           description: the sandbox could not be started
           content:
@@ -775,7 +941,7 @@ paths:
       tags:
       - jobs
       summary: The newest jobs, and how many are in each state
-      operationId: list_jobs_v1_jobs_get
+      operationId: list_jobs
       security:
       - bearer: []
       - apiKey: []
@@ -799,12 +965,14 @@ paths:
         required: false
         schema:
           anyOf:
-          - type: string
-            maxLength: 40
+          - enum:
+            - tabletop
+            - augment
+            - solve
+            - reembed
+            type: string
           - type: 'null'
-          description: e.g. tabletop, augment, solve
           title: Kind
-        description: e.g. tabletop, augment, solve
       - name: limit
         in: query
         required: false
@@ -823,8 +991,16 @@ paths:
                 $ref: '#/components/schemas/JobList'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '422':
           description: A field is invalid (`field` names it)
           content:
@@ -834,12 +1010,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/jobs/{job_id}:
     get:
       tags:
       - jobs
       summary: Get Job
-      operationId: get_job_v1_jobs__job_id__get
+      operationId: get_job
       security:
       - bearer: []
       - apiKey: []
@@ -856,10 +1036,13 @@ paths:
         schema:
           type: number
           minimum: 0
-          description: Wait up to this long for the job to finish (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          description: Wait up to this long for the job to finish, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S
+            (the schema's maximum)
           default: 0.0
           title: Wait S
-        description: Wait up to this long for the job to finish (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          maximum: 30.0
+        description: Wait up to this long for the job to finish, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S (the
+          schema's maximum)
       responses:
         '200':
           description: Successful Response
@@ -869,8 +1052,16 @@ paths:
                 $ref: '#/components/schemas/JobOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -886,12 +1077,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/jobs/{job_id}/images/{name}:
     get:
       tags:
       - jobs
       summary: Get Job Image
-      operationId: get_job_image_v1_jobs__job_id__images__name__get
+      operationId: get_job_image
       security:
       - bearer: []
       - apiKey: []
@@ -918,8 +1113,16 @@ paths:
                 format: binary
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -935,12 +1138,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/jobs/{job_id}/cancel:
     post:
       tags:
       - jobs
       summary: Cancel Job
-      operationId: cancel_job_v1_jobs__job_id__cancel_post
+      operationId: cancel_job
       security:
       - bearer: []
       - apiKey: []
@@ -960,8 +1167,16 @@ paths:
                 $ref: '#/components/schemas/JobOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -983,6 +1198,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/augment:
     post:
       tags:
@@ -1005,7 +1224,7 @@ paths:
         check that failed. Cancel with POST /v1/jobs/{id}/cancel. Running it again stores nothing
 
         twice.'
-      operationId: augment_v1_augment_post
+      operationId: augment_pool
       requestBody:
         content:
           application/json:
@@ -1027,8 +1246,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: no such pool
           content:
@@ -1050,6 +1277,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
       security:
       - bearer: []
       - apiKey: []
@@ -1057,9 +1288,9 @@ paths:
     get:
       tags:
       - llm
-      summary: Llm Stats
+      summary: Get Llm Stats
       description: Token accounting and cache counters from the database (all replicas and workers).
-      operationId: llm_stats_v1_llm_stats_get
+      operationId: get_llm_stats
       security:
       - bearer: []
       - apiKey: []
@@ -1084,8 +1315,16 @@ paths:
                 $ref: '#/components/schemas/LLMStatsOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '422':
           description: A field is invalid (`field` names it)
           content:
@@ -1095,12 +1334,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/select:
     post:
       tags:
       - select
       summary: Select the few-shot examples for a question
-      operationId: select_examples_v1_select_post
+      operationId: select_examples
       requestBody:
         content:
           application/json:
@@ -1122,8 +1365,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -1145,6 +1396,84 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '503':
+          description: A dependency is not available yet; retry
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+      security:
+      - bearer: []
+      - apiKey: []
+  /v1/select:batch:
+    post:
+      tags:
+      - select
+      summary: Select the few-shot examples for many questions (one encoder call)
+      description: 'Each question gets what POST /v1/select would answer for it with the same pool, strategy
+
+        and knobs; the pool is read once and every question''s texts are embedded in one call.'
+      operationId: select_examples_batch
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SelectBatchIn'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SelectBatchOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '403':
+          description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '503':
           description: A dependency is not available yet; retry
           content:
@@ -1169,7 +1498,7 @@ paths:
         `retries`, a program that crashes, times out, sets no `ans` or fails its task''s check goes
 
         back to the LLM with its error; every try is in `tries`, every step''s cost in `steps`.'
-      operationId: solve_question_v1_solve_post
+      operationId: solve_question
       security:
       - bearer: []
       - apiKey: []
@@ -1191,11 +1520,14 @@ paths:
         schema:
           anyOf:
           - type: number
-            exclusiveMinimum: 0
+            minimum: 0
+            maximum: 30.0
           - type: 'null'
-          description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+          description: 'With wait=true: the longest wait in seconds, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S
+            (the schema''s maximum; default: that setting)'
           title: Wait S
-        description: longest wait (capped by EXEMPLAR_JOB_WAIT_TIMEOUT_S)
+        description: 'With wait=true: the longest wait in seconds, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S
+          (the schema''s maximum; default: that setting)'
       requestBody:
         required: true
         content:
@@ -1224,15 +1556,28 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
-        '403':
-          description: the API key's scope does not allow this operation
-        '404':
-          description: '`{detail, field?}`'
           content:
             application/json:
-              example:
-                detail: no pool named 'nope'; ...
-                field: pool
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '403':
+          description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: 'tabletop with wait=true: the solve job was cancelled (`job_id` names it)'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '413':
           description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
           content:
@@ -1240,7 +1585,7 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '422':
-          description: '`{detail, field?}`'
+          description: A field is invalid (`field` names it)
           content:
             application/json:
               schema:
@@ -1248,18 +1593,35 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '502':
-          description: the LLM failed (bad answer, refused request) or the solve job failed
+          description: the LLM failed (bad answer, refused request) or the solve job failed (`job_id`
+            names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '503':
           description: the LLM or the sandbox is not available
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '504':
           description: the LLM did not answer in time
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/keys:
     post:
       tags:
       - keys
       summary: Create an API key (shown once)
-      operationId: create_v1_keys_post
+      operationId: create_key
       security:
       - bearer: []
       - apiKey: []
@@ -1284,8 +1646,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '413':
           description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
           content:
@@ -1301,11 +1671,15 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     get:
       tags:
       - keys
       summary: List API keys (ids and scopes, never keys)
-      operationId: list_all_v1_keys_get
+      operationId: list_keys
       security:
       - bearer: []
       - apiKey: []
@@ -1326,8 +1700,16 @@ paths:
                 $ref: '#/components/schemas/KeyList'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '422':
           description: A field is invalid (`field` names it)
           content:
@@ -1337,6 +1719,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/keys/{key_id}:
     delete:
       tags:
@@ -1346,7 +1732,7 @@ paths:
         itself
 
         out): use another admin key, or `exemplar keys revoke`.'
-      operationId: revoke_v1_keys__key_id__delete
+      operationId: revoke_key
       security:
       - bearer: []
       - apiKey: []
@@ -1366,8 +1752,16 @@ paths:
                 $ref: '#/components/schemas/KeyOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: no such key
           content:
@@ -1389,6 +1783,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
 components:
   schemas:
     AddExamplesOut:
@@ -1469,6 +1867,26 @@ components:
       required:
       - pool
       title: AugmentIn
+    BatchQuestion:
+      properties:
+        question:
+          type: string
+          maxLength: 100000
+          minLength: 1
+          title: Question
+          description: The test question.
+        passage:
+          anyOf:
+          - type: string
+            maxLength: 100000
+          - type: 'null'
+          title: Passage
+          description: Context of the question (SVAMP passage, CaP `objects = [...]`).
+      additionalProperties: false
+      type: object
+      required:
+      - question
+      title: BatchQuestion
     CacheOut:
       properties:
         entries:
@@ -2486,6 +2904,152 @@ components:
       - completion_tokens
       - latency_ms
       title: RoleUsageOut
+    SelectBatchIn:
+      properties:
+        max_examples:
+          anyOf:
+          - type: integer
+            maximum: 1000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Max Examples
+          description: Upper bound on |C|.
+        exact_k:
+          anyOf:
+          - type: integer
+            maximum: 1000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Exact K
+          description: 'Return exactly k examples: no epsilon stop (pruning still applies).'
+        weights:
+          anyOf:
+          - $ref: '#/components/schemas/Weights'
+          - type: 'null'
+          description: Metric weights w.
+        epsilon:
+          anyOf:
+          - type: number
+            maximum: 100.0
+            minimum: 0.0
+          - type: 'null'
+          title: Epsilon
+          description: Convergence threshold.
+        delta:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Delta
+          description: Acceptable redundancy difference.
+        candidates:
+          anyOf:
+          - type: integer
+            maximum: 10000.0
+            minimum: 1.0
+          - type: 'null'
+          title: Candidates
+          description: 'K: size of the candidate set C'' (top-K by relevance).'
+        token_budget:
+          anyOf:
+          - type: integer
+            maximum: 10000000.0
+            minimum: 0.0
+          - type: 'null'
+          title: Token Budget
+          description: Upper bound on the rendered prompt's tokens (approximate count).
+        mmr_lambda:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Mmr Lambda
+          description: Relevance/diversity trade-off for mmr.
+        order:
+          anyOf:
+          - type: string
+            enum:
+            - best_last
+            - best_first
+            - pool
+          - type: 'null'
+          title: Order
+          description: 'Prompt order: best_last puts the best example right before the question; pool
+            keeps the chosen examples in pool order, so questions that share examples share the prompt''s
+            opening (a server''s prefix cache reuses it); fixed and all keep pool order.'
+        pool:
+          type: string
+          maxLength: 100
+          minLength: 1
+          title: Pool
+          description: Name of the pool to select from.
+        questions:
+          items:
+            $ref: '#/components/schemas/BatchQuestion'
+          type: array
+          maxItems: 256
+          minItems: 1
+          title: Questions
+          description: The test questions (at most 256); each gets the selection /v1/select would give
+            it, in this order.
+        strategy:
+          type: string
+          enum:
+          - scheme1
+          - top_k
+          - mmr
+          - fixed
+          - all
+          title: Strategy
+          description: As in /v1/select, for every question.
+          default: scheme1
+      additionalProperties: false
+      type: object
+      required:
+      - pool
+      - questions
+      title: SelectBatchIn
+    SelectBatchOut:
+      properties:
+        pool:
+          type: string
+          title: Pool
+        strategy:
+          type: string
+          title: Strategy
+        results:
+          items:
+            $ref: '#/components/schemas/SelectOut'
+          type: array
+          title: Results
+          description: One per question, in the request's order.
+        embedding_calls:
+          type: integer
+          title: Embedding Calls
+          description: 'Encoder calls this request made: 1, or 0 when every question''s features were
+            cached.'
+        llm_calls:
+          type: integer
+          title: Llm Calls
+          description: LLM calls for the questions' features, all questions.
+        timings_ms:
+          additionalProperties:
+            type: number
+          type: object
+          title: Timings Ms
+          description: features (LLM texts and the one encoder call), select (every question's selection),
+            total
+      type: object
+      required:
+      - pool
+      - strategy
+      - results
+      - embedding_calls
+      - llm_calls
+      - timings_ms
+      title: SelectBatchOut
     SelectIn:
       properties:
         max_examples:

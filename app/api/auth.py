@@ -27,6 +27,7 @@ from fastapi.security import APIKeyHeader, HTTPAuthorizationCredentials, HTTPBea
 from starlette.concurrency import run_in_threadpool
 
 from app import context
+from app.api.errors import ErrorOut
 from app.config import Settings
 from app.core.ratelimit import RateLimiter
 from app.keys.service import MISS, KeyVerifier, scope_allows
@@ -42,10 +43,10 @@ _READ_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 _CHALLENGE = {"WWW-Authenticate": 'Bearer realm="exemplar"'}
 
 AUTH_RESPONSES = {
-    401: {"description": "no API key, or one that is unknown or revoked"},
-    403: {"description": "the API key's scope does not allow this operation"},
-    429: {"description": "too many requests for this key (see Retry-After), or too many of "
-                         "its jobs queued or running"},
+    401: {"model": ErrorOut, "description": "no API key, or one that is unknown or revoked"},
+    403: {"model": ErrorOut, "description": "the API key's scope does not allow this operation"},
+    429: {"model": ErrorOut, "description": "too many requests for this key (see Retry-After), "
+                                            "or too many of its jobs queued or running"},
 }
 
 

@@ -49,6 +49,20 @@ class AugmentIn(BaseModel):
     ] = 2
 
 
+class BatchQuestion(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid",
+    )
+    question: Annotated[str, Field(description="The test question.", title="Question")]
+    passage: Annotated[
+        str | None,
+        Field(
+            description="Context of the question (SVAMP passage, CaP `objects = [...]`).",
+            title="Passage",
+        ),
+    ] = None
+
+
 class CacheOut(BaseModel):
     entries: Annotated[
         int, Field(description="Completions stored in llm_cache", title="Entries")
@@ -714,6 +728,69 @@ class PoolList(BaseModel):
     items: Annotated[list[PoolOut], Field(title="Items")]
 
 
+class SelectBatchIn(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid",
+    )
+    max_examples: Annotated[
+        int | None, Field(description="Upper bound on |C|.", title="Max Examples")
+    ] = None
+    exact_k: Annotated[
+        int | None,
+        Field(
+            description="Return exactly k examples: no epsilon stop (pruning still applies).",
+            title="Exact K",
+        ),
+    ] = None
+    weights: Annotated[Weights | None, Field(description="Metric weights w.")] = None
+    epsilon: Annotated[
+        float | None, Field(description="Convergence threshold.", title="Epsilon")
+    ] = None
+    delta: Annotated[
+        float | None,
+        Field(description="Acceptable redundancy difference.", title="Delta"),
+    ] = None
+    candidates: Annotated[
+        int | None,
+        Field(
+            description="K: size of the candidate set C' (top-K by relevance).",
+            title="Candidates",
+        ),
+    ] = None
+    token_budget: Annotated[
+        int | None,
+        Field(
+            description="Upper bound on the rendered prompt's tokens (approximate count).",
+            title="Token Budget",
+        ),
+    ] = None
+    mmr_lambda: Annotated[
+        float | None,
+        Field(description="Relevance/diversity trade-off for mmr.", title="Mmr Lambda"),
+    ] = None
+    order: Annotated[
+        Literal["best_last", "best_first", "pool"] | None,
+        Field(
+            description="Prompt order: best_last puts the best example right before the question; pool keeps the chosen examples in pool order, so questions that share examples share the prompt's opening (a server's prefix cache reuses it); fixed and all keep pool order.",
+            title="Order",
+        ),
+    ] = None
+    pool: Annotated[
+        str, Field(description="Name of the pool to select from.", title="Pool")
+    ]
+    questions: Annotated[
+        list[BatchQuestion],
+        Field(
+            description="The test questions (at most 256); each gets the selection /v1/select would give it, in this order.",
+            title="Questions",
+        ),
+    ]
+    strategy: Annotated[
+        Literal["scheme1", "top_k", "mmr", "fixed", "all"] | None,
+        Field(description="As in /v1/select, for every question.", title="Strategy"),
+    ] = "scheme1"
+
+
 class SelectIn(BaseModel):
     model_config = ConfigDict(
         extra="forbid",
@@ -1068,3 +1145,33 @@ class SolveOut(BaseModel):
         str | None,
         Field(description="Set when the solve ran as a job.", title="Job Id"),
     ] = None
+
+
+class SelectBatchOut(BaseModel):
+    pool: Annotated[str, Field(title="Pool")]
+    strategy: Annotated[str, Field(title="Strategy")]
+    results: Annotated[
+        list[SelectOut],
+        Field(description="One per question, in the request's order.", title="Results"),
+    ]
+    embedding_calls: Annotated[
+        int,
+        Field(
+            description="Encoder calls this request made: 1, or 0 when every question's features were cached.",
+            title="Embedding Calls",
+        ),
+    ]
+    llm_calls: Annotated[
+        int,
+        Field(
+            description="LLM calls for the questions' features, all questions.",
+            title="Llm Calls",
+        ),
+    ]
+    timings_ms: Annotated[
+        dict[str, float],
+        Field(
+            description="features (LLM texts and the one encoder call), select (every question's selection), total",
+            title="Timings Ms",
+        ),
+    ]
