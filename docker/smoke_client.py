@@ -156,7 +156,7 @@ def tabletop(c: httpx.Client, timeout_s: float) -> None:
     r = c.post("/v1/execute", params={"wait": "true"}, json={
         "kind": "tabletop", "code": 'put_first_on_second("red block", "blue bowl")',
         "scene": {"objects": ["red block", "blue bowl"], "seed": 1}})
-    check(r.status_code in (200, 202), f"tabletop submit: HTTP {r.status_code}", r.text)
+    check(r.status_code in (201, 202), f"tabletop submit: HTTP {r.status_code}", r.text)
     job = r.json()
     deadline = time.monotonic() + timeout_s
     while job["status"] not in ("succeeded", "failed", "cancelled"):

@@ -52,5 +52,5 @@ def test_cancel_over_http(client, queue):
 def test_get_with_wait_returns_once_a_real_worker_finishes(client, queue, workers):
     workers.start()
     job_id = queue.enqueue("sleep", {"seconds": 0.5, "steps": 5})
-    body = client.get(f"/v1/jobs/{job_id}", params={"wait_s": 60}).json()
+    body = client.get(f"/v1/jobs/{job_id}", params={"wait_s": 30}).json()
     assert body["status"] == "succeeded" and body["progress"] == {"done": 5, "total": 5}

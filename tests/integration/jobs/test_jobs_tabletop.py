@@ -18,6 +18,12 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SEEDS_PER_TEMPLATE = 10
 
 
+@pytest.fixture(autouse=True)
+def _long_waits(monkeypatch):
+    """Episodes under load can take a while: the server takes waits of up to 120 s."""
+    monkeypatch.setenv("EXEMPLAR_JOB_WAIT_TIMEOUT_S", "120")
+
+
 def test_tabletop_job_end_to_end(client, workers):
     workers.start(lease_s=10)
     response = client.post("/v1/execute", params={"wait": "true", "wait_s": 120}, json={
@@ -25,7 +31,7 @@ def test_tabletop_job_end_to_end(client, workers):
         "code": "put_first_on_second('red block', 'blue bowl')",
         "scene": {"objects": ["red block", "blue bowl"], "seed": 1},
     })
-    assert response.status_code in (200, 202)
+    assert response.status_code in (201, 202)  # finished within the wait, or not yet
     job_id = response.json()["id"]
     assert response.headers["location"] == f"/v1/jobs/{job_id}"
     job = client.get(f"/v1/jobs/{job_id}", params={"wait_s": 120}).json()
