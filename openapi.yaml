@@ -362,6 +362,10 @@ paths:
           application/x-ndjson:
             schema:
               type: string
+          application/octet-stream:
+            schema:
+              type: string
+              format: binary
   /v1/pools/{name}/export:
     get:
       tags:

@@ -59,6 +59,8 @@ def delete_pool(name: PoolName, session: SessionDep) -> Response:
     openapi_extra={"requestBody": {"required": True, "content": {
         "text/plain": {"schema": {"type": "string"}},
         "application/x-ndjson": {"schema": {"type": "string"}},
+        # the file as bytes: what generated clients (openapi-python-client) send as a File
+        "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
     }}},
     summary="Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool",
 )
