@@ -54,8 +54,9 @@ def main(base_url: str) -> int:
             suffix="Question: {question}\n", input_variables=["question"])
         text = prompt.format(question="A crate holds 9 melons. How many melons are in 3 crates?")
         shots = [e for e in EXAMPLES if f"Question: {e['question']}\n{e['answer']}" in text]
-        want = 5 if strategy == "fixed" else 2
-        check(len(shots) == want, f"{strategy}: the prompt has the selected examples", text)
+        check(len(shots) == 2, f"{strategy}: the prompt has the selected examples", text)
+        if strategy == "fixed":  # the pool's seeds in pool order, cut at exact_k
+            check(shots == EXAMPLES[:2], "fixed: the first seeds", shots)
         check(text.rstrip().endswith("How many melons are in 3 crates?"), "the question ends the prompt", text)
         seen[f"langchain_{strategy}"] = [e["answer"] for e in shots]
     check("ans = 12 * 4" in seen["langchain_top_k"], "top_k picks the crate-like example", seen)
