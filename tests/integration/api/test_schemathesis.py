@@ -2,10 +2,11 @@
 client would run it) against the app served by uvicorn on loopback, on SQLite and PostgreSQL.
 
 Every operation, all four phases (examples, coverage, fuzzing, stateful over the links it infers),
-and the checks below; any failure fails the test with schemathesis' report. API keys are on, as
-off loopback, and schemathesis holds an admin key (its malformed Authorization headers must be
-refused); the rate and job limits are off so that the fuzz reaches the operations. The seed is random
-unless EXEMPLAR_FUZZ_SEED is set, and is printed (and in the failure message) to replay a run:
+and the checks below; any failure fails the test with schemathesis' report. It runs twice: with
+API keys on, as off loopback, schemathesis holding an admin key (its malformed Authorization
+headers must be refused), and with keys off, as on loopback, sending none. The rate and job
+limits are off so that the fuzz reaches the operations. The seed is random unless
+EXEMPLAR_FUZZ_SEED is set, and is printed (and in the failure message) to replay a run:
 ``EXEMPLAR_FUZZ_SEED=<seed> pytest tests/integration/api/test_schemathesis.py``.
 """
 
@@ -18,6 +19,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tests.integration.api.serving import serve
 
 CHECKS = ("not_a_server_error", "status_code_conformance", "content_type_conformance",
@@ -28,7 +31,8 @@ MIN_TEST_CASES = 2000  # per backend
 MAX_EXAMPLES = int(os.environ.get("EXEMPLAR_FUZZ_MAX_EXAMPLES", "100"))
 
 
-def test_schemathesis_finds_no_failure(settings, tmp_path):
+@pytest.mark.parametrize("auth", ["on", "off"])
+def test_schemathesis_finds_no_failure(settings, tmp_path, auth):
     # One worker thread: with two, hypothesis' lambda descriptions (ast.parse in both threads)
     # hit CPython 3.11's "AST constructor recursion depth mismatch" now and then.
     seed = int(os.environ.get("EXEMPLAR_FUZZ_SEED") or random.randrange(2**32))
@@ -36,19 +40,21 @@ def test_schemathesis_finds_no_failure(settings, tmp_path):
     report = tmp_path / "schemathesis.json"
     key = _admin_key(settings.database_url)
     env = {"EXEMPLAR_JOB_WAIT_TIMEOUT_S": "0.2",  # no worker runs: ?wait=true must not hang
-           "EXEMPLAR_AUTH": "on", "EXEMPLAR_RATE_LIMIT_PER_MINUTE": "0",
+           "EXEMPLAR_AUTH": auth, "EXEMPLAR_RATE_LIMIT_PER_MINUTE": "0",
            "EXEMPLAR_MAX_ACTIVE_JOBS_PER_KEY": "0"}
+    # keys on: schemathesis holds an admin key; keys off: it sends none, as a local user does
+    auth_args = ["--header", f"Authorization: Bearer {key}"] if auth == "on" else []
     with serve(settings.database_url, env=env) as server:
         proc = subprocess.run(
             [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",
              "run", f"{server.base_url}/openapi.json", "--checks", ",".join(CHECKS),
-             "--header", f"Authorization: Bearer {key}",
+             *auth_args,
              "--max-examples", str(MAX_EXAMPLES), "--seed", str(seed), "--workers", "1",
              "--request-timeout", "30", "--report", "json", "--report-json-path", str(report)],
             capture_output=True, text=True, timeout=600, cwd=tmp_path)
         server_log = server.log()
     output = proc.stdout + proc.stderr
-    context = f"seed {seed}, backend {settings.database_url.split(':')[0]}\n{output[-12000:]}"
+    context = f"seed {seed}, auth {auth}, backend {settings.database_url.split(':')[0]}\n{output[-12000:]}"
     assert report.exists(), context
     summary = json.loads(report.read_text())
     print(f"schemathesis: {summary['test_cases']['generated']} test cases in "
