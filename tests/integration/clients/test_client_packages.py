@@ -68,3 +68,18 @@ def test_a_generated_client_runs_a_users_whole_flow(stack, tmp_path):
     llm.reply("ans = 12 * 5")  # the math solve's program
     seen = _run(py, HERE / "drive_generated.py", base_url, key, tmp_path, str(tmp_path / "generated"))
     assert seen["solve"]["ans"] == 60 and seen["tabletop"]["status"] == "succeeded"
+
+
+def test_the_committed_models_are_generated_from_openapi_yaml(tmp_path):
+    """clients/python/src/exemplar_client/models.py is what scripts/generate_models.py makes of
+    openapi.yaml now (run the script after `exemplar openapi`)."""
+    py = fresh_venv(tmp_path / "models-venv", "datamodel-code-generator==0.114.0", "black==26.12.0",
+                    "isort==8.0.1", "pyyaml", reuse_env="EXEMPLAR_TEST_GENERATOR_VENV")
+    committed = (CLIENT_DIR / "src" / "exemplar_client" / "models.py").read_text()
+    script = tmp_path / "generate_models.py"
+    shutil.copy(CLIENT_DIR / "scripts" / "generate_models.py", script)
+    code = (f"import sys; sys.path.insert(0, {str(tmp_path)!r}); import generate_models as g; "
+            f"from pathlib import Path; sys.stdout.write(g.render(Path({str(OPENAPI)!r})))")
+    fresh = subprocess.run([str(py), "-c", code], check=True, capture_output=True, text=True,
+                           timeout=300).stdout
+    assert fresh == committed, "models.py is stale: run clients/python/scripts/generate_models.py"
