@@ -169,7 +169,7 @@ def test_import_in_wrong_shape_writes_nothing(client):
     r = client.post("/v1/pools/p1/import", content=b"\xff\xfe\x00garbage")
     assert r.status_code == 422
     r = client.post("/v1/pools/p1/import?format=yaml", content=b'{"question": "q", "answer": "a"}')
-    assert r.status_code == 422 and "unknown format" in r.json()["detail"]
+    assert r.status_code == 422 and r.json()["field"] == "format" and "'jsonl'" in r.json()["detail"]
     assert client.get("/v1/pools/p1").json()["example_count"] == 0
 
 
