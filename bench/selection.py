@@ -30,8 +30,9 @@ every contender alike), it measures:
 
 and the throughput of POST /v1/select:batch (--batch questions in one request: one encoder
 call for all their texts) against the same number of single /select calls one after another,
-scheme1, fresh questions for both, alternating which goes first over --batch-rounds rounds:
-printed as questions per second and their ratio.
+scheme1 (three texts a question to encode) and top_k (one), fresh questions for both,
+alternating which goes first over --batch-rounds rounds: printed as questions per second and
+their ratio.
 
 With --backend pgvector it also prints the candidates' recall: the rows the index returns
 against the exact top 32 by relevance, at each --recall-ef-search, with the query's time.
@@ -67,6 +68,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
+BATCH_STRATEGIES = ("scheme1", "top_k")  # 3 texts a question to encode, and 1
 CONCEPT_TEXTS = ["multiplication, addition, money", "division, equal groups", "percentage, discount, money",
                  "rates, time, distance", "fractions, subtraction", "ratios, proportion, counting"]
 
@@ -431,12 +433,15 @@ def main(argv: list[str] | None = None) -> int:
                     modes[m](q)
                     timings[m].append(1000 * (time.perf_counter() - t0))
             results[n] = timings
-            extra[n] = {"first_ms": first_ms, "rss_mb": rss_mb(api.pid),
-                        **batch_throughput(client, name, pool_qs, args.batch, args.batch_rounds)}
+            extra[n] = {"first_ms": first_ms, "rss_mb": rss_mb(api.pid)}
+            for strategy in BATCH_STRATEGIES:
+                extra[n].update(batch_throughput(client, name, pool_qs, args.batch, args.batch_rounds,
+                                                 strategy))
             report_size(n, timings)
-            print(f"  {args.batch} questions: /select:batch {extra[n]['batch_qps']:.1f} q/s, "
-                  f"{args.batch} single /select {extra[n]['single_qps']:.1f} q/s: "
-                  f"batch / single {extra[n]['batch_qps'] / extra[n]['single_qps']:.2f}x", flush=True)
+            for strategy in BATCH_STRATEGIES:
+                b, s1 = extra[n][f"{strategy} batch_qps"], extra[n][f"{strategy} single_qps"]
+                print(f"  {strategy}, {args.batch} questions: /select:batch {b:.1f} q/s, "
+                      f"{args.batch} single /select {s1:.1f} q/s: batch / single {b / s1:.2f}x", flush=True)
             print(f"  API resident memory after this pool: {extra[n]['rss_mb']:.0f} MB", flush=True)
             if args.backend == "pgvector":
                 print(f"  pgvector candidates (40 fetched, as for K = 32) over {min(50, len(pool_qs))} "
@@ -459,7 +464,8 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def batch_throughput(client, name: str, questions: list[str], batch: int, rounds: int) -> dict:
+def batch_throughput(client, name: str, questions: list[str], batch: int, rounds: int,
+                     strategy: str = "scheme1") -> dict:
     """Questions per second: one /v1/select:batch of `batch` questions against `batch` single
     /v1/select calls in a row. Each round's questions carry a round and side tag, so neither
     side meets a question whose features the service has cached."""
@@ -467,14 +473,14 @@ def batch_throughput(client, name: str, questions: list[str], batch: int, rounds
     spent = {"batch": 0.0, "single": 0.0}
 
     def run_batch(qs):
-        r = client.post("/v1/select:batch", json={"pool": name, "strategy": "scheme1",
+        r = client.post("/v1/select:batch", json={"pool": name, "strategy": strategy,
                                                   "questions": [{"question": q} for q in qs]})
         if r.status_code != 200 or len(r.json()["results"]) != len(qs):
             raise RuntimeError(r.text[:500])
 
     def run_single(qs):
         for q in qs:
-            r = client.post("/v1/select", json={"pool": name, "question": q, "strategy": "scheme1"})
+            r = client.post("/v1/select", json={"pool": name, "question": q, "strategy": strategy})
             if r.status_code != 200:
                 raise RuntimeError(r.text[:500])
 
@@ -482,12 +488,12 @@ def batch_throughput(client, name: str, questions: list[str], batch: int, rounds
     for i in range(rounds):
         sides = [("batch", run_batch), ("single", run_single)]
         for side, fn in (sides if i % 2 == 0 else sides[::-1]):
-            qs = [f"{q} [{side} {i}]" for q in base]
+            qs = [f"{q} [{strategy} {side} {i}]" for q in base]
             t = time.perf_counter()
             fn(qs)
             spent[side] += time.perf_counter() - t
     total = batch * rounds
-    return {"batch_qps": total / spent["batch"], "single_qps": total / spent["single"]}
+    return {f"{strategy} batch_qps": total / spent["batch"], f"{strategy} single_qps": total / spent["single"]}
 
 
 def candidate_recall(sessions, name: str, qmat: np.ndarray, questions: list[str], embedder,
@@ -551,9 +557,11 @@ def summary(results: dict[int, dict[str, list[float]]], extra: dict[int, dict]) 
                      f", LangChain semantic / top_k {percentile(t['LangChain semantic'], 50) / tk:.2f}x")
         print(line)
         e = extra.get(n, {})
-        if "batch_qps" in e:
-            print(f"           /select:batch throughput / single /select {e['batch_qps'] / e['single_qps']:.2f}x "
-                  f"({e['batch_qps']:.1f} against {e['single_qps']:.1f} questions/s)")
+        for strategy in BATCH_STRATEGIES:
+            if f"{strategy} batch_qps" in e:
+                b, s1 = e[f"{strategy} batch_qps"], e[f"{strategy} single_qps"]
+                print(f"           /select:batch throughput / single /select, {strategy}: {b / s1:.2f}x "
+                      f"({b:.1f} against {s1:.1f} questions/s)")
         print(f"           first /select after start {e.get('first_ms', float('nan')):.0f} ms (goal <= 1000 at 100k), "
               f"top_k p50 {tk:.1f} ms (goal <= 40), scheme1 / floor {s1 / f3:.2f}x (goal <= 1.1), API resident "
               f"{e.get('rss_mb', float('nan')):.0f} MB ({e.get('rss_mb', float('nan')) - extra[smallest]['rss_mb']:+.0f} MB "
