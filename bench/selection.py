@@ -439,9 +439,9 @@ def main(argv: list[str] | None = None) -> int:
                                                  strategy))
             report_size(n, timings)
             for strategy in BATCH_STRATEGIES:
-                b, s1 = extra[n][f"{strategy} batch_qps"], extra[n][f"{strategy} single_qps"]
+                b, one = extra[n][f"{strategy} batch_qps"], extra[n][f"{strategy} single_qps"]
                 print(f"  {strategy}, {args.batch} questions: /select:batch {b:.1f} q/s, "
-                      f"{args.batch} single /select {s1:.1f} q/s: batch / single {b / s1:.2f}x", flush=True)
+                      f"{args.batch} single /select {one:.1f} q/s: batch / single {b / one:.2f}x", flush=True)
             print(f"  API resident memory after this pool: {extra[n]['rss_mb']:.0f} MB", flush=True)
             if args.backend == "pgvector":
                 print(f"  pgvector candidates (40 fetched, as for K = 32) over {min(50, len(pool_qs))} "
@@ -559,9 +559,9 @@ def summary(results: dict[int, dict[str, list[float]]], extra: dict[int, dict]) 
         e = extra.get(n, {})
         for strategy in BATCH_STRATEGIES:
             if f"{strategy} batch_qps" in e:
-                b, s1 = e[f"{strategy} batch_qps"], e[f"{strategy} single_qps"]
-                print(f"           /select:batch throughput / single /select, {strategy}: {b / s1:.2f}x "
-                      f"({b:.1f} against {s1:.1f} questions/s)")
+                b, one = e[f"{strategy} batch_qps"], e[f"{strategy} single_qps"]
+                print(f"           /select:batch throughput / single /select, {strategy}: {b / one:.2f}x "
+                      f"({b:.1f} against {one:.1f} questions/s)")
         print(f"           first /select after start {e.get('first_ms', float('nan')):.0f} ms (goal <= 1000 at 100k), "
               f"top_k p50 {tk:.1f} ms (goal <= 40), scheme1 / floor {s1 / f3:.2f}x (goal <= 1.1), API resident "
               f"{e.get('rss_mb', float('nan')):.0f} MB ({e.get('rss_mb', float('nan')) - extra[smallest]['rss_mb']:+.0f} MB "
