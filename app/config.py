@@ -220,6 +220,11 @@ class Settings(BaseSettings):
         "default ../shared/data from the working directory.",
     )
 
+    console_origins: str = Field(
+        default="", description="Comma-separated origins (scheme://host[:port]) besides the "
+        "request's own Host from which the console accepts form posts: the public address when "
+        "a proxy in front rewrites Host (app/ui/security.py)")
+
     reports_dir: Path = Field(
         default_factory=default_reports_dir,
         description="The bench reports the console lists (reports/<bench>/<llm>/<date>/report.md "

@@ -1,6 +1,8 @@
 """Console pages that run a question: the select playground (Scheme 1 beside top_k, mmr and
 fixed) and solve (select, prompt, generate, run, retry). Both call the services the API's
-/v1/select and /v1/solve call; neither stores anything, so a read key may use them."""
+/v1/select and /v1/solve call. Both store what the API's would (LLM calls and their cache, a
+tabletop job), so running them needs a write key, as the API's POSTs do; a read key sees the
+forms."""
 
 from __future__ import annotations
 
@@ -16,7 +18,8 @@ from app.solve import SolveIn, check_request, solve
 from app.solve.jobs import submit_solve
 from app.solve.service import TABLETOP_DOMAIN
 from app.tabletop.tasks import TEMPLATES
-from app.ui.access import ui_read
+from app.ui import security
+from app.ui.access import require_write, ui_read, ui_write
 from app.ui.rendering import UIRoute, is_htmx, parse_form, redirect, render
 
 router = APIRouter(prefix="/ui", route_class=UIRoute, include_in_schema=False,
@@ -35,7 +38,10 @@ async def select_page(
     """The form; with a pool and a question, the four strategies' selections for it."""
     form = {"pool": pool, "question": question, "passage": passage, "max_examples": max_examples}
     context: dict[str, Any] = {"form": form, "pools": examples.list_pools(session)}
-    if pool and question.strip():
+    if pool and question.strip() and not security.fetched_by_console(request):
+        context["from_elsewhere"] = True
+    elif pool and question.strip():
+        require_write(request)
         selection = services.selection if services.loaded("embedder") else _embedder_loading()
         body = {"pool": pool, "question": question, "passage": passage or None}
         if max_examples.strip():
@@ -63,7 +69,7 @@ def solve_page(request: Request, session: SessionDep, pool: str = ""):
                                                      "retries": "1"})
 
 
-@router.post("/solve")
+@router.post("/solve", dependencies=[Depends(ui_write)])
 async def run_solve(
     request: Request, session: SessionDep, services: ServicesDep,
     pool: Annotated[str, Form()], question: Annotated[str, Form()] = "",

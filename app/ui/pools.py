@@ -13,6 +13,7 @@ from app.api import pools as pools_api
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
 from app.examples import service
 from app.examples.importers import FORMATS
+from app.errors import InvalidInput
 from app.examples.schemas import PoolIn
 from app.ui.access import ui_read, ui_write
 from app.ui.rendering import UIRoute, is_htmx, parse_form, redirect, render
@@ -35,6 +36,19 @@ def create_pool(request: Request, session: SessionDep, name: Annotated[str, Form
     service.create_pool(session, spec)
     session.commit()
     return redirect(request, f"/ui/pools/{spec.name}")
+
+
+@router.post("/{name}/delete", dependencies=[Depends(ui_write)])
+def delete_pool(request: Request, name: str, session: SessionDep,
+                confirm: Annotated[str, Form(max_length=200)] = ""):
+    """Delete a pool and its examples, once the form's confirmation names it."""
+    pool = service.get_pool(session, name)
+    if confirm.strip() != pool.name:
+        raise InvalidInput(f"to delete pool {pool.name!r} and its examples, type its name "
+                           f"{pool.name!r} in the confirmation box", field="confirm")
+    service.delete_pool(session, pool.name)
+    session.commit()
+    return redirect(request, "/ui/pools?" + urlencode({"deleted": pool.name}))
 
 
 @router.get("/{name}", dependencies=[Depends(ui_read)])

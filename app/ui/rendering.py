@@ -12,17 +12,20 @@ import json
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
-from urllib.parse import quote
+from urllib.parse import quote, urlsplit
 
 from fastapi import Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, RedirectResponse
 from fastapi.routing import APIRoute
 from fastapi.templating import Jinja2Templates
+from jinja2 import pass_context
+from markupsafe import Markup
 from pydantic import BaseModel, ValidationError
 from starlette.exceptions import HTTPException
 
 from app.errors import ExemplarError, InvalidInput
+from app.ui import security
 
 HERE = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=HERE / "templates")
@@ -41,6 +44,21 @@ templates.env.filters["pretty_json"] = _pretty_json
 templates.env.filters["short"] = _short
 
 
+@pass_context
+def _csrf_input(context: Any) -> Markup:
+    """`{{ csrf_input() }}` in a template: the hidden CSRF field for a POST form."""
+    return security.csrf_input(context["request"])
+
+
+@pass_context
+def _csrf_token(context: Any) -> str:
+    return security.csrf_token(context["request"])
+
+
+templates.env.globals["csrf_input"] = _csrf_input
+templates.env.globals["csrf_token"] = _csrf_token
+
+
 def is_htmx(request: Request) -> bool:
     return request.headers.get("HX-Request") == "true"
 
@@ -51,7 +69,9 @@ def render(request: Request, name: str, status_code: int = 200, **context: Any) 
 
     context.setdefault("principal", getattr(request.state, "principal", None))
     context.setdefault("auth_on", auth_on(request))
-    return templates.TemplateResponse(request, name, context, status_code=status_code)
+    response = templates.TemplateResponse(request, name, context, status_code=status_code)
+    security.set_cookie_if_new(request, response)
+    return response
 
 
 def redirect(request: Request, url: str) -> Response:
@@ -82,26 +102,39 @@ def _error_page(request: Request, status: int, message: str, field: str | None =
         response.headers.update({"HX-Retarget": "#flash", "HX-Reswap": "innerHTML"})
         return response
     return render(request, "error.html", status_code=status, status=status, message=message,
-                  field=field)
+                  field=field, back=_back_link(request))
+
+
+def _back_link(request: Request) -> str | None:
+    """The console page the failed request came from (its Referer, when it is one of ours)."""
+    parts = urlsplit(request.headers.get("referer", ""))
+    if parts.netloc != request.headers.get("host") or not parts.path.startswith("/ui"):
+        return None
+    return parts.path + (f"?{parts.query}" if parts.query else "")
 
 
 class UIRoute(APIRoute):
     """An APIRoute whose errors (domain errors, form validation, 401/403 of the API key check)
-    render as pages; a 401 goes to the login form."""
+    render as pages; a 401 goes to the login form. Every state-changing request must pass the
+    CSRF and Origin check first (app/ui/security.py), and every answer carries the console's
+    Content-Security-Policy (a route may set its own first)."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
 
         async def handle(request: Request) -> Response:
             try:
-                return await handler(request)
+                await security.check_request(request)
+                response = await handler(request)
             except ExemplarError as exc:
-                return _error_page(request, exc.status_code, exc.message, exc.field)
+                response = _error_page(request, exc.status_code, exc.message, exc.field)
             except RequestValidationError as exc:
                 err = exc.errors()[0] if exc.errors() else {}
                 loc = ".".join(str(p) for p in err.get("loc", ())[1:]) or None
-                return _error_page(request, 422, f"{loc}: {err.get('msg', 'invalid')}", loc)
+                response = _error_page(request, 422, f"{loc}: {err.get('msg', 'invalid')}", loc)
             except HTTPException as exc:
-                return _error_page(request, exc.status_code, str(exc.detail))
+                response = _error_page(request, exc.status_code, str(exc.detail))
+            security.add_security_headers(response)
+            return response
 
         return handle

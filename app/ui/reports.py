@@ -9,6 +9,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import markdown
+import nh3
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse
 from markupsafe import Markup
@@ -17,6 +18,7 @@ from app.api.deps import SettingsDep
 from app.errors import NotFound
 from app.ui.access import ui_read
 from app.ui.rendering import UIRoute, redirect, render
+from app.ui.security import FILE_CSP, add_security_headers
 
 router = APIRouter(prefix="/ui/reports", route_class=UIRoute, include_in_schema=False,
                    dependencies=[Depends(ui_read)])
@@ -56,11 +58,20 @@ def report_ref(root: Path, md: Path) -> ReportRef:
 
 
 def render_markdown(text: str) -> Markup:
-    """Markdown to HTML with raw HTML shown as text: a report may quote an LLM's output."""
+    """Markdown to HTML that is safe to put in a console page: raw HTML is shown as text (a
+    report or a pool's description may quote an LLM's output), and the result goes through
+    nh3 (the ammonia sanitizer): known tags only, no event attributes, links and images only
+    to http(s) or relative addresses (no javascript:, data:, ...).
+
+    >>> str(render_markdown("[a](javascript:alert(1)) [b](/ui/pools) <b>x</b>"))
+    '<p><a rel="noopener noreferrer">a</a> <a href="/ui/pools" rel="noopener noreferrer">b</a> &lt;b&gt;x&lt;/b&gt;</p>'
+    """
     md = markdown.Markdown(extensions=["tables", "fenced_code", "sane_lists"])
     md.preprocessors.deregister("html_block")
     md.inlinePatterns.deregister("html")
-    return Markup(md.convert(text))  # noqa: S704 - raw HTML is escaped by the above
+    html = nh3.clean(md.convert(text), url_schemes={"http", "https"},
+                     link_rel="noopener noreferrer")
+    return Markup(html)  # noqa: S704 - sanitized just above
 
 
 def resolve(root: Path, rel: str) -> Path:
@@ -91,5 +102,9 @@ def report_or_file(request: Request, path: str, settings: SettingsDep):
         return render(request, "report.html", html=render_markdown(text),
                       ref=report_ref(root.resolve(), target / REPORT_FILE))
     if target.is_file() and target.suffix in SERVED:
-        return FileResponse(target, media_type=SERVED[target.suffix])
+        response = FileResponse(target, media_type=SERVED[target.suffix])
+        # Opened on its own (an SVG may carry scripts), a file runs nothing with the
+        # console's rights; shown in a report (<img>), it never could.
+        add_security_headers(response, FILE_CSP)
+        return response
     raise NotFound(f"no report or report file {path!r} under {root}", field="path")

@@ -1,6 +1,6 @@
 """The console with API keys on: the login form stores the key in an HttpOnly cookie that the
-key check honours on /ui only; a read key browses and runs selections, creating and importing
-need write."""
+key check honours on /ui only; a read key browses, and whatever stores something (selecting,
+solving, creating, importing) needs write, as the API's POSTs do."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from app.store.db import make_engine, make_sessionmaker
 from tests.conftest import _truncate
 from tests.integration.api.serving import serve
 from tests.integration.ui.browser import require_browser, start_browser, wait_for
-from tests.integration.ui.ui_servers import offline_env
+from tests.integration.ui.ui_servers import csrf_token, offline_env
 
 
 @pytest.fixture(scope="module")
@@ -36,20 +36,24 @@ def keyed(db_url):
 def login(base: str, key: str) -> Iterator[httpx.Client]:
     """A client signed in through the console's form (it keeps the cookie)."""
     with httpx.Client(base_url=base, timeout=60) as client:
-        response = client.post("/ui/login", data={"key": key, "next": "/ui/pools"})
+        token = csrf_token(client, "/ui/login")
+        response = client.post("/ui/login", data={"key": key, "next": "/ui/pools",
+                                                  "csrf_token": token})
         assert response.status_code == 303 and response.headers["location"] == "/ui/pools"
         cookie = response.headers["set-cookie"].lower()
         assert "httponly" in cookie and "samesite=strict" in cookie and "path=/ui" in cookie
         yield client
 
 
-def test_read_key_browses_and_selects_but_cannot_write(keyed):
+def test_read_key_browses_but_stores_nothing(keyed):
     base = keyed.base_url
     anonymous = httpx.get(f"{base}/ui/pools")
     assert anonymous.status_code == 303
     assert anonymous.headers["location"] == "/ui/login?next=/ui/pools"
     assert httpx.get(f"{base}/ui/static/htmx.min.js").status_code == 200
-    bad = httpx.post(f"{base}/ui/login", data={"key": "exk_000000000000_" + "x" * 43})
+    with httpx.Client(base_url=base, timeout=60) as stranger:
+        bad = stranger.post("/ui/login", data={"key": "exk_000000000000_" + "x" * 43,
+                                               "csrf_token": csrf_token(stranger, "/ui/login")})
     assert bad.status_code == 401 and "not valid" in bad.text
 
     writer = {"Authorization": f"Bearer {keyed.write_key}"}
@@ -62,22 +66,31 @@ def test_read_key_browses_and_selects_but_cannot_write(keyed):
     with login(base, keyed.read_key) as reader:
         pools = reader.get("/ui/pools")
         assert pools.status_code == 200 and "/ui/pools/p" in pools.text and "· read" in pools.text
+        assert reader.get("/ui/select", params={"pool": "p"}).status_code == 200  # the form
+        # Running a selection or a solve stores LLM calls (and a tabletop job): write only.
         selected = reader.get("/ui/select", params={"pool": "p", "question": "Ann has 4 pens. How many?"})
-        assert selected.status_code == 200 and 'id="trace"' in selected.text
-        solve = reader.post("/ui/solve", data={"pool": "p", "question": "1 + 1?"})
-        assert solve.status_code not in (401, 403)  # a read; here the LLM is down (503)
-        refused = reader.post("/ui/pools", data={"name": "q", "domain": "math"})
+        assert selected.status_code == 403 and "needs &#39;write&#39;" in selected.text
+        token = csrf_token(reader, "/ui/solve")
+        solve = reader.post("/ui/solve", data={"pool": "p", "question": "1 + 1?", "csrf_token": token})
+        assert solve.status_code == 403 and "needs &#39;write&#39;" in solve.text
+        refused = reader.post("/ui/pools", data={"name": "q", "domain": "math", "csrf_token": token})
         assert refused.status_code == 403 and "needs &#39;write&#39;" in refused.text
-        refused = reader.post("/ui/pools/p/import", files={"file": ("x.jsonl", b"{}")})
+        refused = reader.post("/ui/pools/p/import", files={"file": ("x.jsonl", b"{}")},
+                              data={"csrf_token": token})
         assert refused.status_code == 403
+    jobs = httpx.get(f"{base}/v1/jobs", headers=writer).json()
+    assert sum(jobs["counts"].values()) == 0  # the read key enqueued nothing
     # The cookie is the console's (Path=/ui); sent to the API anyway, it is not a key there.
     sneaked = httpx.get(f"{base}/v1/pools", headers={"Cookie": f"exemplar_key={keyed.read_key}"})
     assert sneaked.status_code == 401
 
     with login(base, keyed.write_key) as writer_ui:
-        created = writer_ui.post("/ui/pools", data={"name": "q", "domain": "math"})
+        token = csrf_token(writer_ui)
+        created = writer_ui.post("/ui/pools", data={"name": "q", "domain": "math", "csrf_token": token})
         assert created.status_code == 303 and created.headers["location"] == "/ui/pools/q"
-        out = writer_ui.post("/ui/logout")
+        selected = writer_ui.get("/ui/select", params={"pool": "p", "question": "Ann has 4 pens. How many?"})
+        assert selected.status_code == 200 and 'id="trace"' in selected.text
+        out = writer_ui.post("/ui/logout", data={"csrf_token": csrf_token(writer_ui)})
         assert out.status_code == 303
         assert writer_ui.get("/ui/pools").status_code == 303  # signed out
 

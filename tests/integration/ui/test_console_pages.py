@@ -9,6 +9,7 @@ from app.jobs.queue import JobQueue
 from app.errors import NotFound
 from app.store.db import make_engine
 from app.ui.reports import resolve
+from tests.integration.ui.ui_servers import csrf_token
 
 
 def _pool(client, name="p", examples=()):
@@ -120,7 +121,7 @@ def test_solve_page_shows_each_try_its_error_and_the_answer(settings, embedder, 
             _pool(client, "m", [{"question": "Tom has 3 apples and buys 2. How many?",
                                  "answer": "ans = 3 + 2"}])
             page = client.post("/ui/solve", data={
-                "pool": "m", "strategy": "fixed", "retries": "1", "expected": "18",
+                "csrf_token": csrf_token(client, "/ui/solve"), "pool": "m", "strategy": "fixed", "retries": "1", "expected": "18",
                 "question": "Janet has 16 eggs, eats 3 and bakes 4. She sells the rest at $2 each. "
                             "How many dollars does she make?"})
     finally:

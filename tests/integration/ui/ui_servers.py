@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -42,3 +43,15 @@ class Worker:
                 self.proc.kill()
                 self.proc.wait()
         self._log.close()
+
+
+CSRF_TOKEN = re.compile(r'name="csrf_token" value="([^"]+)"')
+
+
+def csrf_token(client, page: str = "/ui/pools") -> str:
+    """The CSRF token of the forms on `page` as `client` (httpx, or a TestClient: it keeps the
+    cookie the token is bound to) sees it."""
+    response = client.get(page)
+    match = CSRF_TOKEN.search(response.text)
+    assert match, f"no csrf_token on {page} ({response.status_code})"
+    return match.group(1)
