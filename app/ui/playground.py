@@ -18,7 +18,7 @@ from app.solve import SolveIn, check_request, solve
 from app.solve.jobs import submit_solve
 from app.solve.service import TABLETOP_DOMAIN
 from app.tabletop.tasks import TEMPLATES
-from app.ui import security
+from app.ui import pool_views, security
 from app.ui.access import require_write, ui_read, ui_write
 from app.ui.rendering import UIRoute, is_htmx, parse_form, redirect, render
 
@@ -54,6 +54,13 @@ async def select_page(
 
         context["main"] = await run_in_threadpool(run, "scheme1")
         context["baselines"] = [await run_in_threadpool(run, s) for s in BASELINES]
+        chosen = {e.id for e in context["main"].examples}
+        context["overlap"] = {r.strategy: (sum(e.id in chosen for e in r.examples),
+                                           [e for e in r.examples if e.id not in chosen])
+                              for r in context["baselines"]}
+        pool_row = examples.get_pool(session, spec.pool)
+        context["coverage"] = pool_views.concept_coverage(session, pool_row)
+        context["calibration"] = (pool_row.selection_params or {}).get("calibration")
         context["questions"] = {e.id: e.question for r in [context["main"], *context["baselines"]]
                                 for e in r.examples}
         context["questions"].update(_trace_questions(session, context["main"]))

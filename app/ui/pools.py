@@ -15,6 +15,7 @@ from app.examples import service
 from app.examples.importers import FORMATS
 from app.errors import InvalidInput
 from app.examples.schemas import PoolIn
+from app.ui import pool_views
 from app.ui.access import ui_read, ui_write
 from app.ui.rendering import UIRoute, is_htmx, parse_form, redirect, render
 
@@ -23,9 +24,10 @@ PAGE = 50
 
 
 @router.get("", dependencies=[Depends(ui_read)])
-def pools_page(request: Request, session: SessionDep):
+def pools_page(request: Request, session: SessionDep,
+               deleted: Annotated[str, Query(max_length=100)] = ""):
     return render(request, "pools.html", pools=service.list_pools(session),
-                  origins=service.origin_counts(session))
+                  origins=service.origin_counts(session), deleted=deleted)
 
 
 @router.post("", dependencies=[Depends(ui_write)])
@@ -55,15 +57,21 @@ def delete_pool(request: Request, name: str, session: SessionDep,
 def pool_page(request: Request, name: str, session: SessionDep, settings: SettingsDep,
               q: Annotated[str, Query(max_length=1000)] = "",
               origin: Annotated[str, Query(pattern="^(|seed|augmented)$")] = "",
-              cursor: str | None = None):
+              sort: pool_views.SortKey = "id",
+              page: Annotated[int, Query(ge=1, le=1_000_000)] = 1):
     pool = service.get_pool(session, name)
-    rows, next_cursor = service.list_examples(session, pool, origin=origin or None, q=q or None,
-                                              cursor=cursor, limit=PAGE)
-    next_url = None
-    if next_cursor:
-        next_url = f"/ui/pools/{name}?" + urlencode({"q": q, "origin": origin, "cursor": next_cursor})
-    context = dict(pool=service.pool_out(session, pool), examples=rows, q=q, origin=origin,
-                   next_url=next_url, imported=request.query_params.get("imported"))
+    found = pool_views.examples_page(session, pool, q=q, origin=origin, sort=sort, page=page,
+                                     per_page=PAGE)
+
+    def page_url(number: int) -> str:
+        return f"/ui/pools/{name}?" + urlencode({"q": q, "origin": origin, "sort": sort,
+                                                  "page": number})
+
+    context = dict(pool=service.pool_out(session, pool), examples=found.rows, found=found, q=q,
+                   origin=origin, sort=sort, sorts=pool_views.SORTS,
+                   prev_url=page_url(found.page - 1) if found.page > 1 else None,
+                   next_url=page_url(found.page + 1) if found.page < found.pages else None,
+                   imported=request.query_params.get("imported"))
     if is_htmx(request) and request.headers.get("HX-Target") == "examples":
         return render(request, "_examples.html", **context)
     return render(request, "pool.html", formats=FORMATS,

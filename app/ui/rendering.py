@@ -14,6 +14,8 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote, urlsplit
 
+import markdown
+import nh3
 from fastapi import Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, RedirectResponse
@@ -26,6 +28,8 @@ from starlette.exceptions import HTTPException
 
 from app.errors import ExemplarError, InvalidInput
 from app.ui import security
+from app.ui.job_views import instruction_of
+from app.ui.pool_views import answer_lines
 
 HERE = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=HERE / "templates")
@@ -42,6 +46,51 @@ def _short(text: Any, limit: int = 120) -> str:
 
 templates.env.filters["pretty_json"] = _pretty_json
 templates.env.filters["short"] = _short
+templates.env.filters["instruction"] = instruction_of
+
+
+def render_markdown(text: str) -> Markup:
+    """Markdown to HTML that is safe to put in a console page: raw HTML is shown as text (a
+    report or a pool's description may quote an LLM's output), and the result goes through
+    nh3 (the ammonia sanitizer): known tags only, no event attributes, links and images only
+    to http(s) or relative addresses (no javascript:, data:, ...).
+
+    >>> str(render_markdown("[a](javascript:alert(1)) [b](/ui/pools) <b>x</b>"))
+    '<p><a rel="noopener noreferrer">a</a> <a href="/ui/pools" rel="noopener noreferrer">b</a> &lt;b&gt;x&lt;/b&gt;</p>'
+    """
+    md = markdown.Markdown(extensions=["tables", "fenced_code", "sane_lists"])
+    md.preprocessors.deregister("html_block")
+    md.inlinePatterns.deregister("html")
+    html = nh3.clean(md.convert(text), url_schemes={"http", "https"},
+                     link_rel="noopener noreferrer")
+    # Wide tables scroll inside their own box, not the page.
+    html = html.replace("<table>", '<div class="table-scroll"><table>').replace(
+        "</table>", "</table></div>")
+    return Markup(html)  # noqa: S704 - sanitized just above
+
+
+def _operation(value: Any) -> str:
+    """A stage-3 operation ({"op": "+", "operand": 5, "name": "extra"}) in words."""
+    if isinstance(value, dict) and "op" in value:
+        name = f" ({value['name']})" if value.get("name") else ""
+        return f"{value['op']} {value.get('operand', '')}{name}".strip()
+    return str(value)
+
+
+def _by_reason(rejected: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]]:
+    """Rejected candidates grouped by the check they failed, the commonest first."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for item in rejected or []:
+        groups.setdefault(str(item.get("reason") or "?"), []).append(item)
+    return sorted(groups.items(), key=lambda kv: (-len(kv[1]), kv[0]))
+
+
+templates.env.filters["by_reason"] = _by_reason
+templates.env.filters["markdown"] = lambda text: render_markdown(str(text or ""))
+templates.env.filters["lines"] = answer_lines
+templates.env.filters["operation"] = _operation
+templates.env.globals["name_rule"] = ("letters, digits, _ . and - only, starting with a letter "
+                                      "or digit, at most 100 characters")
 
 
 @pass_context

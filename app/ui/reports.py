@@ -8,16 +8,14 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-import markdown
-import nh3
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse
-from markupsafe import Markup
 
 from app.api.deps import SettingsDep
 from app.errors import NotFound
 from app.ui.access import ui_read
-from app.ui.rendering import UIRoute, redirect, render
+from app.ui.rendering import UIRoute, redirect, render, render_markdown
+from app.ui.report_summary import ReportSummary, summarize
 from app.ui.security import FILE_CSP, add_security_headers
 
 router = APIRouter(prefix="/ui/reports", route_class=UIRoute, include_in_schema=False,
@@ -25,6 +23,7 @@ router = APIRouter(prefix="/ui/reports", route_class=UIRoute, include_in_schema=
 
 REPORT_FILE = "report.md"
 MAX_REPORTS = 500
+SUMMARY_BYTES = 64 * 1024  # the title, date and results table come first
 # What a report directory may hold that the console serves (plots, results, the pool used).
 SERVED = {".png": "image/png", ".svg": "image/svg+xml", ".json": "application/json",
           ".jsonl": "application/x-ndjson", ".md": "text/markdown; charset=utf-8",
@@ -37,6 +36,11 @@ class ReportRef:
     parts: tuple[str, ...]    # bench, llm, date (whatever the directories are)
     modified: datetime
     files: tuple[str, ...]    # plots and data beside report.md
+    summary: ReportSummary    # title, the run's date, LLM, winner and headline figure
+
+    @property
+    def sort_key(self) -> str:
+        return self.summary.date or self.modified.strftime("%Y-%m-%d %H:%M")
 
 
 def find_reports(root: Path) -> list[ReportRef]:
@@ -44,7 +48,7 @@ def find_reports(root: Path) -> list[ReportRef]:
     if not root.is_dir():
         return []
     found = [report_ref(root, md) for md in sorted(root.rglob(REPORT_FILE))[:MAX_REPORTS]]
-    return sorted(found, key=lambda r: r.modified, reverse=True)
+    return sorted(found, key=lambda r: r.sort_key, reverse=True)
 
 
 def report_ref(root: Path, md: Path) -> ReportRef:
@@ -53,25 +57,11 @@ def report_ref(root: Path, md: Path) -> ReportRef:
     rel = "" if rel == "." else rel
     files = tuple(sorted(p.name for p in folder.iterdir()
                          if p.is_file() and p.suffix in SERVED and p.name != REPORT_FILE))
+    with md.open(encoding="utf-8", errors="replace") as f:
+        head = f.read(SUMMARY_BYTES)
     return ReportRef(rel, tuple(rel.split("/")) if rel else (),
-                     datetime.fromtimestamp(md.stat().st_mtime, timezone.utc), files)
-
-
-def render_markdown(text: str) -> Markup:
-    """Markdown to HTML that is safe to put in a console page: raw HTML is shown as text (a
-    report or a pool's description may quote an LLM's output), and the result goes through
-    nh3 (the ammonia sanitizer): known tags only, no event attributes, links and images only
-    to http(s) or relative addresses (no javascript:, data:, ...).
-
-    >>> str(render_markdown("[a](javascript:alert(1)) [b](/ui/pools) <b>x</b>"))
-    '<p><a rel="noopener noreferrer">a</a> <a href="/ui/pools" rel="noopener noreferrer">b</a> &lt;b&gt;x&lt;/b&gt;</p>'
-    """
-    md = markdown.Markdown(extensions=["tables", "fenced_code", "sane_lists"])
-    md.preprocessors.deregister("html_block")
-    md.inlinePatterns.deregister("html")
-    html = nh3.clean(md.convert(text), url_schemes={"http", "https"},
-                     link_rel="noopener noreferrer")
-    return Markup(html)  # noqa: S704 - sanitized just above
+                     datetime.fromtimestamp(md.stat().st_mtime, timezone.utc), files,
+                     summarize(head, rel))
 
 
 def resolve(root: Path, rel: str) -> Path:
