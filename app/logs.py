@@ -8,6 +8,10 @@ plain text, each record carrying the request id and API key id of the work it be
     #  "request_id": "9f0c...", "job_id": "..."}
 
 API keys never reach a record: the API reads them from headers only, and logs no headers.
+
+Every process `make run` starts logs this way: the API, the workers and the embedded LLM server
+(app/llm/serve_embedded.py). Lines that come per request and say nothing new (httpx's line per
+LLM call, the access log of the LLM server, which /readyz polls) show only at DEBUG.
 """
 
 from __future__ import annotations
@@ -78,3 +82,10 @@ def configure_logging(log_format: str = "json", level: str = "INFO") -> None:
         logger = logging.getLogger(name)
         logger.handlers.clear()
         logger.propagate = True
+    chatty = logging.DEBUG if root.level <= logging.DEBUG else logging.WARNING
+    for name in CHATTY_LOGGERS:
+        logging.getLogger(name).setLevel(chatty)
+
+
+# A record per HTTP request made or served: useful when debugging, noise otherwise.
+CHATTY_LOGGERS = ("httpx", "httpcore", "uvicorn.access", "urllib3")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Annotated, Optional
@@ -37,11 +38,12 @@ def serve(
     from app.logs import configure_logging
 
     configure_logging(settings.log_format, settings.log_level)
-    print(isolation_banner(), flush=True)
+    log = logging.getLogger("exemplar.serve")
+    log.info(isolation_banner())
     keys = ("on: clients send `Authorization: Bearer <key>` (`exemplar keys create`)"
             if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth}, loopback)")
-    print(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
-          f"docs: http://{host}:{port}/docs); API keys {keys}; stop with Ctrl-C", flush=True)
+    log.info(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
+             f"docs: http://{host}:{port}/docs); API keys {keys}; stop with Ctrl-C")
     uvicorn.run("app.main:create_app", factory=True, host=host, port=port,
                 log_level=settings.log_level.lower(), log_config=None, access_log=False)
 
@@ -63,8 +65,38 @@ def migrate() -> None:
     from app.store.migrate import upgrade
 
     url = get_settings().database_url
+    before = _schema_revision(url)
     upgrade(url)
-    print(f"database at {redact_url(url)} is at the latest schema", flush=True)
+    after = _schema_revision(url)
+    where = redact_url(url)
+    if before is None:
+        print(f"created the exemplar database at {where} (schema {after})", flush=True)
+    elif before == after:
+        print(f"database at {where} is already at the latest schema ({after}): nothing to do",
+              flush=True)
+    else:
+        print(f"upgraded the database at {where} from schema {before} to {after}", flush=True)
+
+
+def _schema_revision(url: str) -> str | None:
+    """The Alembic revision the database is at; None for a new (or not yet created) database."""
+    from sqlalchemy import inspect, text
+    from sqlalchemy.engine import make_url
+
+    from app.store.db import make_engine
+
+    parsed = make_url(url)
+    if parsed.get_backend_name() == "sqlite" and parsed.database not in (None, "", ":memory:") \
+            and not Path(parsed.database).exists():
+        return None  # connecting would create the file before upgrade() does
+    engine = make_engine(url)
+    try:
+        with engine.connect() as conn:
+            if not inspect(conn).has_table("alembic_version"):
+                return None
+            return conn.execute(text("SELECT version_num FROM alembic_version")).scalar()
+    finally:
+        engine.dispose()
 
 
 def seed() -> None:
@@ -120,7 +152,14 @@ def llm_server(
     server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
                             n_ctx=s.llm_embedded_ctx, port=port,
                             extra_buffers=s.llm_embedded_extra_buffers, host=host)
+    from app.logs import configure_logging
+
+    configure_logging(s.log_format, s.log_level)
     command = server.command()
-    print(f"embedded LLM {server.model} on {server.base_url}; use "
-          f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp", flush=True)
-    os.execve(command[0], command, server.environment())
+    logging.getLogger("exemplar.llm").info(
+        f"embedded LLM {server.model} on {server.base_url}; use "
+        f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp")
+    # The server process logs in the same format (app/llm/serve_embedded.py reads these).
+    env = {**server.environment(), "EXEMPLAR_LOG_FORMAT": s.log_format,
+           "EXEMPLAR_LOG_LEVEL": s.log_level}
+    os.execve(command[0], command, env)

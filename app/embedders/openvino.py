@@ -20,6 +20,7 @@ import os
 import shutil
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -159,7 +160,13 @@ def _exported(st: Any, path: str, cache_dir: Path) -> Path:
     sample = st.tokenizer(["an example", "another, longer example"], padding=True, return_tensors="pt")
     example = {k: sample[k] if k in sample else torch.zeros_like(sample["input_ids"])
                for k in INPUT_NAMES}
-    with torch.no_grad():
+    # Tracing the model makes torch and transformers warn about what tracing cannot follow
+    # (TracerWarning: data-dependent branches; FutureWarning: their own deprecations). The
+    # exported graph is checked against torch's vectors (tests/integration/embedders); a user
+    # running `exemplar seed` for the first time would take them for errors.
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        warnings.filterwarnings("ignore", category=FutureWarning, module=r"(torch|transformers)(\.|$)")
         model = ov.convert_model(TokenStates(hf), example_input=example)
     cache_dir.mkdir(parents=True, exist_ok=True)
     # Write beside, then rename: processes exporting at once never see half a model.

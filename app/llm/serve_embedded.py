@@ -58,12 +58,31 @@ def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+def _logging_like_the_service() -> None:
+    """The server's uvicorn logs through app.logs (EXEMPLAR_LOG_FORMAT, json by default), as the
+    API and the workers do, instead of its own plain lines; its access log only at DEBUG."""
+    import uvicorn
+
+    from app.logs import configure_logging
+
+    level = os.environ.get("EXEMPLAR_LOG_LEVEL", "INFO")
+    configure_logging(os.environ.get("EXEMPLAR_LOG_FORMAT", "json"), level)
+    run = uvicorn.run
+
+    def run_with_our_logging(app, **kwargs):
+        kwargs.update(log_config=None, log_level=level.lower())
+        return run(app, **kwargs)
+
+    uvicorn.run = run_with_our_logging
+
+
 def main() -> None:
     parent = os.environ.get("EXEMPLAR_LLM_PARENT_PID", "")
     if parent.isdigit() and int(parent) == os.getppid():
         exit_with_parent(int(parent))
     if not extra_buffers_wanted():
         _without_extra_buffers()
+    _logging_like_the_service()
     from llama_cpp.server.__main__ import main as serve
 
     sys.argv[0] = "llama_cpp.server"

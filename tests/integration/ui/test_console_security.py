@@ -6,7 +6,7 @@ and the Content-Security-Policy every page carries."""
 from __future__ import annotations
 
 import http.server
-import re
+from html.parser import HTMLParser
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -170,7 +170,7 @@ def test_report_links_and_svg_cannot_run_script(keyed):
     with signed_in(base, keyed.read_key) as browser:
         html = browser.get("/ui/reports/math/m/2026-01-01/").text
         article = html[html.index('id="report"'):html.index("</article>")]
-        urls = re.findall(r'(?:href|src)="([^"]*)"', article)
+        urls = _link_targets(article)
         assert urls == ["https://example.org/paper", "plot.svg"], urls  # the rest lost their link
         assert "click" in article and "data" in article  # their text stays
         assert "&lt;a href=" in article  # the raw HTML link is text
@@ -196,6 +196,18 @@ def test_failed_sign_ins_are_rate_limited(keyed):
         # Locked out: even the right key is not looked at now.
         right = guesser.post("/ui/login", data={"key": keyed.write_key, "csrf_token": token})
         assert right.status_code == 429 and "exemplar_key" not in right.headers.get("set-cookie", "")
+
+
+def _link_targets(html: str) -> list[str]:
+    """Every href and src attribute in `html` (attributes only, not text that looks like one)."""
+    found: list[str] = []
+
+    class Links(HTMLParser):
+        def handle_starttag(self, tag, attrs):
+            found.extend(v or "" for k, v in attrs if k in ("href", "src"))
+
+    Links().feed(html)
+    return found
 
 
 class _AttackPage(http.server.BaseHTTPRequestHandler):
