@@ -42,6 +42,7 @@ def start_browser(profile_dir: Path, size: tuple[int, int] = DESKTOP):
                 f"--window-size={size[0]},{size[1]}",
                 "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1"):
         options.add_argument(arg)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})  # CSP violations land there
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     driver.set_page_load_timeout(120)
     resize(driver, size)
@@ -74,6 +75,19 @@ def image_loaded(driver, element_id: str) -> bool:
     return bool(driver.execute_script(
         "const i = document.getElementById(arguments[0]);"
         "return !!i && i.complete && i.naturalWidth > 0;", element_id))
+
+
+def page_overflow(driver) -> int:
+    """How many CSS pixels the page is wider than the window (0: nothing sticks out)."""
+    return int(driver.execute_script(
+        "return Math.max(document.documentElement.scrollWidth, document.body.scrollWidth)"
+        " - window.innerWidth"))
+
+
+def csp_violations(driver) -> list[str]:
+    """The Content-Security-Policy violations the browser reported since the last call."""
+    return [e["message"] for e in driver.get_log("browser")
+            if "Content Security Policy" in e.get("message", "")]
 
 
 def foreign_requests(driver, base_url: str) -> list[str]:

@@ -1,7 +1,10 @@
 """The console in a real headless browser, with no network, against the service on loopback and
-a real `exemplar worker`: create a pool, import PoT's GSM8K prompts, search them, follow an
-augmented example's lineage, run a selection and read its trace, open a finished tabletop job and
-see both renders, watch an augment job's progress live, read a bench report.
+a real `exemplar worker`: create a pool, import PoT's GSM8K prompts, search, sort and page them,
+follow an augmented example's lineage, run a selection and read its trace and each baseline's
+overlap with it, open finished tabletop jobs (the outcome apart from the state: a task that
+failed is not green), cancel a queued job, watch an augment job's progress live, read the reports
+list and a report, delete a pool. Every page, at 1280 and at 420 px, must fit the window, and no
+page may trip its Content-Security-Policy.
 
 With EXEMPLAR_CONSOLE_SCREENSHOTS=<dir> the SQLite run also saves the pages as PNGs there at
 1280x800 and 420x900 (docs/console.md shows them).
@@ -26,8 +29,10 @@ from tests.integration.api.serving import serve
 from tests.integration.ui.browser import (
     DESKTOP,
     NARROW,
+    csp_violations,
     foreign_requests,
     image_loaded,
+    page_overflow,
     require_browser,
     resize,
     start_browser,
@@ -85,6 +90,17 @@ def shoot(driver, name: str, db_url: str, scroll_to: str | None = None) -> None:
     resize(driver, DESKTOP)
 
 
+def fits_both_widths(driver, what: str) -> None:
+    """The page is no wider than the window at 1280 and at 420 px (lists stack or scroll
+    inside their card), and it reported no CSP violation; back at the desktop size after."""
+    for size in (DESKTOP, NARROW):
+        resize(driver, size)
+        overflow = page_overflow(driver)
+        assert overflow <= 0, f"{what} is {overflow} px wider than the window at {size[0]} px"
+    resize(driver, DESKTOP)
+    assert csp_violations(driver) == [], what
+
+
 def test_pools_import_lineage_select_and_tabletop_job(console, browser, worker):
     base, d = console.base_url, browser
 
@@ -93,8 +109,15 @@ def test_pools_import_lineage_select_and_tabletop_job(console, browser, worker):
     wait_for(d, lambda d: d.current_url.rstrip("/").endswith("/ui"), what="/ -> /ui")
     assert "Pools" in d.find_element(By.TAG_NAME, "nav").text
 
-    # Create a pool from the form.
+    # Create a pool from the form; a bad name gets the form's own rule, not the browser's.
     d.get(base + "/ui/pools")
+    name = d.find_element(By.ID, "pool-name")
+    name.send_keys("my pool!")
+    d.find_element(By.CSS_SELECTOR, "#create-pool button").click()
+    message = d.execute_script("return arguments[0].validationMessage", name)
+    assert "letters, digits" in message, message
+    assert d.current_url.endswith("/ui/pools")  # not sent
+    name.clear()
     d.find_element(By.ID, "pool-name").send_keys("gsm8k")
     Select(d.find_element(By.ID, "pool-domain")).select_by_value("math")
     d.find_element(By.CSS_SELECTOR, "#create-pool button").click()
@@ -107,13 +130,23 @@ def test_pools_import_lineage_select_and_tabletop_job(console, browser, worker):
     assert "9 records" in banner and "9 added" in banner, banner
     rows = d.find_elements(By.CSS_SELECTOR, "#examples tbody tr")
     assert len(rows) == 9 and all("seed" in r.text for r in rows)
+    assert d.find_element(By.ID, "example-count").text == "1–9 of 9 examples"
 
-    # Search questions as you type (htmx swaps the table; the URL follows).
+    # Sort by lines (the program's lines, the one meaning of "lines"): the longest first.
+    Select(d.find_element(By.ID, "sort")).select_by_value("-lines")
+    wait_for(d, lambda d: "sort=-lines" in d.current_url, what="the sorted table")
+    lines = [int(c.text) for c in d.find_elements(By.CSS_SELECTOR, "#examples td[data-label='lines']")]
+    assert lines == sorted(lines, reverse=True) and lines[-1] >= 1, lines
+
+    # Search questions as you type (htmx swaps the table; the URL follows); the import banner
+    # belongs to the import, not to the search.
     d.find_element(By.ID, "q").send_keys("ducks")
     wait_for(d, lambda d: len(d.find_elements(By.CSS_SELECTOR, "#examples tbody tr")) == 1,
              what="one example matching 'ducks'")
     assert "Janet" in d.find_element(By.ID, "examples").text
     assert "q=ducks" in d.current_url
+    assert not d.find_elements(By.ID, "imported")
+    assert d.find_element(By.ID, "example-count").text == "1–1 of 1 example matching"
 
     # An augmented branch (as an augment run stores it) shows as a tree with its scores.
     seed_id = httpx.get(f"{base}/v1/pools/gsm8k/examples", params={"q": "ducks"}).json()["items"][0]["id"]
@@ -146,8 +179,19 @@ def test_pools_import_lineage_select_and_tabletop_job(console, browser, worker):
     chosen = d.find_elements(By.CSS_SELECTOR, "#scheme1 table.chosen tbody tr")
     assert chosen and len(chosen[0].find_elements(By.CSS_SELECTOR, "td.num")) == 5  # score + 4 metrics
     assert QUESTION in d.find_element(By.ID, "prompt").text
+    s1 = {a.text for a in d.find_elements(By.CSS_SELECTOR, "#scheme1 table.chosen td.wide > a")}
     for strategy in ("top_k", "mmr", "fixed"):
-        assert d.find_elements(By.CSS_SELECTOR, f"#baseline-{strategy} ol li a"), strategy
+        card = d.find_element(By.ID, f"baseline-{strategy}")
+        overlap = int(card.find_element(By.CLASS_NAME, "overlap").get_attribute("data-overlap"))
+        only = {a.text for a in card.find_elements(By.CSS_SELECTOR, "ol.only li > a")}
+        assert not only & s1, strategy  # listed: what Scheme 1 did not pick
+        total = int(card.find_element(By.TAG_NAME, "h3").text.split()[1])
+        assert overlap + len(only) == total, (strategy, overlap, only, total)
+    # Why the concept metric is 0 here (PoT's prompts have no concepts; the LLM is off).
+    notices = d.find_element(By.ID, "scheme1").text
+    assert "concept metric is 0" in notices or "concept and similarity metrics are 0" in notices
+    if stop == "max_examples":
+        assert "exemplar bench math --pool gsm8k" in d.find_element(By.ID, "uncalibrated").text
     assert "question=" in d.current_url  # the result is a link
     shoot(d, "select", console.db_url)
     shoot(d, "select-trace", console.db_url, scroll_to="trace")
@@ -159,23 +203,93 @@ def test_pools_import_lineage_select_and_tabletop_job(console, browser, worker):
                  "seed": 1}}, timeout=60).json()
     d.get(f"{base}/ui/jobs")
     d.find_element(By.CSS_SELECTOR, f"a[href='/ui/jobs/{job['id']}']").click()
-    wait_for(d, lambda d: d.find_element(By.ID, "job-status").text == "succeeded", timeout_s=240,
-             what="the tabletop job to succeed")
+    wait_for(d, lambda d: d.find_element(By.ID, "job-status").get_attribute("data-status") == "succeeded",
+             timeout_s=240, what="the tabletop job to finish")
+    assert d.find_element(By.ID, "job-status").text == "finished"
+    assert d.find_element(By.ID, "job-outcome").text == "task passed"
+    assert "good" in d.find_element(By.ID, "job-outcome").get_attribute("class")
     assert d.find_element(By.ID, "verdict").text == "success"
+    assert "put_first_on_second('red block', 'blue bowl')" in d.find_element(By.ID, "program").text
+    assert "red block" in d.find_element(By.ID, "job-subject").text  # the robot's instruction
     wait_for(d, lambda d: image_loaded(d, "render-before") and image_loaded(d, "render-after"),
              what="both renders")
+    assert len(d.find_elements(By.CSS_SELECTOR, "#job img")) == 2  # each render once
     assert "put_first_on_second" in d.find_element(By.ID, "actions").text
     shoot(d, "tabletop-job", console.db_url)
+    fits_both_widths(d, "a tabletop job")
 
+    # A program that runs fine but does not do the task: the job finished, its task failed,
+    # and nothing about it is green.
+    failed = httpx.post(f"{base}/v1/execute", json={
+        "kind": "tabletop", "code": "say('I will not move')",
+        "task": {"template": "pick_place", "attributes": {"block": "red block", "target": "blue bowl"},
+                 "seed": 1}}, timeout=60).json()
+    d.get(f"{base}/ui/jobs/{failed['id']}")
+    wait_for(d, lambda d: d.find_element(By.ID, "job-status").get_attribute("data-status") == "succeeded",
+             timeout_s=240, what="the second tabletop job to finish")
+    outcome = d.find_element(By.ID, "job-outcome")
+    assert outcome.text == "task failed" and "bad" in outcome.get_attribute("class")
+    green = "rgb(26, 127, 55)"  # --good
+    for element in d.find_elements(By.CSS_SELECTOR, "#job-summary .badge, #job-summary .outcome"):
+        assert element.value_of_css_property("color") != green, element.text
+    shoot(d, "tabletop-failed-job", console.db_url)
+
+    # The jobs list: what each job is about and what came of it, as columns.
     d.get(f"{base}/ui/jobs")
+    row = d.find_element(By.CSS_SELECTOR, f"tr[data-job='{failed['id']}']")
+    assert "task failed" in row.text and "finished" in row.text and "red block" in row.text
+    assert "task passed" in d.find_element(By.CSS_SELECTOR, f"tr[data-job='{job['id']}']").text
+    headers = [th.text for th in d.find_elements(By.CSS_SELECTOR, "#job-list th")]
+    assert {"about", "pool", "strategy", "state", "outcome"} <= set(headers), headers
     shoot(d, "jobs", console.db_url)
+    fits_both_widths(d, "the jobs list")
+
     d.get(f"{base}/ui")
     shoot(d, "home", console.db_url)
+    fits_both_widths(d, "the home page")
+    d.get(f"{base}/ui/pools")
+    fits_both_widths(d, "the pools list")
     d.get(f"{base}/ui/pools/gsm8k")
     shoot(d, "pool", console.db_url)
+    fits_both_widths(d, "a pool")
     d.get(f"{base}/ui/pools/gsm8k/examples/{stage3}")
     shoot(d, "lineage", console.db_url)
+    fits_both_widths(d, "an example's lineage")
+    d.get(f"{base}/ui/solve?pool=gsm8k")
+    fits_both_widths(d, "the solve form")
+    d.get(f"{base}/ui/select?pool=gsm8k&question=" + QUESTION.replace(" ", "+"))
+    wait_for(d, lambda d: d.find_element(By.ID, "trace"), timeout_s=120, what="the selection")
+    fits_both_widths(d, "a selection")
     assert foreign_requests(d, base) == []
+
+
+def test_queued_job_says_where_it_waits_and_can_be_cancelled(console, browser):
+    """No worker here: the job waits. Its page says so and why, and its cancel button works."""
+    base, d = console.base_url, browser
+    engine = make_engine(console.db_url)
+    queue = JobQueue(engine)
+    try:
+        ahead = queue.enqueue("augment", {"pool": "gsm8k"})
+        waiting = queue.enqueue("solve", {"pool": "gsm8k", "question": "How many pens?",
+                                          "strategy": "mmr"})
+        d.get(f"{base}/ui/jobs/{waiting}")
+        assert d.find_element(By.ID, "job-status").text == "queued"
+        place = d.find_element(By.ID, "queue-place").text
+        assert "1 queued job ahead of it" in place and "exemplar worker" in place, place
+        context = d.find_element(By.ID, "job-context").text
+        assert "How many pens?" in context and "gsm8k" in context and "mmr" in context
+        shoot(d, "queued-job", console.db_url)
+        fits_both_widths(d, "a queued job")
+        d.find_element(By.ID, "cancel").click()
+        d.switch_to.alert.accept()  # "Cancel this solve job?"
+        wait_for(d, lambda d: d.find_element(By.ID, "job-status").text == "cancelled",
+                 what="the cancelled job")
+        assert not d.find_elements(By.ID, "cancel")
+        assert queue.get(waiting)["status"] == "cancelled"
+        assert queue.get(ahead)["status"] == "queued"  # only that one
+        queue.request_cancel(ahead)
+    finally:
+        engine.dispose()
 
 
 def test_augment_job_progress_is_live_and_lists_rejections(console, browser):
@@ -193,11 +307,13 @@ def test_augment_job_progress_is_live_and_lists_rejections(console, browser):
                                                      "accepted": 2, "rejected": 1, "skipped": 0,
                                                      "llm_calls": 9})
         d.get(f"{base}/ui/jobs/{job_id}")
-        assert "1 / 4 seeds" in d.find_element(By.ID, "augment-progress").text
+        assert "1 of 4 seeds done" in d.find_element(By.ID, "augment-progress").text
+        assert d.find_element(By.ID, "job-progress").text == \
+            "1 of 4 seeds done: 2 accepted, 1 rejected, 9 LLM calls"  # words, not keys
         queue.heartbeat(lease, lease_s=60, progress={"examples_done": 3, "examples_total": 4,
                                                      "accepted": 5, "rejected": 2, "skipped": 0,
                                                      "llm_calls": 20})
-        wait_for(d, lambda d: "3 / 4 seeds" in d.find_element(By.ID, "augment-progress").text,
+        wait_for(d, lambda d: "3 of 4 seeds done" in d.find_element(By.ID, "augment-progress").text,
                  timeout_s=20, what="the progress to update without a reload")
         result = AugmentResult.model_validate({
             "pool": "math", "domain": "math", "stages": [1], "iterations": 1, "retries": 0,
@@ -209,19 +325,29 @@ def test_augment_job_progress_is_live_and_lists_rejections(console, browser):
                           "answer": "ans = 5 - 2", "expected_output": 3, "stored": "created"}],
             "rejected": [{"seed_id": 2, "stage": 1, "iteration": 0, "attempt": 1,
                           "reason": "inconsistent_output", "detail": "inferred 4 != seed 5",
-                          "question": "How many pears?", "answer": "ans = 2 + 2"}],
+                          "question": "How many pears?", "answer": "ans = 2 + 2"}] + [
+                         {"seed_id": 3, "stage": 3, "iteration": 1, "attempt": a,
+                          "reason": "not_modifiable", "detail": f"modified program gave {a}",
+                          "question": None, "answer": "ans = 1"} for a in range(3)],
             "skipped": []})
         assert queue.complete(lease, result.as_json(), progress={
             "examples_done": 4, "examples_total": 4, "accepted": 1, "rejected": 1, "skipped": 0,
             "llm_calls": 4})
-        wait_for(d, lambda d: d.find_element(By.ID, "job-status").text == "succeeded",
+        wait_for(d, lambda d: d.find_element(By.ID, "job-status").get_attribute("data-status") == "succeeded",
                  timeout_s=20, what="the finished job")
+        assert d.find_element(By.ID, "job-outcome").text == "1 accepted"
+        # Rejections grouped by the check they failed, the commonest first, with counts.
+        groups = d.find_elements(By.CSS_SELECTOR, "#rejected details.reason")
+        assert [g.get_attribute("data-reason") for g in groups] == ["not_modifiable", "inconsistent_output"]
+        assert "× 3" in groups[0].text and "× 1" in groups[1].text
+        groups[1].find_element(By.TAG_NAME, "summary").click()
         rejected = d.find_element(By.ID, "rejected").text
         assert "inconsistent_output" in rejected and "inferred 4 != seed 5" in rejected
         assert "How many apples" in d.find_element(By.ID, "accepted").text
         live = d.find_element(By.ID, "job").get_attribute("hx-trigger")
         assert not live  # a finished job stops polling
         shoot(d, "augment-job", console.db_url)
+        fits_both_widths(d, "an augment job")
     finally:
         engine.dispose()
 
@@ -238,12 +364,22 @@ def test_reports_list_render_and_serve_plots(console, browser):
     png = io.BytesIO()
     Image.new("RGB", (64, 32), (30, 90, 200)).save(png, format="PNG")
     (folder / "accuracy_vs_cost.png").write_bytes(png.getvalue())
+    wide = "| strategy | " + " | ".join(f"measure number {i} (95 % CI)" for i in range(12)) + " |\n"
+    wide += "|---" * 13 + "|\n" + "| fixed | " + " | ".join("12.3 % (10.0 % – 15.0 %)" for _ in range(12)) + " |\n"
     (folder / "report.md").write_text(
-        "# bench math: gsm8k\n\n| strategy | accuracy |\n|---|---|\n| scheme1 | 41.2 % |\n\n"
-        "![accuracy against examples and tokens](accuracy_vs_cost.png)\n\n"
+        "# bench math: gsm8k\n\nLLM **gemma-3-270m** at `x`; commit `abc`; 2026-01-02T10:20:30.\n\n"
+        "| strategy | accuracy (95 % CI) |\n|---|---|\n| fixed | 38.0 % (30 % – 45 %) |\n"
+        "| scheme1 | 41.2 % (33 % – 49 %) |\n\n"
+        "![accuracy against examples and tokens](accuracy_vs_cost.png)\n\n" + wide + "\n"
         "An LLM wrote <script>document.title='pwned'</script> once.\n", encoding="utf-8")
     d.get(f"{base}/ui/reports")
-    d.find_element(By.LINK_TEXT, "math/gemma-3-270m/2026-01-02-gsm8k").click()
+    row = d.find_element(By.CSS_SELECTOR, "#reports tbody tr")
+    assert "2026-01-02 10:20" in row.text  # the run's date, not the file's
+    assert "scheme1: 41.2 % accuracy (best of 2)" in row.find_element(By.CLASS_NAME, "headline").text
+    assert "gemma-3-270m" in row.text and "math" in row.text
+    shoot(d, "reports", console.db_url)
+    fits_both_widths(d, "the reports list")
+    d.find_element(By.LINK_TEXT, "bench math: gsm8k").click()
     report = wait_for(d, lambda d: d.find_element(By.ID, "report"), what="the report")
     assert "41.2 %" in report.find_element(By.TAG_NAME, "table").text
     wait_for(d, lambda d: d.execute_script(
@@ -251,7 +387,42 @@ def test_reports_list_render_and_serve_plots(console, browser):
         what="the plot")
     assert "<script>" in report.text and d.title != "pwned"  # raw HTML is shown, not run
     shoot(d, "report", console.db_url)
+    fits_both_widths(d, "a report with a wide table")
+    resize(d, NARROW)  # the plot keeps a readable width, scrolling inside its paragraph
+    assert d.execute_script("return document.querySelector('#report img').clientWidth") >= 600
+    resize(d, DESKTOP)
     assert foreign_requests(d, base) == []
+
+
+def test_delete_a_pool_after_confirming_its_name(console, browser):
+    base, d = console.base_url, browser
+    assert httpx.post(f"{base}/v1/pools", json={"name": "scratch", "domain": "tabletop",
+                                                "description": "robot `CaP` prompts, **draft**"}).status_code == 201
+    d.get(f"{base}/ui/pools")
+    pools = httpx.get(f"{base}/v1/pools").json()["items"]
+    totals = d.find_element(By.ID, "pool-totals").text
+    assert totals == (f"{len(pools)} pool{'s' if len(pools) != 1 else ''} · "
+                      f"{sum(p['example_count'] for p in pools)} examples"), totals
+    row = d.find_element(By.XPATH, "//table[@id='pools']//a[text()='scratch']/ancestor::tr")
+    assert row.find_element(By.CSS_SELECTOR, ".description code").text == "CaP"  # Markdown, not backticks
+    d.get(f"{base}/ui/pools/scratch")
+    d.find_element(By.CSS_SELECTOR, "#delete-pool summary").click()
+    d.find_element(By.ID, "delete-confirm").send_keys("not-it")
+    d.find_element(By.ID, "delete-run").click()
+    alert = d.switch_to.alert
+    assert "Delete pool scratch" in alert.text
+    alert.accept()
+    wait_for(d, lambda d: "type its name" in d.find_element(By.TAG_NAME, "body").text,
+             what="the refusal naming the pool")
+    assert httpx.get(f"{base}/v1/pools/scratch").status_code == 200  # still there
+    d.get(f"{base}/ui/pools/scratch")
+    d.find_element(By.CSS_SELECTOR, "#delete-pool summary").click()
+    d.find_element(By.ID, "delete-confirm").send_keys("scratch")
+    d.find_element(By.ID, "delete-run").click()
+    d.switch_to.alert.accept()
+    wait_for(d, lambda d: d.find_element(By.ID, "deleted"), what="the pools list after deleting")
+    assert "Deleted pool scratch" in d.find_element(By.ID, "deleted").text
+    assert httpx.get(f"{base}/v1/pools/scratch").status_code == 404
 
 
 def _add(base: str, question: str, *, parent: int, stage: int, iteration: int, similarity: float,

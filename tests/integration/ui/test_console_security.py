@@ -253,7 +253,7 @@ def test_a_page_on_another_port_cannot_post_a_form(db_url, tmp_path):
             driver.get(f"http://127.0.0.1:{evil.server_address[1]}/")
             wait_for(driver, lambda d: d.current_url.startswith(base), what="the form to post")
             body = wait_for(driver, lambda d: d.find_element(By.TAG_NAME, "body").text, what="the answer")
-            assert "refused" in body and "127.0.0.1:" in body, body
+            assert f"sent from http://127.0.0.1:{evil.server_address[1]}" in body, body
             assert httpx.get(f"{base}/v1/pools/csrf-cross-port").status_code == 404
             # The console's own form, in the same browser, still works.
             driver.get(f"{base}/ui/pools")
