@@ -155,9 +155,11 @@ def progress_words(kind: str, progress: dict[str, Any] | None) -> str:
         return f"{p.get('examples_done', 0)} of {p.get('examples_total', '?')} seeds done: " + ", ".join(words)
     if kind == "tabletop":
         acts, calls = p.get("actions_started", 0), p.get("child_calls", 0)
-        tail = f"{acts} robot action{'s' if acts != 1 else ''} so far" + (
-            f", {calls} child LLM call{'s' if calls != 1 else ''}" if calls else "")
-        return ("the program ended: " if p.get("stage") == "done" else "running the program: ") + tail
+        counted = f"{acts} robot action{'s' if acts != 1 else ''}" + (
+            f" and {calls} child LLM call{'s' if calls != 1 else ''}" if calls else "")
+        if p.get("stage") == "done":
+            return f"the program ended after {counted}"
+        return f"running the program: {counted} so far"
     if kind == "solve":
         stage = str(p.get("stage", "")).replace("_", " ")
         if p.get("attempt"):

@@ -280,15 +280,17 @@ def test_queued_job_says_where_it_waits_and_can_be_cancelled(console, browser):
         assert "How many pens?" in context and "gsm8k" in context and "mmr" in context
         shoot(d, "queued-job", console.db_url)
         fits_both_widths(d, "a queued job")
-        d.find_element(By.ID, "cancel").click()
+        # The page refreshes itself every 2 s while the job waits: click the button it has now.
+        wait_for(d, lambda d: d.find_element(By.ID, "cancel").click() or True, what="the cancel button")
         d.switch_to.alert.accept()  # "Cancel this solve job?"
         wait_for(d, lambda d: d.find_element(By.ID, "job-status").text == "cancelled",
                  what="the cancelled job")
         assert not d.find_elements(By.ID, "cancel")
         assert queue.get(waiting)["status"] == "cancelled"
         assert queue.get(ahead)["status"] == "queued"  # only that one
-        queue.request_cancel(ahead)
     finally:
+        queue.request_cancel(ahead)
+        queue.request_cancel(waiting)
         engine.dispose()
 
 
