@@ -49,6 +49,7 @@ class Embedder:
         from sentence_transformers import SentenceTransformer
 
         path = model or default_model_path()
+        quiet_model_loading()
         st = SentenceTransformer(path, device=device, local_files_only=True)
         return cls(st, _name_of(model), batch_size)
 
@@ -101,6 +102,14 @@ def embedder_from_settings(settings: Any) -> Any:
 
         embedder = MicroBatcher(embedder, max_texts=s.embedding_microbatch_max_texts)
     return embedder
+
+
+def quiet_model_loading() -> None:
+    """No "Loading weights" progress bar from transformers on the console of every process that
+    loads the encoder (a local load, no download to follow)."""
+    from transformers.utils import logging as hf_logging
+
+    hf_logging.disable_progress_bar()
 
 
 def _local(s: Any) -> Any:

@@ -26,6 +26,7 @@ from app import context
 
 # Attributes every LogRecord has; anything else on a record came from `extra`.
 _STANDARD = set(vars(logging.makeLogRecord({}))) | {"message", "asctime", "taskName"}
+_DROPPED = {"color_message"}  # uvicorn's copy of the message with terminal colour codes
 
 
 class ContextFilter(logging.Filter):
@@ -49,7 +50,7 @@ class JsonFormatter(logging.Formatter):
             "message": record.getMessage(),
         }
         for name, value in vars(record).items():
-            if name not in _STANDARD and value is not None:
+            if name not in _STANDARD and name not in _DROPPED and value is not None:
                 entry[name] = value
         if record.exc_info:
             entry["exc_info"] = self.formatException(record.exc_info)
@@ -88,4 +89,4 @@ def configure_logging(log_format: str = "json", level: str = "INFO") -> None:
 
 
 # A record per HTTP request made or served: useful when debugging, noise otherwise.
-CHATTY_LOGGERS = ("httpx", "httpcore", "uvicorn.access", "urllib3")
+CHATTY_LOGGERS = ("httpx", "httpcore", "uvicorn.access", "urllib3", "sentence_transformers")

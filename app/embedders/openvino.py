@@ -70,6 +70,9 @@ class OpenVINOEmbedder:
              cache_dir: Path | None = None) -> OpenVINOEmbedder:
         from sentence_transformers import SentenceTransformer
 
+        from app.embeddings import quiet_model_loading
+
+        quiet_model_loading()
         st = SentenceTransformer(path, device="cpu", local_files_only=True)
         pooling, dim = _pipeline_of(st)
         if precision == "auto":

@@ -30,7 +30,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as p
+from app.tabletop.pybullet_quiet import pybullet as p
 import pybullet_data
 
 # ---- the world, in metres, seconds, kilograms -------------------------------------------------

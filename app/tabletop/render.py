@@ -8,7 +8,7 @@ from __future__ import annotations
 import io
 
 import numpy as np
-import pybullet as p
+from app.tabletop.pybullet_quiet import pybullet as p
 from PIL import Image
 
 IMAGE_WIDTH_PX = 320

@@ -85,7 +85,8 @@ def _plain(value: Any) -> Any:
 
 TABLETOP = Profile(
     name="tabletop",
-    preload=("numpy", "pybullet", "pybullet_data", "shapely.geometry", "shapely.affinity",
+    # pybullet through app.tabletop.pybullet_quiet: its C module prints a line at import.
+    preload=("numpy", "app.tabletop.pybullet_quiet", "pybullet_data", "shapely.geometry", "shapely.affinity",
              "app.tabletop.runner"),
     allowed_imports=frozenset(),
     setup=_setup,
