@@ -139,6 +139,16 @@ def _cache_key(path: str) -> str:
     return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:20]
 
 
+class _DropMessages(logging.Filter):
+    def __init__(self, *fragments: str) -> None:
+        super().__init__()
+        self.fragments = fragments
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        return not any(f in message for f in self.fragments)
+
+
 def _exported(st: Any, path: str, cache_dir: Path) -> Path:
     """The OpenVINO IR of the model's transformer, exported on first use (~15 s)."""
     target = cache_dir / _cache_key(path)
@@ -164,13 +174,20 @@ def _exported(st: Any, path: str, cache_dir: Path) -> Path:
     example = {k: sample[k] if k in sample else torch.zeros_like(sample["input_ids"])
                for k in INPUT_NAMES}
     # Tracing the model makes torch and transformers warn about what tracing cannot follow
-    # (TracerWarning: data-dependent branches; FutureWarning: their own deprecations). The
-    # exported graph is checked against torch's vectors (tests/integration/embedders); a user
-    # running `exemplar seed` for the first time would take them for errors.
-    with torch.no_grad(), warnings.catch_warnings():
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        warnings.filterwarnings("ignore", category=FutureWarning, module=r"(torch|transformers)(\.|$)")
-        model = ov.convert_model(TokenStates(hf), example_input=example)
+    # (TracerWarning: data-dependent branches; FutureWarning: their own deprecations), and
+    # transformers log that the encoder has no training loss when the tracer reads every
+    # attribute; a user running `exemplar seed` for the first time would take them for errors.
+    # Only these, only while exporting.
+    tracing_noise = _DropMessages("was set in the config but it is unrecognized")
+    hf_log = logging.getLogger("transformers.modeling_utils")
+    hf_log.addFilter(tracing_noise)
+    try:
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.filterwarnings("ignore", category=FutureWarning, module=r"(torch|transformers)(\.|$)")
+            model = ov.convert_model(TokenStates(hf), example_input=example)
+    finally:
+        hf_log.removeFilter(tracing_noise)
     cache_dir.mkdir(parents=True, exist_ok=True)
     # Write beside, then rename: processes exporting at once never see half a model.
     tmp = Path(tempfile.mkdtemp(prefix=".export-", dir=cache_dir))
