@@ -10,16 +10,21 @@ key is even looked up), through app/core/ratelimit.py's token buckets."""
 
 from __future__ import annotations
 
-from typing import Annotated
-from urllib.parse import urlsplit
-
 import math
 import time
+from typing import Annotated
+from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Form, HTTPException, Request
 from starlette.concurrency import run_in_threadpool
 
-from app.api.auth import CONSOLE_COOKIE, auth_required, authorize_read, authorize_write, key_verifier
+from app.api.auth import (
+    CONSOLE_COOKIE,
+    auth_required,
+    authorize_read,
+    authorize_write,
+    key_verifier,
+)
 from app.core.ratelimit import RateLimiter
 from app.keys.service import scope_allows
 from app.ui.rendering import UIRoute, redirect, render

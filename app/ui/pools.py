@@ -11,9 +11,9 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api import pools as pools_api
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.errors import InvalidInput
 from app.examples import service
 from app.examples.importers import FORMATS
-from app.errors import InvalidInput
 from app.examples.schemas import PoolIn
 from app.ui import pool_views
 from app.ui.access import ui_read, ui_write

@@ -66,7 +66,7 @@ def render_markdown(text: str) -> Markup:
     # Wide tables scroll inside their own box, not the page.
     html = html.replace("<table>", '<div class="table-scroll"><table>').replace(
         "</table>", "</table></div>")
-    return Markup(html)  # noqa: S704 - sanitized just above
+    return Markup(html)
 
 
 def _operation(value: Any) -> str:

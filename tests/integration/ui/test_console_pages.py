@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from app.jobs.queue import JobQueue
 from app.errors import NotFound
+from app.jobs.queue import JobQueue
 from app.store.db import make_engine
 from app.ui.reports import resolve
 from tests.integration.ui.ui_servers import csrf_token
@@ -55,7 +55,7 @@ def test_job_listing_newest_first_with_counts(client, settings):
 
 def test_lineage_page_nests_stages_under_their_parents(client):
     (seed,) = _pool(client, examples=[{"question": "Seed question?", "answer": "ans = 1"}])
-    aug = lambda q, parent, stage, it: {"question": q, "answer": f"ans = {it + stage}",  # noqa: E731
+    aug = lambda q, parent, stage, it: {"question": q, "answer": f"ans = {it + stage}",
                                         "origin": "augmented", "parent_id": parent, "stage": stage,
                                         "iteration": it}
     (s1,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Rephrased?", seed, 1, 0)]}).json()["created"]

@@ -6,21 +6,19 @@ and the Content-Security-Policy every page carries."""
 from __future__ import annotations
 
 import http.server
-from html.parser import HTMLParser
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
+from html.parser import HTMLParser
 
 import httpx
 import pytest
 from selenium.webdriver.common.by import By
-
 from sqlalchemy import func, select
 
 from app.keys.service import create_key
-from app.store.models import LlmCacheEntry, LlmCall
 from app.store.db import make_engine, make_sessionmaker
+from app.store.models import LlmCacheEntry, LlmCall
 from tests.conftest import _truncate
 from tests.integration.api.serving import serve
 from tests.integration.ui.browser import require_browser, start_browser, wait_for
@@ -218,7 +216,7 @@ class _AttackPage(http.server.BaseHTTPRequestHandler):
     cookie = ""
     token = ""
 
-    def do_GET(self) -> None:  # noqa: N802 - http.server's name
+    def do_GET(self) -> None:
         body = (f'<!doctype html><form id="f" method="post" action="{self.target}/ui/pools">'
                 f'<input name="name" value="csrf-cross-port"><input name="domain" value="math">'
                 f'<input name="csrf_token" value="{self.token}"></form>'
