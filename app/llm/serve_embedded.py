@@ -70,10 +70,50 @@ def _logging_like_the_service() -> None:
     run = uvicorn.run
 
     def run_with_our_logging(app, **kwargs):
-        kwargs.update(log_config=None, log_level=level.lower())
+        # No log_level: uvicorn would set its access logger to it (app.logs keeps it at DEBUG).
+        kwargs.update(log_config=None)
         return run(app, **kwargs)
 
     uvicorn.run = run_with_our_logging
+    _native_logs_through_logging()
+
+
+_NATIVE_CALLBACK = None  # kept referenced: llama.cpp calls it for the life of the process
+
+
+def _native_logs_through_logging() -> None:
+    """llama.cpp's own messages (model loading, cache set-up), which llama-cpp-python prints on
+    stderr as they come, as records of the `llama_cpp.native` logger: errors and warnings at
+    their level, the rest at DEBUG. The levels are ggml's current enum (NONE 0, DEBUG 1, INFO 2,
+    WARN 3, ERROR 4, CONT 5); llama-cpp-python's own table is one step off, which is why its
+    quiet mode still printed a warning and no error. A warning llama.cpp gives on every start
+    of this model (its attention cache layout) says nothing to act on: DEBUG too."""
+    global _NATIVE_CALLBACK
+    import ctypes
+    import logging
+
+    import llama_cpp
+    import llama_cpp._logger  # noqa: F401 - installs its callback at import; ours replaces it
+
+    log = logging.getLogger("llama_cpp.native")
+    levels = {3: logging.WARNING, 4: logging.ERROR}
+    routine = ("using full-size SWA cache",)
+    pending: list[str] = []
+
+    @llama_cpp.llama_log_callback
+    def forward(level: int, text: bytes, _user_data: ctypes.c_void_p) -> None:
+        pending.append(text.decode("utf-8", "replace"))
+        if not pending[-1].endswith("\n"):
+            return  # a line in pieces (GGML_LOG_LEVEL_CONT): wait for its end
+        lines = "".join(pending).splitlines()
+        pending.clear()
+        for line in lines:
+            if line.strip():
+                known = any(r in line for r in routine)
+                log.log(logging.DEBUG if known else levels.get(level, logging.DEBUG), line.rstrip())
+
+    _NATIVE_CALLBACK = forward
+    llama_cpp.llama_log_set(forward, ctypes.c_void_p(0))
 
 
 def main() -> None:
