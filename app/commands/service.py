@@ -65,30 +65,50 @@ def migrate() -> None:
     from app.store.migrate import upgrade
 
     url = get_settings().database_url
-    before = _schema_revision(url)
-    upgrade(url)
-    after = _schema_revision(url)
-    where = redact_url(url)
-    if before is None:
-        print(f"created the exemplar database at {where} (schema {after})", flush=True)
-    elif before == after:
-        print(f"database at {where} is already at the latest schema ({after}): nothing to do",
+    # What this process applied, from Alembic's own records (replicas migrating at once take
+    # turns: only the one that ran a revision says it did).
+    steps = _AppliedSteps()
+    alembic_log = logging.getLogger("alembic.runtime.migration")
+    level, propagate = alembic_log.level, alembic_log.propagate
+    alembic_log.setLevel(logging.INFO)
+    alembic_log.propagate = False
+    alembic_log.addHandler(steps)
+    try:
+        upgrade(url)
+    finally:
+        alembic_log.removeHandler(steps)
+        alembic_log.setLevel(level)
+        alembic_log.propagate = propagate
+    where, head = redact_url(url), _schema_revision(url)
+    if not steps.applied:
+        print(f"database at {where} is already at the latest schema ({head}): nothing to do",
               flush=True)
+    elif not steps.applied[0]:
+        print(f"created the exemplar database at {where} (schema {head})", flush=True)
     else:
-        print(f"upgraded the database at {where} from schema {before} to {after}", flush=True)
+        print(f"upgraded the database at {where} from schema {steps.applied[0]} to {head}",
+              flush=True)
+
+
+class _AppliedSteps(logging.Handler):
+    """Collects the revision each "Running upgrade A -> B" step started from ("" for none)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.applied: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        step = record.args[0] if isinstance(record.args, tuple) and record.args else None
+        if step is not None and hasattr(step, "from_revisions_no_deps"):
+            self.applied.append(",".join(step.from_revisions_no_deps))
 
 
 def _schema_revision(url: str) -> str | None:
-    """The Alembic revision the database is at; None for a new (or not yet created) database."""
+    """The Alembic revision the database is at."""
     from sqlalchemy import inspect, text
-    from sqlalchemy.engine import make_url
 
     from app.store.db import make_engine
 
-    parsed = make_url(url)
-    if parsed.get_backend_name() == "sqlite" and parsed.database not in (None, "", ":memory:") \
-            and not Path(parsed.database).exists():
-        return None  # connecting would create the file before upgrade() does
     engine = make_engine(url)
     try:
         with engine.connect() as conn:

@@ -1,5 +1,5 @@
-"""`make run` as a user runs it: scripts/run-local.sh starts one embedded LLM server, a worker
-and the API; an augment job and a robot program with a child LMP both finish through the real
+"""`make run` as a user runs it: scripts/run-local.sh starts one embedded LLM server, two
+workers and the API; an augment job and a robot program with a child LMP both finish through the real
 worker, and the host holds exactly one llama.cpp server (issue 13). Both databases."""
 
 from __future__ import annotations
@@ -110,4 +110,5 @@ def test_one_llm_server_serves_the_api_and_the_worker(run_local, tmp_path):
     ready = http.get("/readyz").json()
     endpoint = f"http://127.0.0.1:{llm_port}/v1"
     assert ready["checks"]["llm"]["endpoint"] == endpoint
-    assert [w["llm_endpoint"] for w in ready["workers"]] == [endpoint]
+    # make run starts two workers (EXEMPLAR_RUN_WORKERS), both on the one server.
+    assert [w["llm_endpoint"] for w in ready["workers"]] == [endpoint, endpoint]

@@ -26,10 +26,12 @@ def _migrate_all_at_once(url: str, cwd: Path) -> None:
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(REPLICAS)]
     outputs = [p.communicate(timeout=240) for p in procs]
+    head = ScriptDirectory.from_config(alembic_config(url)).get_current_head()
     for proc, (out, err) in zip(procs, outputs):
         assert proc.returncode == 0, err[-3000:]
-        assert "latest schema" in out
-    head = ScriptDirectory.from_config(alembic_config(url)).get_current_head()
+        assert head in out and ("created the exemplar database" in out or "already at the latest schema" in out), out
+    # Exactly one of them created it; the others found it done.
+    assert sum("created the exemplar database" in out for out, _ in outputs) == 1, outputs
     engine = make_engine(url)
     try:
         with engine.connect() as conn:
