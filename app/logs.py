@@ -8,6 +8,10 @@ plain text, each record carrying the request id and API key id of the work it be
     #  "request_id": "9f0c...", "job_id": "..."}
 
 API keys never reach a record: the API reads them from headers only, and logs no headers.
+
+Every process `make run` starts logs this way: the API, the workers and the embedded LLM server
+(app/llm/serve_embedded.py). Lines that come per request and say nothing new (httpx's line per
+LLM call, the access log of the LLM server, which /readyz polls) show only at DEBUG.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from app import context
 
 # Attributes every LogRecord has; anything else on a record came from `extra`.
 _STANDARD = set(vars(logging.makeLogRecord({}))) | {"message", "asctime", "taskName"}
+_DROPPED = {"color_message"}  # uvicorn's copy of the message with terminal colour codes
 
 
 class ContextFilter(logging.Filter):
@@ -45,7 +50,7 @@ class JsonFormatter(logging.Formatter):
             "message": record.getMessage(),
         }
         for name, value in vars(record).items():
-            if name not in _STANDARD and value is not None:
+            if name not in _STANDARD and name not in _DROPPED and value is not None:
                 entry[name] = value
         if record.exc_info:
             entry["exc_info"] = self.formatException(record.exc_info)
@@ -78,3 +83,10 @@ def configure_logging(log_format: str = "json", level: str = "INFO") -> None:
         logger = logging.getLogger(name)
         logger.handlers.clear()
         logger.propagate = True
+    chatty = logging.DEBUG if root.level <= logging.DEBUG else logging.WARNING
+    for name in CHATTY_LOGGERS:
+        logging.getLogger(name).setLevel(chatty)
+
+
+# A record per HTTP request made or served: useful when debugging, noise otherwise.
+CHATTY_LOGGERS = ("httpx", "httpcore", "uvicorn.access", "urllib3", "sentence_transformers")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Annotated, Optional
@@ -37,11 +38,12 @@ def serve(
     from app.logs import configure_logging
 
     configure_logging(settings.log_format, settings.log_level)
-    print(isolation_banner(), flush=True)
+    log = logging.getLogger("exemplar.serve")
+    log.info(isolation_banner())
     keys = ("on: clients send `Authorization: Bearer <key>` (`exemplar keys create`)"
             if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth}, loopback)")
-    print(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
-          f"docs: http://{host}:{port}/docs); API keys {keys}; stop with Ctrl-C", flush=True)
+    log.info(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
+             f"docs: http://{host}:{port}/docs); API keys {keys}; stop with Ctrl-C")
     uvicorn.run("app.main:create_app", factory=True, host=host, port=port,
                 log_level=settings.log_level.lower(), log_config=None, access_log=False)
 
@@ -63,8 +65,58 @@ def migrate() -> None:
     from app.store.migrate import upgrade
 
     url = get_settings().database_url
-    upgrade(url)
-    print(f"database at {redact_url(url)} is at the latest schema", flush=True)
+    # What this process applied, from Alembic's own records (replicas migrating at once take
+    # turns: only the one that ran a revision says it did).
+    steps = _AppliedSteps()
+    alembic_log = logging.getLogger("alembic.runtime.migration")
+    level, propagate = alembic_log.level, alembic_log.propagate
+    alembic_log.setLevel(logging.INFO)
+    alembic_log.propagate = False
+    alembic_log.addHandler(steps)
+    try:
+        upgrade(url)
+    finally:
+        alembic_log.removeHandler(steps)
+        alembic_log.setLevel(level)
+        alembic_log.propagate = propagate
+    where, head = redact_url(url), _schema_revision(url)
+    if not steps.applied:
+        print(f"database at {where} is already at the latest schema ({head}): nothing to do",
+              flush=True)
+    elif not steps.applied[0]:
+        print(f"created the exemplar database at {where} (schema {head})", flush=True)
+    else:
+        print(f"upgraded the database at {where} from schema {steps.applied[0]} to {head}",
+              flush=True)
+
+
+class _AppliedSteps(logging.Handler):
+    """Collects the revision each "Running upgrade A -> B" step started from ("" for none)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.applied: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        step = record.args[0] if isinstance(record.args, tuple) and record.args else None
+        if step is not None and hasattr(step, "from_revisions_no_deps"):
+            self.applied.append(",".join(step.from_revisions_no_deps))
+
+
+def _schema_revision(url: str) -> str | None:
+    """The Alembic revision the database is at."""
+    from sqlalchemy import inspect, text
+
+    from app.store.db import make_engine
+
+    engine = make_engine(url)
+    try:
+        with engine.connect() as conn:
+            if not inspect(conn).has_table("alembic_version"):
+                return None
+            return conn.execute(text("SELECT version_num FROM alembic_version")).scalar()
+    finally:
+        engine.dispose()
 
 
 def seed() -> None:
@@ -120,7 +172,14 @@ def llm_server(
     server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
                             n_ctx=s.llm_embedded_ctx, port=port,
                             extra_buffers=s.llm_embedded_extra_buffers, host=host)
+    from app.logs import configure_logging
+
+    configure_logging(s.log_format, s.log_level)
     command = server.command()
-    print(f"embedded LLM {server.model} on {server.base_url}; use "
-          f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp", flush=True)
-    os.execve(command[0], command, server.environment())
+    logging.getLogger("exemplar.llm").info(
+        f"embedded LLM {server.model} on {server.base_url}; use "
+        f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp")
+    # The server process logs in the same format (app/llm/serve_embedded.py reads these).
+    env = {**server.environment(), "EXEMPLAR_LOG_FORMAT": s.log_format,
+           "EXEMPLAR_LOG_LEVEL": s.log_level}
+    os.execve(command[0], command, env)

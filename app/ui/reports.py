@@ -8,21 +8,22 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-import markdown
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse
-from markupsafe import Markup
 
 from app.api.deps import SettingsDep
 from app.errors import NotFound
 from app.ui.access import ui_read
-from app.ui.rendering import UIRoute, redirect, render
+from app.ui.rendering import UIRoute, redirect, render, render_markdown
+from app.ui.report_summary import ReportSummary, summarize
+from app.ui.security import FILE_CSP, add_security_headers
 
 router = APIRouter(prefix="/ui/reports", route_class=UIRoute, include_in_schema=False,
                    dependencies=[Depends(ui_read)])
 
 REPORT_FILE = "report.md"
 MAX_REPORTS = 500
+SUMMARY_BYTES = 64 * 1024  # the title, date and results table come first
 # What a report directory may hold that the console serves (plots, results, the pool used).
 SERVED = {".png": "image/png", ".svg": "image/svg+xml", ".json": "application/json",
           ".jsonl": "application/x-ndjson", ".md": "text/markdown; charset=utf-8",
@@ -35,6 +36,11 @@ class ReportRef:
     parts: tuple[str, ...]    # bench, llm, date (whatever the directories are)
     modified: datetime
     files: tuple[str, ...]    # plots and data beside report.md
+    summary: ReportSummary    # title, the run's date, LLM, winner and headline figure
+
+    @property
+    def sort_key(self) -> str:
+        return self.summary.date or self.modified.strftime("%Y-%m-%d %H:%M")
 
 
 def find_reports(root: Path) -> list[ReportRef]:
@@ -42,7 +48,7 @@ def find_reports(root: Path) -> list[ReportRef]:
     if not root.is_dir():
         return []
     found = [report_ref(root, md) for md in sorted(root.rglob(REPORT_FILE))[:MAX_REPORTS]]
-    return sorted(found, key=lambda r: r.modified, reverse=True)
+    return sorted(found, key=lambda r: r.sort_key, reverse=True)
 
 
 def report_ref(root: Path, md: Path) -> ReportRef:
@@ -51,16 +57,11 @@ def report_ref(root: Path, md: Path) -> ReportRef:
     rel = "" if rel == "." else rel
     files = tuple(sorted(p.name for p in folder.iterdir()
                          if p.is_file() and p.suffix in SERVED and p.name != REPORT_FILE))
+    with md.open(encoding="utf-8", errors="replace") as f:
+        head = f.read(SUMMARY_BYTES)
     return ReportRef(rel, tuple(rel.split("/")) if rel else (),
-                     datetime.fromtimestamp(md.stat().st_mtime, timezone.utc), files)
-
-
-def render_markdown(text: str) -> Markup:
-    """Markdown to HTML with raw HTML shown as text: a report may quote an LLM's output."""
-    md = markdown.Markdown(extensions=["tables", "fenced_code", "sane_lists"])
-    md.preprocessors.deregister("html_block")
-    md.inlinePatterns.deregister("html")
-    return Markup(md.convert(text))  # noqa: S704 - raw HTML is escaped by the above
+                     datetime.fromtimestamp(md.stat().st_mtime, timezone.utc), files,
+                     summarize(head, rel))
 
 
 def resolve(root: Path, rel: str) -> Path:
@@ -91,5 +92,9 @@ def report_or_file(request: Request, path: str, settings: SettingsDep):
         return render(request, "report.html", html=render_markdown(text),
                       ref=report_ref(root.resolve(), target / REPORT_FILE))
     if target.is_file() and target.suffix in SERVED:
-        return FileResponse(target, media_type=SERVED[target.suffix])
+        response = FileResponse(target, media_type=SERVED[target.suffix])
+        # Opened on its own (an SVG may carry scripts), a file runs nothing with the
+        # console's rights; shown in a report (<img>), it never could.
+        add_security_headers(response, FILE_CSP)
+        return response
     raise NotFound(f"no report or report file {path!r} under {root}", field="path")

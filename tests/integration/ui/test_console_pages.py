@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import pytest
 
-from app.jobs.queue import JobQueue
 from app.errors import NotFound
+from app.jobs.queue import JobQueue
 from app.store.db import make_engine
 from app.ui.reports import resolve
+from tests.integration.ui.ui_servers import csrf_token
 
 
 def _pool(client, name="p", examples=()):
@@ -55,7 +56,7 @@ def test_job_listing_newest_first_with_counts(client, settings):
 
 def test_lineage_page_nests_stages_under_their_parents(client):
     (seed,) = _pool(client, examples=[{"question": "Seed question?", "answer": "ans = 1"}])
-    aug = lambda q, parent, stage, it: {"question": q, "answer": f"ans = {it + stage}",  # noqa: E731
+    aug = lambda q, parent, stage, it: {"question": q, "answer": f"ans = {it + stage}",
                                         "origin": "augmented", "parent_id": parent, "stage": stage,
                                         "iteration": it}
     (s1,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Rephrased?", seed, 1, 0)]}).json()["created"]
@@ -121,7 +122,7 @@ def test_solve_page_shows_each_try_its_error_and_the_answer(settings, embedder, 
             _pool(client, "m", [{"question": "Tom has 3 apples and buys 2. How many?",
                                  "answer": "ans = 3 + 2"}])
             page = client.post("/ui/solve", data={
-                "pool": "m", "strategy": "fixed", "retries": "1", "expected": "18",
+                "csrf_token": csrf_token(client, "/ui/solve"), "pool": "m", "strategy": "fixed", "retries": "1", "expected": "18",
                 "question": "Janet has 16 eggs, eats 3 and bakes 4. She sells the rest at $2 each. "
                             "How many dollars does she make?"})
     finally:
