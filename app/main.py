@@ -19,6 +19,7 @@ from app.api import keys as keys_api
 from app.api import llm as llm_api
 from app.api import metrics as metrics_api
 from app.api import select as select_api
+from app.api import review as review_api
 from app.api import solve as solve_api
 from app.api.auth import ADMIN, AUTH, AUTH_RESPONSES
 from app.api.body_limit import BodyLimitMiddleware
@@ -80,7 +81,8 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         app.include_router(router)
     # Behind an API key when auth is on (app/api/auth.py).
     for router in (pools.router, examples.router, execute_api.router, jobs_api.router,
-                   augment_api.router, llm_api.router, select_api.router, solve_api.router):
+                   augment_api.router, llm_api.router, select_api.router, solve_api.router,
+                   review_api.router):
         app.include_router(router, dependencies=AUTH, responses=AUTH_RESPONSES)
     app.include_router(keys_api.router, dependencies=ADMIN, responses=AUTH_RESPONSES)
     # The console at /ui (its pages check keys themselves: read to browse, write to change).

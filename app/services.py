@@ -88,6 +88,13 @@ class Services:
         return self._part("math_pool", lambda: make_pool(self.settings))
 
     @property
+    def python_pool(self) -> Any:
+        """The python domain's sandbox (app/domains/python_profile.py), started on first run."""
+        from app.domains.python_profile import make_python_pool
+
+        return self._part("python_pool", lambda: make_python_pool(self.settings))
+
+    @property
     def tabletop_pool(self) -> Any:
         """Warm sandboxes holding a PyBullet scene, for robot programs."""
         from app.tabletop.execution import make_tabletop_pool
@@ -124,7 +131,7 @@ class Services:
     def close(self) -> None:
         """Stop what was started (LLM server, sandbox parents) and release the database."""
         self._closed = True
-        for name in ("math_pool", "tabletop_pool"):
+        for name in ("math_pool", "python_pool", "tabletop_pool"):
             pool = self._parts.pop(name, None)
             if pool is not None:
                 _quietly(pool.close)

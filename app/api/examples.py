@@ -6,7 +6,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response, status
 
-from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.domains.checks import AnswerChecker, check_python_batch
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
 from app.examples import service
@@ -17,6 +18,7 @@ from app.examples.schemas import (
     ExampleOut,
     ExamplePage,
     Origin,
+    ReviewState,
 )
 
 router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
@@ -26,8 +28,11 @@ router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
              responses=error_responses(404, 409, 503, s409="a concurrent request added some of "
                                        "these examples; retry"))
 def add_examples(name: PoolName, batch: ExampleBatchIn, session: SessionDep,
-                 embedder: EmbedderDep) -> AddExamplesOut:
+                 embedder: EmbedderDep, services: ServicesDep) -> AddExamplesOut:
+    """In a python pool each example must pass the pool's answer_check (422 naming the first
+    that does not); other domains store what they are given (imports are checked)."""
     pool = service.get_pool(session, name)
+    check_python_batch(pool, batch.examples, AnswerChecker(services))
     result = service.add_examples(session, pool, batch.examples, embedder)
     session.commit()
     return AddExamplesOut(
@@ -48,11 +53,13 @@ def list_examples(
     cursor: str | None = None,
     limit: Annotated[int | None, Query(ge=1, le=500)] = None,
     include_embeddings: bool = False,
+    review_state: ReviewState | None = None,
 ) -> ExamplePage:
     pool = service.get_pool(session, name)
     rows, next_cursor = service.list_examples(
         session, pool, origin=origin, metadata=service.parse_metadata_filters(metadata),
-        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max), q=q)
+        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max), q=q,
+        review_state=review_state)
     return ExamplePage(items=[service.example_out(e, name, with_vectors=include_embeddings)
                               for e in rows], next_cursor=next_cursor)
 

@@ -12,6 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep, SettingsDep
 from app.api.errors import error_responses
 from app.api.params import PoolName
+from app.domains.checks import AnswerChecker
 from app.examples import service
 from app.examples.importers import FORMATS
 from app.examples.reembed import submit_reembed
@@ -64,13 +65,20 @@ async def import_file(
     session: SessionDep,
     embedder: EmbedderDep,
     settings: SettingsDep,
+    services: ServicesDep,
     format: Annotated[str, Query(description=f"one of {', '.join(FORMATS)}")] = "auto",
+    dry_run: Annotated[bool, Query(description="Check and report only: nothing is stored")] = False,
 ) -> ImportOut:
+    """Every record's answer is checked against the pool's domain first (math: the program runs
+    in the sandbox and sets `ans`; tabletop: it parses; python: the pool's answer_check). Those
+    that fail are listed in `rejected` with their line and reason, and not stored."""
     text = service.decode_import(await request.body(), settings.max_import_bytes)
     pool = service.get_pool(session, name)
     result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
-                                     settings.max_batch_examples)
-    session.commit()
+                                     settings.max_batch_examples,
+                                     checker=AnswerChecker(services), dry_run=dry_run)
+    if not dry_run:
+        session.commit()
     return ImportOut(**result.__dict__)
 
 

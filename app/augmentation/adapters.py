@@ -148,3 +148,44 @@ class TabletopExecutor:
                          (episode.get("final_poses") or {}).items()}
             outcomes.append(RunOutcome(final_positions=positions, success=episode.get("success")))
         return outcomes
+
+
+class PythonExecutor:
+    """Python-domain programs in their sandbox (app/domains/python_profile.py): one outcome
+    whose ``ans`` is the whole value as canonical JSON (`CanonicalAnswer`), so the consistency
+    check compares the whole list or dict. With answer_check "tests" the seed's tests (bound
+    per seed by the service, `bind_seed`) run after the program, and a failing test fails the
+    run. Its ``domain`` is "math" for `app.core.augmentation`: the check is on the program's
+    output, as for PoT."""
+
+    domain = "math"
+
+    def __init__(self, pool: Any, *, answer_check: str = "ans", timeout_s: float = MATH_TIMEOUT_S):
+        self.pool = pool
+        self.answer_check = answer_check
+        self.timeout_s = timeout_s
+        self.tests: str | None = None
+
+    def bind_seed(self, tests: str | None) -> None:
+        self.tests = tests
+
+    def run(self, program: str, item: Item) -> list[RunOutcome]:
+        from app.domains.checks import CanonicalAnswer, parse_reason, run_python
+
+        if self.answer_check == "tests":
+            verdict = run_python(self.pool, program, answer_check="tests", expected=None,
+                                 tests=self.tests, timeout_s=self.timeout_s)
+            if not verdict.ok:
+                return [RunOutcome(error=verdict.reason)]
+            ans = verdict.ans
+        else:
+            reason = parse_reason(program)
+            if reason:
+                return [RunOutcome(error=reason)]
+            result = self.pool.run(program, timeout_s=self.timeout_s)
+            if result.error is not None:
+                return [RunOutcome(error=f"{result.error.type}: {result.error.message}"[:300])]
+            ans = result.ans
+        if ans is None:
+            return [RunOutcome(error="NoAnswer: the program did not set ans")]
+        return [RunOutcome(ans=CanonicalAnswer.of(ans))]

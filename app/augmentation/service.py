@@ -9,7 +9,7 @@ so the same examples are reported again (``stored: "existing"``) rather than wri
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from sqlalchemy import select
@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.augmentation.adapters import (
     AUGMENT_TEMPLATES,
     LLMGenerator,
+    PythonExecutor,
     SandboxExecutor,
     TabletopExecutor,
     template_demos,
@@ -31,6 +32,8 @@ from app.augmentation.schemas import (
     SkippedOut,
 )
 from app.core.augmentation import AugmentEnv, Candidate, Item, Rejection, augment_seed
+from app.domains import PYTHON_DOMAIN
+from app.domains.checks import TESTS_KEY, CanonicalAnswer
 from app.errors import InvalidInput
 from app.examples.schemas import ExampleIn
 from app.examples.service import add_examples, get_pool
@@ -43,6 +46,7 @@ MAX_TEXT_IN_RESULT = 600
 class Seed:
     id: int
     item: Item
+    tests: str | None = None  # the python domain's metadata.tests
 
 
 def load_seeds(session: Session, request: AugmentIn) -> tuple[Any, list[Seed], list[Item]]:
@@ -61,7 +65,7 @@ def load_seeds(session: Session, request: AugmentIn) -> tuple[Any, list[Seed], l
     else:
         chosen = [r for r in rows if r.origin == "seed"]
     references = [_item(r) for r in rows if r.origin == "seed"]
-    return pool, [Seed(r.id, _item(r)) for r in chosen], references
+    return pool, [Seed(r.id, _item(r), (r.meta or {}).get(TESTS_KEY)) for r in chosen], references
 
 
 def _item(row: Example) -> Item:
@@ -84,10 +88,14 @@ def llm_generator(llm: Any, settings: Any, tag: str | None) -> LLMGenerator:
                         tag=tag)
 
 
-def build_executor(domain: str, services: Any, tag: str | None = None) -> Any:
-    """The executor that checks a candidate's program: the math sandbox, or the tabletop."""
+def build_executor(domain: str, services: Any, tag: str | None = None,
+                   answer_check: str | None = None) -> Any:
+    """The executor that checks a candidate's program: the math sandbox, the python domain's
+    (with the pool's answer_check), or the tabletop."""
     if domain == "math":
         return SandboxExecutor(services.math_pool)
+    if domain == PYTHON_DOMAIN:
+        return PythonExecutor(services.python_pool, answer_check=answer_check or "ans")
     settings = services.settings
     return TabletopExecutor(services.tabletop_pool, services.llm.get,
                             timeout_s=settings.tabletop_timeout_s,
@@ -106,12 +114,13 @@ def run_augment(
     the sandbox of the pool's domain, its embedder, and the settings' threshold and seed."""
     settings = services.settings
     with services.sessions() as session:
-        domain = get_pool(session, request.pool).domain
+        pool = get_pool(session, request.pool)
+        domain, answer_check = pool.domain, pool.answer_check
     return augment_pool(
         services.sessions, request, generator=llm_generator(services.llm.get(), settings, tag),
-        executor=build_executor(domain, services, tag), embedder=services.embedder,
+        executor=build_executor(domain, services, tag, answer_check), embedder=services.embedder,
         threshold=settings.augment_similarity_threshold, seed=settings.augment_seed,
-        progress=progress, checkpoint=checkpoint)
+        progress=progress, checkpoint=checkpoint, actor=f"augmentation {tag}")
 
 
 def augment_pool(
@@ -126,8 +135,10 @@ def augment_pool(
     progress: Callable[[Mapping[str, Any]], None] = lambda p: None,
     checkpoint: Callable[[], None] = lambda: None,
     templates: Mapping[str, str] | None = None,
+    actor: str | None = None,
 ) -> AugmentResult:
-    """Run the requested stages over the pool's seeds and store what passes; the job result."""
+    """Run the requested stages over the pool's seeds and store what passes (review state
+    ``pending``, recorded as `actor`'s); the job result."""
     with sessions() as session:
         pool, seeds, references = load_seeds(session, request)
         pool_id, domain = pool.id, pool.domain
@@ -149,9 +160,15 @@ def augment_pool(
     report_progress(0)
     for done, seed_example in enumerate(seeds, start=1):
         checkpoint()
+        bind_seed = getattr(executor, "bind_seed", None)
+        if bind_seed is not None:
+            # the python domain's tests are the seed's: runs of another seed's tests do not count
+            bind_seed(seed_example.tests)
+            env = replace(env, _runs={})
         report = augment_seed(env, seed_example.item, stages=tuple(request.stages),
                               iterations=request.iterations)
-        stored = store_accepted(sessions, pool_id, seed_example.id, report.accepted, embedder)
+        stored = store_accepted(sessions, pool_id, seed_example.id, report.accepted, embedder,
+                                actor=actor)
         accepted.extend(stored)
         rejected.extend(rejected_out(seed_example.id, r) for r in report.rejected)
         if report.skipped:
@@ -178,9 +195,11 @@ def rejected_out(seed_id: int, rejection: Rejection) -> RejectedOut:
 
 
 def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
-                   accepted: Sequence[Candidate], embedder: Any) -> list[AcceptedOut]:
+                   accepted: Sequence[Candidate], embedder: Any,
+                   actor: str | None = None) -> list[AcceptedOut]:
     """Write one seed's accepted examples in order (a parent before its children), each with
-    origin ``augmented``, parent, stage and iteration; one transaction per seed."""
+    origin ``augmented`` (so review state ``pending``), parent, stage and iteration; one
+    transaction per seed."""
     from app.store.models import Pool
 
     ids: list[int] = []
@@ -201,7 +220,7 @@ def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
                               parent_id=parent_id, stage=candidate.stage,
                               iteration=candidate.iteration,
                               expected_output=expected)
-            result = add_examples(session, pool, [draft], embedder)
+            result = add_examples(session, pool, [draft], embedder, actor=actor)
             if result.created:
                 example_id, state = result.created[0].id, "created"
             else:
@@ -219,4 +238,6 @@ def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
 def _jsonable(value: Any) -> Any:
     from app.sandbox.service import jsonable_answer
 
+    if isinstance(value, CanonicalAnswer):  # the python domain's: the value itself
+        return jsonable_answer(value.value)
     return jsonable_answer(value)

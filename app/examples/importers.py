@@ -30,6 +30,8 @@ class ParsedFile:
     header: str | None = None
     format: str = "jsonl"
     warnings: list[str] = field(default_factory=list)
+    # each record's place in the file ("line 3", "item 0"), for per-record reports
+    where: list[str] = field(default_factory=list)
 
 
 def detect_format(text: str) -> str:
@@ -55,11 +57,15 @@ def parse(text: str, fmt: str = "auto") -> ParsedFile:
     if fmt == "auto":
         fmt = detect_format(text)
     if fmt == "jsonl":
-        return ParsedFile(parse_jsonl(text), format="jsonl")
+        return ParsedFile(parse_jsonl(text), format="jsonl",
+                          where=[f"line {n}" for n, line in enumerate(text.splitlines(), start=1)
+                                 if line.strip()])
     if fmt == "json":
-        return ParsedFile(parse_json_list(text), format="json")
+        records = parse_json_list(text)
+        return ParsedFile(records, format="json", where=[f"item {i}" for i in range(len(records))])
     header, records = parse_cap(text)
-    return ParsedFile(records, header=header, format="cap")
+    starts = [i + 1 for i, line in enumerate(text.splitlines()) if _OBJECTS_LINE.match(line.strip())]
+    return ParsedFile(records, header=header, format="cap", where=[f"line {n}" for n in starts])
 
 
 def _record_from_object(obj: Any, where: str) -> dict[str, Any]:

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from app.config import get_settings
+from app.domains import DEFAULT_FORMAT  # noqa: F401 - re-exported
 from app.schema_types import INT32_MAX, DbId, NoNulText, UTCDateTime, no_nul
 
 Origin = Literal["seed", "augmented"]
-Domain = Literal["math", "tabletop"]
+Domain = Literal["math", "tabletop", "python"]
 PromptFormat = Literal["pot", "pot_passage", "cap"]
+ReviewState = Literal["seed", "pending", "approved", "rejected"]
+AnswerCheck = Literal["ans", "tests"]
 POOL_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$"
-
-DEFAULT_FORMAT: dict[str, str] = {"math": "pot", "tabletop": "cap"}
 
 
 class Strict(BaseModel):
@@ -100,6 +101,10 @@ class ExampleOut(BaseModel):
     expected_output: Any
     embedding: EmbeddingInfo
     created_at: UTCDateTime
+    review_state: ReviewState = Field(
+        default="seed", description="seed (imported or added as a seed), pending (augmented, not "
+        "reviewed), approved or rejected; a pool with require_approval selects seed and approved "
+        "examples only, any pool leaves rejected ones out")
 
 
 class DuplicateOut(BaseModel):
@@ -121,6 +126,22 @@ class PoolIn(Strict):
     description: NoNulText | None = Field(default=None, max_length=10_000)
     prompt_header: NoNulText | None = Field(default=None, max_length=100_000)
     selection_params: dict[str, Any] = Field(default_factory=dict)
+    require_approval: bool = Field(
+        default=False, description="Augmented examples are selected only once approved "
+        "(PATCH the example or POST /v1/pools/{name}/review).")
+    answer_check: AnswerCheck | None = Field(
+        default=None, description="python pools: what checks an answer, its expected `ans` "
+        "(expected_output, the default) or its tests (metadata.tests, run after the program). "
+        "Only for the python domain.")
+
+    @model_validator(mode="after")
+    def _check_fits_domain(self) -> PoolIn:
+        if self.domain == "python":
+            self.answer_check = self.answer_check or "ans"
+        elif self.answer_check is not None:
+            raise ValueError(f"answer_check is for python pools; a {self.domain} pool checks "
+                             "its answers by its domain (leave answer_check out)")
+        return self
 
 
 class PoolOut(BaseModel):
@@ -136,6 +157,11 @@ class PoolOut(BaseModel):
         "its first write); another encoder's writes and selections get 409 until a reembed")
     embedding_dim: int | None = None
     created_at: UTCDateTime
+    require_approval: bool = False
+    answer_check: AnswerCheck | None = None
+    review_counts: dict[str, int] = Field(
+        default_factory=dict, description="Examples by review state (seed, pending, approved, "
+        "rejected); states with none are left out.")
 
 
 class PoolList(BaseModel):
@@ -147,9 +173,19 @@ class ExamplePage(BaseModel):
     next_cursor: str | None
 
 
+class ImportRejectOut(BaseModel):
+    where: str = Field(description="The record's place in the file: 'line 3', 'item 0', ...")
+    question: str
+    reason: str = Field(description="Why the answer failed the pool's domain check.")
+
+
 class ImportOut(BaseModel):
     format: str
     records: int
-    created: int
+    created: int = Field(description="Examples stored (with dry_run: that would be stored).")
     duplicates: int
     header_set: bool
+    rejected: list[ImportRejectOut] = Field(
+        default_factory=list, description="Records whose answer failed the domain check (math: "
+        "runs and sets ans; tabletop: parses; python: the pool's answer_check); not stored.")
+    dry_run: bool = False

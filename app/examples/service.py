@@ -7,7 +7,7 @@ import base64
 import hashlib
 import json
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from pydantic import ValidationError
@@ -18,7 +18,8 @@ from sqlalchemy.orm import Session
 from app.core.texts import embedded_text
 from app.embeddings import Embedder
 from app.errors import Conflict, InvalidInput, NotFound, TooLarge
-from app.examples import importers
+from app.domains.checks import AnswerChecker
+from app.examples import importers, review
 from app.examples.pool_embedding import claim_for_write
 from app.examples.schemas import (
     DEFAULT_FORMAT,
@@ -46,17 +47,18 @@ def complexity_of(answer: str) -> int:
 # --- pools -----------------------------------------------------------------------------------
 
 def pool_out(session: Session, pool: Pool) -> PoolOut:
-    count = session.scalar(select(func.count()).select_from(Example).where(
-        Example.pool_id == pool.id)) or 0
-    return _pool_out(pool, count)
+    states = dict(session.execute(select(Example.review_state, func.count()).where(
+        Example.pool_id == pool.id).group_by(Example.review_state)).all())
+    return _pool_out(pool, sum(states.values()), states)
 
 
-def _pool_out(pool: Pool, count: int) -> PoolOut:
+def _pool_out(pool: Pool, count: int, states: dict[str, int] | None = None) -> PoolOut:
     return PoolOut(name=pool.name, domain=pool.domain, prompt_format=pool.prompt_format,
                    description=pool.description, prompt_header=pool.prompt_header,
                    selection_params=pool.selection_params or {}, example_count=count,
                    embedding_model=pool.embedding_model, embedding_dim=pool.embedding_dim,
-                   created_at=pool.created_at)
+                   created_at=pool.created_at, require_approval=bool(pool.require_approval),
+                   answer_check=pool.answer_check, review_counts=dict(states or {}))
 
 
 def create_pool(session: Session, spec: PoolIn) -> Pool:
@@ -66,7 +68,8 @@ def create_pool(session: Session, spec: PoolIn) -> Pool:
     pool = Pool(name=spec.name, domain=spec.domain,
                 prompt_format=spec.prompt_format or DEFAULT_FORMAT[spec.domain],
                 description=spec.description, prompt_header=spec.prompt_header,
-                selection_params=spec.selection_params, version=0)
+                selection_params=spec.selection_params, version=0,
+                require_approval=spec.require_approval, answer_check=spec.answer_check)
     session.add(pool)
     try:
         session.flush()
@@ -77,10 +80,13 @@ def create_pool(session: Session, spec: PoolIn) -> Pool:
 
 
 def list_pools(session: Session) -> list[PoolOut]:
-    counts = dict(session.execute(
-        select(Example.pool_id, func.count()).group_by(Example.pool_id)).all())
+    states: dict[int, dict[str, int]] = {}
+    for pool_id, state, count in session.execute(
+            select(Example.pool_id, Example.review_state, func.count())
+            .group_by(Example.pool_id, Example.review_state)).all():
+        states.setdefault(pool_id, {})[state] = count
     pools = session.scalars(select(Pool).order_by(Pool.name)).all()
-    return [_pool_out(p, counts.get(p.id, 0)) for p in pools]
+    return [_pool_out(p, sum(states.get(p.id, {}).values()), states.get(p.id)) for p in pools]
 
 
 def origin_counts(session: Session) -> dict[str, dict[str, int]]:
@@ -121,9 +127,11 @@ class AddResult:
 
 
 def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
-                 embedder: Embedder) -> AddResult:
+                 embedder: Embedder, *, actor: str | None = None) -> AddResult:
     """Insert a batch atomically. Same question+answer(+passage) already in the pool, or twice
-    in the batch, is reported as a duplicate and not written again."""
+    in the batch, is reported as a duplicate and not written again. Seeds are stored as review
+    state ``seed``, anything else ``pending``; each creation is recorded (`review.record`)
+    as `actor`'s (default: the request's key)."""
     hashes = [content_hash(i.question, i.answer, i.passage) for i in items]
     existing = dict(session.execute(
         select(Example.content_hash, Example.id).where(
@@ -166,6 +174,7 @@ def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
             complexity=complexity_of(item.answer),
             question_embedding=to_blob(vectors[k]), answer_embedding=to_blob(vectors[n + k]),
             embedding_model=embedder.name, content_hash=digest,
+            review_state=review.initial_state(item.origin),
         ))
     session.add_all(rows)
     try:
@@ -176,6 +185,7 @@ def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
         raise Conflict("a concurrent request added some of these examples; retry the batch "
                        "(duplicates are then reported, not written)") from exc
     write_question_vectors(session, [r.id for r in rows], vectors[:n])
+    review.record_created(session, rows, actor)
     bump_version(session, pool)
     return AddResult(rows, duplicates)
 
@@ -192,6 +202,7 @@ def example_out(example: Example, pool_name: str, *, with_vectors: bool = False)
         parent_id=example.parent_id, stage=example.stage, iteration=example.iteration,
         complexity=example.complexity, concepts=example.concepts,
         expected_output=example.expected_output, embedding=info, created_at=example.created_at,
+        review_state=example.review_state,
     )
 
 
@@ -224,12 +235,15 @@ def parse_metadata_filters(pairs: Sequence[str]) -> dict[str, str]:
 
 def list_examples(session: Session, pool: Pool, *, origin: str | None = None,
                   metadata: dict[str, str] | None = None, cursor: str | None = None,
-                  limit: int = 50, q: str | None = None) -> tuple[list[Example], str | None]:
+                  limit: int = 50, q: str | None = None,
+                  review_state: str | None = None) -> tuple[list[Example], str | None]:
     """A page of the pool's examples in id order; `q` keeps those whose question contains it
     (case-insensitive, taken literally: % and _ match themselves)."""
     stmt = select(Example).where(Example.pool_id == pool.id)
     if origin:
         stmt = stmt.where(Example.origin == origin)
+    if review_state:
+        stmt = stmt.where(Example.review_state == review_state)
     if q:
         stmt = stmt.where(Example.question.icontains(q, autoescape=True))
     for key, value in (metadata or {}).items():
@@ -283,7 +297,11 @@ def lineage(session: Session, pool: Pool, example: Example, *, max_nodes: int = 
 
 
 def delete_example(session: Session, pool: Pool, example_id: int) -> None:
-    session.delete(get_example(session, pool, example_id))
+    example = get_example(session, pool, example_id)
+    review.record(session, pool.id, example.id, "deleted",
+                  changes={"question": {"from": example.question, "to": None},
+                           "answer": {"from": example.answer, "to": None}})
+    session.delete(example)
     bump_version(session, pool)
 
 
@@ -332,6 +350,8 @@ class ImportResult:
     created: int
     duplicates: int
     header_set: bool
+    rejected: list[dict[str, str]] = field(default_factory=list)
+    dry_run: bool = False
 
 
 def decode_import(raw: bytes, max_bytes: int) -> str:
@@ -351,12 +371,34 @@ def decode_import(raw: bytes, max_bytes: int) -> str:
 
 
 def import_text(session: Session, pool: Pool, text: str, fmt: str,
-                embedder: Embedder, batch_limit: int) -> ImportResult:
+                embedder: Embedder, batch_limit: int, *, checker: AnswerChecker | None = None,
+                dry_run: bool = False) -> ImportResult:
+    """Parse, validate and store a file. With `checker`, each record's answer must pass the
+    pool's domain check (`app.domains.checks`): those that fail are reported with their place
+    in the file and the reason, and not stored. `dry_run`: the same report, nothing written
+    (created and duplicates count what would be)."""
     try:
         parsed = importers.parse(text, fmt)
     except importers.ImportFormatError as exc:
         raise InvalidInput(f"import file: {exc}", field="file") from None
     drafts = drafts_from_records(parsed.records)
+    rejected: list[dict[str, str]] = []
+    if checker is not None:
+        kept = []
+        for index, draft in enumerate(drafts):
+            verdict = checker.check(pool, draft.answer, expected_output=draft.expected_output,
+                                    metadata=draft.metadata)
+            if verdict.ok:
+                kept.append(draft)
+            else:
+                where = parsed.where[index] if index < len(parsed.where) else f"record {index + 1}"
+                rejected.append({"where": where, "question": draft.question[:300],
+                                 "reason": verdict.reason or "failed"})
+        drafts = kept
+    if dry_run:
+        created, duplicates = would_add(session, pool, drafts)
+        return ImportResult(parsed.format, len(parsed.records), created, duplicates,
+                            bool(parsed.header and not pool.prompt_header), rejected, True)
     created = duplicates = 0
     for start in range(0, len(drafts), batch_limit):
         result = add_examples(session, pool, drafts[start:start + batch_limit], embedder)
@@ -366,4 +408,14 @@ def import_text(session: Session, pool: Pool, text: str, fmt: str,
     if parsed.header and not pool.prompt_header:
         pool.prompt_header = parsed.header
         header_set = True
-    return ImportResult(parsed.format, len(drafts), created, duplicates, header_set)
+    return ImportResult(parsed.format, len(parsed.records), created, duplicates, header_set,
+                        rejected)
+
+
+def would_add(session: Session, pool: Pool, drafts: Sequence[ExampleIn]) -> tuple[int, int]:
+    """(new, duplicate) counts `add_examples` would report for `drafts`, without writing."""
+    hashes = [content_hash(d.question, d.answer, d.passage) for d in drafts]
+    existing = set(session.scalars(select(Example.content_hash).where(
+        Example.pool_id == pool.id, Example.content_hash.in_(set(hashes)))).all())
+    fresh = {h for h in hashes if h not in existing}
+    return len(fresh), len(hashes) - len(fresh)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 import threading
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,9 +79,14 @@ _COLUMNS = (Example.id, Example.question, Example.answer, Example.passage, Examp
 
 
 def load_pool_matrix(session: Session, pool_id: int, version: object, *, dim: int | None = None,
-                     example_separator_tokens: int = 1) -> PoolMatrix:
-    """Read a pool's examples in one query and stack their embeddings."""
-    rows = session.execute(select(*_COLUMNS).where(Example.pool_id == pool_id).order_by(Example.id)).all()
+                     example_separator_tokens: int = 1,
+                     states: Sequence[str] | None = None) -> PoolMatrix:
+    """Read a pool's examples in one query and stack their embeddings; with `states`, only
+    the examples in those review states (what selection may use: app/examples/review.py)."""
+    stmt = select(*_COLUMNS).where(Example.pool_id == pool_id)
+    if states is not None:
+        stmt = stmt.where(Example.review_state.in_(list(states)))
+    rows = session.execute(stmt.order_by(Example.id)).all()
     return _matrix(rows, pool_id, version, dim=dim, example_separator_tokens=example_separator_tokens)
 
 
@@ -159,8 +165,10 @@ class PoolMatrixCache:
             self._items.move_to_end(pool_id)
             return item
 
-    def get_or_load(self, session: Session, pool_id: int, version: object) -> PoolMatrix:
-        """The cached matrix, or one load (concurrent requests for the same pool wait for it)."""
+    def get_or_load(self, session: Session, pool_id: int, version: object,
+                    states: Sequence[str] | None = None) -> PoolMatrix:
+        """The cached matrix, or one load (concurrent requests for the same pool wait for it).
+        `states` must be part of `version` (it is the same for one pool version)."""
         item = self.get(pool_id, version=version)
         if item is not None:
             return item
@@ -170,7 +178,7 @@ class PoolMatrixCache:
             item = self.get(pool_id, version=version)
             if item is not None:
                 return item
-            item = load_pool_matrix(session, pool_id, version)
+            item = load_pool_matrix(session, pool_id, version, states=states)
             self.loads += 1
             with self._lock:
                 self._items[pool_id] = item

@@ -85,6 +85,14 @@ class PoolInfo:
     stamp: tuple
     embedding_model: str | None = None
     embedding_dim: int | None = None
+    require_approval: bool = False
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """The review states selection may use in this pool (never rejected ones)."""
+        from app.examples.review import selectable_states
+
+        return selectable_states(self.require_approval)
 
 
 def params_from_settings(settings: Any) -> SelectionParams:
@@ -149,17 +157,18 @@ class SelectionService:
         row = session.execute(
             select(Pool.id, Pool.name, Pool.domain, Pool.prompt_format, Pool.prompt_header,
                    Pool.selection_params, Pool.version, Pool.created_at, Pool.embedding_model,
-                   Pool.embedding_dim).where(Pool.name == name)
+                   Pool.embedding_dim, Pool.require_approval).where(Pool.name == name)
         ).first()
         if row is None:
             raise NotFound(f"no pool named {name!r}; create it with POST /v1/pools or list them "
                            "with GET /v1/pools", field="pool")
         return PoolInfo(row.id, row.name, row.domain, row.prompt_format, row.prompt_header,
-                        dict(row.selection_params or {}), (int(row.version), str(row.created_at)),
-                        row.embedding_model, row.embedding_dim)
+                        dict(row.selection_params or {}),
+                        (int(row.version), str(row.created_at), bool(row.require_approval)),
+                        row.embedding_model, row.embedding_dim, bool(row.require_approval))
 
     def pool_matrix(self, session: Session, info: PoolInfo) -> PoolMatrix:
-        return self.pool_cache.get_or_load(session, info.id, info.stamp)
+        return self.pool_cache.get_or_load(session, info.id, info.stamp, info.states)
 
     def pool_stats(self, session: Session, info: PoolInfo) -> PoolStats | None:
         """Count, indexed count and complexity range of a pool on a pgvector database (else
@@ -169,7 +178,7 @@ class SelectionService:
         hit = self._stats.get(info.id)
         if hit is not None and hit[0] == info.stamp:
             return hit[1]
-        count, all_indexed, low, high = pgvector.pool_stats(session, info.id)
+        count, all_indexed, low, high = pgvector.pool_stats(session, info.id, info.states)
         stats = PoolStats(count, all_indexed, (low, high))
         if len(self._stats) >= 4 * self.pool_cache.max_pools:
             self._stats.clear()
@@ -311,7 +320,8 @@ class SelectionService:
         stats = self.pool_stats(session, info)
         want = candidate_count(params)
         fetch = min(want + max(8, want // 4), stats.count)
-        ids = pgvector.nearest_ids(session, info.id, query_vector, fetch, ef_search=self.hnsw_ef_search) if fetch else []
+        ids = pgvector.nearest_ids(session, info.id, query_vector, fetch, ef_search=self.hnsw_ef_search,
+                                   states=info.states) if fetch else []
         return load_rows_matrix(session, info.id, info.stamp, ids, complexity_range=stats.complexity_range)
 
     def selection_inputs(self, matrix: PoolMatrix, feats: QueryFeatures, params: SelectionParams,

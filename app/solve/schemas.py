@@ -38,8 +38,9 @@ class SolveIn(BaseModel):
         "task) fails its check goes back to the LLM with its error.")
     max_tokens: int | None = Field(default=None, ge=1, le=4096,
                                    description="Completion limit per try (default: the pool format's).")
-    expected: float | bool | str | None = Field(
-        default=None, description="Math: the gold answer; the response then has `correct` (never retried on).")
+    expected: float | bool | str | list[Any] | dict[str, Any] | None = Field(
+        default=None, description="Math: the gold answer; the response then has `correct` (never "
+        "retried on). Python pools: the expected `ans`, any JSON value (compared as a whole).")
     use_abs: bool = Field(default=False, description="Math: compare abs(ans), as PoT does for SVAMP.")
     timeout_s: float | None = Field(default=None, gt=0, le=600,
                                     description="Per program run (default: the sandbox's / the tabletop's).")

@@ -160,7 +160,7 @@ def solve(
     prefill = template.render([], {"question": problem.question, "context": problem.passage or ""},
                               header="").prefill
     run = _episode_runner(services, spec, problem, tag) if domain == TABLETOP_DOMAIN else \
-        _math_runner(services, spec)
+        _math_runner(services, spec, domain)
 
     llm = None
     tries: list[TryOut] = []
@@ -238,10 +238,16 @@ EMPTY_PROGRAM = {"type": "EmptyProgram", "message": "the LLM wrote no program", 
 Runner = Callable[[str, int], tuple[dict[str, Any], dict[str, int], dict[str, bytes]]]
 
 
-def _math_runner(services: Any, spec: SolveIn) -> Runner:
-    """PoT programs in the math sandbox: (try fields, LLM usage, images) per program."""
+def _math_runner(services: Any, spec: SolveIn, domain: str = "math") -> Runner:
+    """PoT programs in the math sandbox (python-domain programs in theirs, app/domains):
+    (try fields, LLM usage, images) per program."""
+    from app.domains import PYTHON_DOMAIN
     from app.sandbox import SandboxUnavailable
     from app.sandbox.service import execute_python
+
+    if domain == PYTHON_DOMAIN:
+        from app.domains.solving import execute_program as execute_python  # noqa: F811
+    sandbox = services.python_pool if domain == PYTHON_DOMAIN else services.math_pool
 
     limit = services.settings.sandbox_timeout_max_s
     if spec.timeout_s is not None and spec.timeout_s > limit:
@@ -253,7 +259,7 @@ def _math_runner(services: Any, spec: SolveIn) -> Runner:
             execution = {"ans": None, "stdout": "", "error": EMPTY_PROGRAM}
         else:
             try:
-                execution = execute_python(services.math_pool, code, timeout_s=spec.timeout_s,
+                execution = execute_python(sandbox, code, timeout_s=spec.timeout_s,
                                            expected=spec.expected, use_abs=spec.use_abs)
             except SandboxUnavailable as exc:
                 raise Unavailable(f"the sandbox is not available: {exc}") from None

@@ -48,6 +48,10 @@ class Pool(Base):
     # selecting with another is a 409 until `exemplar reembed` (app/examples/pool_embedding.py).
     embedding_model: Mapped[str | None] = mapped_column(String(200))
     embedding_dim: Mapped[int | None] = mapped_column(Integer)
+    # 20261221_review: whether selection waits for a curator to approve augmented examples,
+    # and (python pools) what checks an answer: its expected `ans` or its tests.
+    require_approval: Mapped[bool] = mapped_column(Boolean, nullable=False, default=False)
+    answer_check: Mapped[str | None] = mapped_column(String(20))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(
         DateTime(timezone=True), default=utcnow, onupdate=utcnow
@@ -62,7 +66,8 @@ class Example(Base):
     """One few-shot example. Embeddings are float32 little-endian blobs, written once."""
 
     __tablename__ = "examples"
-    __table_args__ = (UniqueConstraint("pool_id", "content_hash", name="uq_example_content"),)
+    __table_args__ = (UniqueConstraint("pool_id", "content_hash", name="uq_example_content"),
+                      Index("ix_examples_pool_review_state", "pool_id", "review_state"))
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     pool_id: Mapped[int] = mapped_column(
@@ -87,8 +92,31 @@ class Example(Base):
     embedding_model: Mapped[str] = mapped_column(String(200), nullable=False)
     content_hash: Mapped[str] = mapped_column(String(64), nullable=False)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    # 20261221_review: seed | pending | approved | rejected (app/examples/review.py)
+    review_state: Mapped[str] = mapped_column(String(20), nullable=False, default="seed")
 
     pool: Mapped[Pool] = relationship(back_populates="examples")
+
+
+class ExampleEvent(Base):
+    """One change to an example (created, edited, approved, rejected): who, when, what. Kept
+    when the example is deleted (example_id then NULL), gone with its pool."""
+
+    __tablename__ = "example_events"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    pool_id: Mapped[int] = mapped_column(
+        ForeignKey("pools.id", ondelete="CASCADE"), nullable=False, index=True
+    )
+    example_id: Mapped[int | None] = mapped_column(
+        ForeignKey("examples.id", ondelete="SET NULL"), index=True
+    )
+    actor: Mapped[str] = mapped_column(String(200), nullable=False)
+    action: Mapped[str] = mapped_column(String(20), nullable=False)
+    # {field: {"from": old, "to": new}} for the fields the change touched
+    changes: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
+    reason: Mapped[str | None] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
 class Job(Base):

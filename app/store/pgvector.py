@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -207,12 +208,21 @@ POOL_STATS = ("SELECT (SELECT count(*) FROM examples WHERE pool_id = :pool), "
               f"NOT EXISTS (SELECT 1 FROM examples WHERE pool_id = :pool AND {COLUMN} IS NULL), "
               "(SELECT min(complexity) FROM examples WHERE pool_id = :pool), "
               "(SELECT max(complexity) FROM examples WHERE pool_id = :pool)")
+# Only the examples in the review states selection may use (app/examples/review.py)
+_IN_STATES = " AND review_state IN :states"
+POOL_STATS_IN_STATES = POOL_STATS.replace("pool_id = :pool", "pool_id = :pool" + _IN_STATES)
 
 
-def pool_stats(session: Session, pool_id: int) -> tuple[int, bool, int, int]:
+def pool_stats(session: Session, pool_id: int,
+               states: Sequence[str] | None = None) -> tuple[int, bool, int, int]:
     """(examples, whether every one has a question_vector, min and max complexity) of a pool,
-    from the pool's index entries (STATS_INDEXES) rather than its rows."""
-    row = session.execute(text(POOL_STATS), {"pool": pool_id}).one()
+    from the pool's index entries (STATS_INDEXES) rather than its rows; with `states`, of its
+    examples in those review states."""
+    if states is None:
+        row = session.execute(text(POOL_STATS), {"pool": pool_id}).one()
+    else:
+        row = session.execute(text(POOL_STATS_IN_STATES).bindparams(
+            bindparam("states", expanding=True)), {"pool": pool_id, "states": list(states)}).one()
     return int(row[0]), bool(row[1]), int(row[2] or 0), int(row[3] or 0)
 
 
@@ -223,7 +233,8 @@ def index_options(conn: Connection) -> dict[str, str]:
     return dict(opt.split("=", 1) for opt in (row[0] or [])) if row else {}
 
 
-def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef_search: int) -> list[int]:
+def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef_search: int,
+                states: Sequence[str] | None = None) -> list[int]:
     """The ids of the pool's k examples nearest `query` by cosine, nearest first.
 
     Through the HNSW index where the planner takes it: approximate, with recall set by
@@ -231,11 +242,14 @@ def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef
     from using the index), so callers ask for a few more than they keep and rank those
     themselves. The index walk filters by pool after it finds ef_search neighbours, so a pool
     that is a small part of the table can come back short: then the exact scan answers, as it
-    does at once for k above what one index scan can return (MAX_EF_SEARCH).
+    does at once for k above what one index scan can return (MAX_EF_SEARCH). With `states`,
+    only examples in those review states count (the same filter, the same fallback).
     """
     q = np.asarray(query, dtype=np.float32)
-    sql = nearest_statement(indexed_dim(session))
+    sql = nearest_statement(indexed_dim(session), states=states is not None)
     params = {"pool": pool_id, "q": q, "k": int(k)}
+    if states is not None:
+        params["states"] = list(states)
     ids: list[int] = []
     if k <= MAX_EF_SEARCH:
         session.execute(text(f"SET LOCAL hnsw.ef_search = {min(max(int(ef_search), int(k)), MAX_EF_SEARCH)}"))
@@ -247,7 +261,13 @@ def nearest_ids(session: Session, pool_id: int, query: np.ndarray, k: int, *, ef
     return ids
 
 
-def nearest_statement(dim: int | None, prefix: str = ""):
-    """The candidate query (`prefix` = "EXPLAIN " shows its plan); binds :pool, :q and :k."""
-    return text(f"{prefix}SELECT id FROM examples WHERE pool_id = :pool AND {COLUMN} IS NOT NULL "
-                f"ORDER BY {COLUMN} <=> :q LIMIT :k").bindparams(bindparam("q", type_=vector_type(dim)))
+def nearest_statement(dim: int | None, prefix: str = "", *, states: bool = False):
+    """The candidate query (`prefix` = "EXPLAIN " shows its plan); binds :pool, :q and :k, and
+    with `states` the list :states of review states to keep."""
+    where = _IN_STATES if states else ""
+    stmt = text(f"{prefix}SELECT id FROM examples WHERE pool_id = :pool AND {COLUMN} IS NOT NULL"
+                f"{where} ORDER BY {COLUMN} <=> :q LIMIT :k")
+    binds = [bindparam("q", type_=vector_type(dim))]
+    if states:
+        binds.append(bindparam("states", expanding=True))
+    return stmt.bindparams(*binds)

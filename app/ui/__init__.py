@@ -17,7 +17,7 @@ from fastapi.staticfiles import StaticFiles
 
 from app.api.deps import QueueDep, SessionDep, SettingsDep
 from app.examples import service as examples
-from app.ui import access, jobs, playground, pools, reports
+from app.ui import access, jobs, playground, pools, reports, review
 from app.ui.rendering import UIRoute, render
 
 STATIC = Path(__file__).resolve().parent / "static"
@@ -41,5 +41,5 @@ def install_ui(app: FastAPI) -> None:
     """Mount the console's assets and pages on `app`."""
     app.mount("/ui/static", StaticFiles(directory=STATIC), name="ui-static")
     for router in (home, access.router, pools.router, playground.router, jobs.router,
-                   reports.router):
+                   reports.router, review.router):
         app.include_router(router)

@@ -11,6 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api import pools as pools_api
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.domains.checks import AnswerChecker
 from app.examples import service
 from app.examples.importers import FORMATS
 from app.examples.schemas import PoolIn
@@ -66,16 +67,18 @@ def example_page(request: Request, name: str, example_id: int, session: SessionD
 
 @router.post("/{name}/import", dependencies=[Depends(ui_write)])
 async def import_file(request: Request, name: str, session: SessionDep, embedder: EmbedderDep,
-                      settings: SettingsDep, file: Annotated[UploadFile, File()],
+                      settings: SettingsDep, services: ServicesDep, file: Annotated[UploadFile, File()],
                       format: Annotated[str, Form()] = "auto"):
     text = service.decode_import(await file.read(settings.max_import_bytes + 1),
                                  settings.max_import_bytes)
     pool = service.get_pool(session, name)
     result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
-                                     settings.max_batch_examples)
+                                     settings.max_batch_examples, checker=AnswerChecker(services))
     session.commit()
     summary = (f"{file.filename}: {result.records} records ({result.format}), {result.created} "
-               f"added, {result.duplicates} duplicates" + (", prompt header set" if result.header_set else ""))
+               f"added, {result.duplicates} duplicates" + (", prompt header set" if result.header_set else "")
+               + "".join(f"; {r['where']} not stored: {r['reason']}" for r in result.rejected[:5])
+               + (f"; {len(result.rejected) - 5} more not stored" if len(result.rejected) > 5 else ""))
     return redirect(request, f"/ui/pools/{name}?" + urlencode({"imported": summary}))
 
 

@@ -1,0 +1,99 @@
+"""Request and response shapes of the review loop (app/examples/review.py)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from app.config import get_settings
+from app.examples.schemas import ReviewState, _bounded_text
+from app.schema_types import DbId, NoNulText, UTCDateTime
+
+Decision = Literal["approved", "rejected", "pending"]
+EventAction = Literal["created", "edited", "approved", "rejected", "pending", "deleted"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ExamplePatch(_Strict):
+    """Fields to change; those left out stay. A changed question, passage or answer is
+    embedded again; a changed answer, expected_output or metadata is checked again against the
+    pool's domain (a failing check is a 422 and nothing changes)."""
+
+    question: str | None = None
+    answer: str | None = None
+    passage: str | None = Field(default=None, description="An empty string removes the passage.")
+    metadata: dict[str, Any] | None = Field(default=None, description="Replaces the metadata.")
+    expected_output: Any = None
+    review_state: ReviewState | None = Field(
+        default=None, description="approved, rejected or pending (seed only for a seed example)")
+    reason: NoNulText | None = Field(default=None, max_length=2000,
+                                     description="Why (kept in the example's history).")
+
+    @field_validator("question", "answer")
+    @classmethod
+    def _texts(cls, v: str | None, info: Any) -> str | None:
+        return None if v is None else _bounded_text(v, info.field_name, required=True)
+
+    @field_validator("passage")
+    @classmethod
+    def _passage(cls, v: str | None) -> str | None:
+        return _bounded_text(v, "passage", required=False)
+
+    @model_validator(mode="after")
+    def _not_empty(self) -> ExamplePatch:
+        if not (self.model_fields_set - {"reason"}):
+            raise ValueError("nothing to change: give at least one of question, answer, passage, "
+                             "metadata, expected_output, review_state")
+        return self
+
+
+class PoolPatch(_Strict):
+    require_approval: bool | None = Field(
+        default=None, description="Whether selection waits for augmented examples' approval.")
+    description: NoNulText | None = Field(default=None, max_length=10_000)
+
+
+class ReviewIn(_Strict):
+    """Approve or reject many examples at once (all or none: an id not in the pool is a 404)."""
+
+    ids: list[DbId] = Field(min_length=1)
+    state: Decision
+    reason: NoNulText | None = Field(default=None, max_length=2000)
+
+    @field_validator("ids")
+    @classmethod
+    def _bounded(cls, v: list[int]) -> list[int]:
+        limit = get_settings().max_batch_examples
+        if len(v) > limit:
+            raise ValueError(f"at most {limit} ids at once; got {len(v)}: split them")
+        return v
+
+
+class ReviewChangeOut(BaseModel):
+    id: int
+    previous: ReviewState
+    state: ReviewState
+
+
+class ReviewOut(BaseModel):
+    changed: list[ReviewChangeOut] = Field(description="Examples whose state changed.")
+    unchanged: list[int] = Field(description="Ids already in that state (or seeds, which keep "
+                                 "theirs when asked for pending).")
+
+
+class EventOut(BaseModel):
+    id: int
+    example_id: int | None = Field(description="null once the example is deleted.")
+    actor: str = Field(description="Who: 'key <id>', 'anonymous (<address>)', 'job <id>', ...")
+    action: EventAction
+    changes: dict[str, Any] = Field(description='{field: {"from": old, "to": new}}')
+    reason: str | None
+    created_at: UTCDateTime
+
+
+class EventPage(BaseModel):
+    items: list[EventOut]

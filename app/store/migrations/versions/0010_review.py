@@ -1,0 +1,58 @@
+"""Review loop: examples.review_state, pools.require_approval and pools.answer_check, and the
+example_events table (every change to an example: who, when, what)
+
+Existing seed examples become `seed`; existing augmented ones `pending` (nobody reviewed them;
+a pool selects pending examples unless it requires approval, so nothing changes for them).
+
+Revision ID: 20261221_review
+Revises: 20261216_pool_stats_indexes
+Create Date: 2026-12-21
+"""
+from __future__ import annotations
+
+import sqlalchemy as sa
+from alembic import op
+
+revision = "20261221_review"
+down_revision = "20261216_pool_stats_indexes"
+branch_labels = None
+depends_on = None
+
+
+def upgrade() -> None:
+    with op.batch_alter_table("pools") as batch:
+        batch.add_column(sa.Column("require_approval", sa.Boolean(), nullable=False,
+                                   server_default=sa.false()))
+        batch.add_column(sa.Column("answer_check", sa.String(20), nullable=True))
+    with op.batch_alter_table("examples") as batch:
+        batch.add_column(sa.Column("review_state", sa.String(20), nullable=False,
+                                   server_default="seed"))
+    op.execute("UPDATE examples SET review_state = 'pending' WHERE origin = 'augmented'")
+    op.create_index("ix_examples_pool_review_state", "examples", ["pool_id", "review_state"])
+    op.create_table(
+        "example_events",
+        sa.Column("id", sa.Integer(), primary_key=True, autoincrement=True),
+        sa.Column("pool_id", sa.Integer(), sa.ForeignKey("pools.id", ondelete="CASCADE"),
+                  nullable=False),
+        sa.Column("example_id", sa.Integer(), sa.ForeignKey("examples.id", ondelete="SET NULL"),
+                  nullable=True),
+        sa.Column("actor", sa.String(200), nullable=False),
+        sa.Column("action", sa.String(20), nullable=False),
+        sa.Column("changes", sa.JSON(), nullable=False),
+        sa.Column("reason", sa.Text(), nullable=True),
+        sa.Column("created_at", sa.DateTime(timezone=True), nullable=True),
+    )
+    op.create_index("ix_example_events_pool_id", "example_events", ["pool_id"])
+    op.create_index("ix_example_events_example_id", "example_events", ["example_id"])
+
+
+def downgrade() -> None:
+    op.drop_index("ix_example_events_example_id", table_name="example_events")
+    op.drop_index("ix_example_events_pool_id", table_name="example_events")
+    op.drop_table("example_events")
+    op.drop_index("ix_examples_pool_review_state", table_name="examples")
+    with op.batch_alter_table("examples") as batch:
+        batch.drop_column("review_state")
+    with op.batch_alter_table("pools") as batch:
+        batch.drop_column("answer_check")
+        batch.drop_column("require_approval")
