@@ -60,7 +60,7 @@ class PoolPatch(_Strict):
 class ReviewIn(_Strict):
     """Approve or reject many examples at once (all or none: an id not in the pool is a 404)."""
 
-    ids: list[DbId] = Field(min_length=1)
+    ids: list[DbId] = Field(min_length=1, description="Example ids of the pool.")
     state: Decision
     reason: NoNulText | None = Field(default=None, max_length=2000)
 
@@ -87,7 +87,7 @@ class ReviewOut(BaseModel):
 
 class EventOut(BaseModel):
     id: int
-    example_id: int | None = Field(description="null once the example is deleted.")
+    example_id: int | None
     actor: str = Field(description="Who: 'key <id>', 'anonymous (<address>)', 'job <id>', ...")
     action: EventAction
     changes: dict[str, Any] = Field(description='{field: {"from": old, "to": new}}')

@@ -99,8 +99,9 @@ class Example(Base):
 
 
 class ExampleEvent(Base):
-    """One change to an example (created, edited, approved, rejected): who, when, what. Kept
-    when the example is deleted (example_id then NULL), gone with its pool."""
+    """One change to an example (created, edited, approved, rejected, deleted): who, when,
+    what. Kept when the example is deleted (example_id is no foreign key, so its history stays
+    readable by id), gone with its pool."""
 
     __tablename__ = "example_events"
 
@@ -108,9 +109,7 @@ class ExampleEvent(Base):
     pool_id: Mapped[int] = mapped_column(
         ForeignKey("pools.id", ondelete="CASCADE"), nullable=False, index=True
     )
-    example_id: Mapped[int | None] = mapped_column(
-        ForeignKey("examples.id", ondelete="SET NULL"), index=True
-    )
+    example_id: Mapped[int | None] = mapped_column(Integer, index=True)
     actor: Mapped[str] = mapped_column(String(200), nullable=False)
     action: Mapped[str] = mapped_column(String(20), nullable=False)
     # {field: {"from": old, "to": new}} for the fields the change touched

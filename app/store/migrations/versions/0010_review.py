@@ -1,5 +1,6 @@
 """Review loop: examples.review_state, pools.require_approval and pools.answer_check, and the
-example_events table (every change to an example: who, when, what)
+example_events table (every change to an example: who, when, what; kept after the example is
+deleted, dropped with its pool)
 
 Existing seed examples become `seed`; existing augmented ones `pending` (nobody reviewed them;
 a pool selects pending examples unless it requires approval, so nothing changes for them).
@@ -34,8 +35,7 @@ def upgrade() -> None:
         sa.Column("id", sa.Integer(), primary_key=True, autoincrement=True),
         sa.Column("pool_id", sa.Integer(), sa.ForeignKey("pools.id", ondelete="CASCADE"),
                   nullable=False),
-        sa.Column("example_id", sa.Integer(), sa.ForeignKey("examples.id", ondelete="SET NULL"),
-                  nullable=True),
+        sa.Column("example_id", sa.Integer(), nullable=True),  # no FK: history outlives it
         sa.Column("actor", sa.String(200), nullable=False),
         sa.Column("action", sa.String(20), nullable=False),
         sa.Column("changes", sa.JSON(), nullable=False),
