@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Response, status
+from fastapi import APIRouter, Query, Request, Response, status
 
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
 from app.domains.checks import AnswerChecker, check_python_batch
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
+from app.api.review import actor_of
 from app.examples import service
 from app.examples.schemas import (
     AddExamplesOut,
@@ -27,13 +28,14 @@ router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut,
              responses=error_responses(404, 409, 503, s409="a concurrent request added some of "
                                        "these examples; retry"))
-def add_examples(name: PoolName, batch: ExampleBatchIn, session: SessionDep,
+def add_examples(name: PoolName, batch: ExampleBatchIn, request: Request, session: SessionDep,
                  embedder: EmbedderDep, services: ServicesDep) -> AddExamplesOut:
     """In a python pool each example must pass the pool's answer_check (422 naming the first
     that does not); other domains store what they are given (imports are checked)."""
     pool = service.get_pool(session, name)
     check_python_batch(pool, batch.examples, AnswerChecker(services))
-    result = service.add_examples(session, pool, batch.examples, embedder)
+    result = service.add_examples(session, pool, batch.examples, embedder,
+                                  actor=actor_of(request))
     session.commit()
     return AddExamplesOut(
         created=[service.example_out(e, name) for e in result.created],

@@ -51,16 +51,18 @@ class Seed:
 
 def load_seeds(session: Session, request: AugmentIn) -> tuple[Any, list[Seed], list[Item]]:
     """The pool, the examples to augment (``example_ids``, else every seed example) and the
-    references shown in prompts (the pool's seed examples)."""
+    references shown in prompts (the pool's seed examples); rejected examples are neither."""
     pool = get_pool(session, request.pool)
-    rows = session.scalars(select(Example).where(Example.pool_id == pool.id)
+    rows = session.scalars(select(Example).where(Example.pool_id == pool.id,
+                                                 Example.review_state != "rejected")
                            .order_by(Example.id)).all()
     by_id = {r.id: r for r in rows}
     if request.example_ids:
         missing = [i for i in request.example_ids if i not in by_id]
         if missing:
             raise InvalidInput(f"example_ids: {missing[0]} is not an example of pool "
-                               f"{pool.name!r}", field="example_ids")
+                               f"{pool.name!r} (or it was rejected in review)",
+                               field="example_ids")
         chosen = [by_id[i] for i in dict.fromkeys(request.example_ids)]
     else:
         chosen = [r for r in rows if r.origin == "seed"]

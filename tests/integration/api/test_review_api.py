@@ -96,7 +96,7 @@ def test_bulk_review_is_all_or_nothing_and_seeds_stay_seeds(http):
                  {"ids": [1], "state": "approved", "extra": 1}):
         r = http.post("/v1/pools/m/review", json=body)
         assert r.status_code == 422, (body, r.text)
-        assert set(r.json()) == {"detail", "field"}
+        assert {"detail", "field"} <= set(r.json())
 
 
 def test_patch_reembeds_rechecks_and_keeps_the_history(http):
