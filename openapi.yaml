@@ -222,11 +222,79 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+    patch:
+      tags:
+      - review
+      summary: Change a pool's options (require_approval, description)
+      operationId: update_pool_v1_pools__name__patch
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PoolPatch'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PoolOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/pools/{name}/import:
     post:
       tags:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
+      description: 'Every record''s answer is checked against the pool''s domain first (math: the program
+        runs
+
+        in the sandbox and sets `ans`; tabletop: it parses; python: the pool''s answer_check). Those
+
+        that fail are listed in `rejected` with their line and reason, and not stored.'
       operationId: import_file_v1_pools__name__import_post
       security:
       - bearer: []
@@ -250,6 +318,15 @@ paths:
           default: auto
           title: Format
         description: one of auto, jsonl, json, cap
+      - name: dry_run
+        in: query
+        required: false
+        schema:
+          type: boolean
+          description: 'Check and report only: nothing is stored'
+          default: false
+          title: Dry Run
+        description: 'Check and report only: nothing is stored'
       responses:
         '200':
           description: Successful Response
@@ -392,6 +469,9 @@ paths:
       tags:
       - examples
       summary: Add Examples
+      description: 'In a python pool each example must pass the pool''s answer_check (422 naming the first
+
+        that does not); other domains store what they are given (imports are checked).'
       operationId: add_examples_v1_pools__name__examples_post
       security:
       - bearer: []
@@ -538,6 +618,19 @@ paths:
           type: boolean
           default: false
           title: Include Embeddings
+      - name: review_state
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - seed
+            - pending
+            - approved
+            - rejected
+            type: string
+          - type: 'null'
+          title: Review State
       responses:
         '200':
           description: Successful Response
@@ -676,6 +769,96 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+    patch:
+      tags:
+      - review
+      summary: Edit an example or set its review state
+      description: 'A new question, passage or answer is embedded again; a new answer, expected_output
+        or
+
+        metadata is checked against the pool''s domain first (422 with the reason when it fails:
+
+        nothing changes). Every change is kept in the example''s history (GET .../events).'
+      operationId: update_example_v1_pools__name__examples__example_id__patch
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      - name: example_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 2147483647
+          minimum: 1
+          description: The example's id
+          title: Example Id
+        description: The example's id
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ExamplePatch'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ExampleOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: the edit makes it a copy of another example
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+        '503':
+          description: A dependency is not available yet; retry
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/execute:
     post:
       tags:
@@ -1254,6 +1437,124 @@ paths:
           description: the LLM or the sandbox is not available
         '504':
           description: the LLM did not answer in time
+  /v1/pools/{name}/review:
+    post:
+      tags:
+      - review
+      summary: Approve or reject many examples at once
+      operationId: review_examples_v1_pools__name__review_post
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ReviewIn'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ReviewOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+  /v1/pools/{name}/examples/{example_id}/events:
+    get:
+      tags:
+      - review
+      summary: 'An example''s history: who changed what, when'
+      operationId: example_events_v1_pools__name__examples__example_id__events_get
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      - name: example_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 2147483647
+          minimum: 1
+          description: The example's id
+          title: Example Id
+        description: The example's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EventPage'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
   /v1/keys:
     post:
       tags:
@@ -1594,6 +1895,65 @@ components:
       - field
       title: ErrorOut
       description: The body of every 4xx (and 5xx) answer.
+    EventOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        example_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Example Id
+        actor:
+          type: string
+          title: Actor
+          description: 'Who: ''key <id>'', ''anonymous (<address>)'', ''job <id>'', ...'
+        action:
+          type: string
+          enum:
+          - created
+          - edited
+          - approved
+          - rejected
+          - pending
+          - deleted
+          title: Action
+        changes:
+          additionalProperties: true
+          type: object
+          title: Changes
+          description: '{field: {"from": old, "to": new}}'
+        reason:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Reason
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+      type: object
+      required:
+      - id
+      - example_id
+      - actor
+      - action
+      - changes
+      - reason
+      - created_at
+      title: EventOut
+    EventPage:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/EventOut'
+          type: array
+          title: Items
+      type: object
+      required:
+      - items
+      title: EventPage
     ExampleBatchIn:
       properties:
         examples:
@@ -1723,6 +2083,18 @@ components:
           type: string
           format: date-time
           title: Created At
+        review_state:
+          type: string
+          enum:
+          - seed
+          - pending
+          - approved
+          - rejected
+          title: Review State
+          description: seed (imported or added as a seed), pending (augmented, not reviewed), approved
+            or rejected; a pool with require_approval selects seed and approved examples only, any pool
+            leaves rejected ones out
+          default: seed
       type: object
       required:
       - id
@@ -1758,6 +2130,59 @@ components:
       - items
       - next_cursor
       title: ExamplePage
+    ExamplePatch:
+      properties:
+        question:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Question
+        answer:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Answer
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+          description: An empty string removes the passage.
+        metadata:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Metadata
+          description: Replaces the metadata.
+        expected_output:
+          title: Expected Output
+        review_state:
+          anyOf:
+          - type: string
+            enum:
+            - seed
+            - pending
+            - approved
+            - rejected
+          - type: 'null'
+          title: Review State
+          description: approved, rejected or pending (seed only for a seed example)
+        reason:
+          anyOf:
+          - type: string
+            maxLength: 2000
+          - type: 'null'
+          title: Reason
+          description: Why (kept in the example's history).
+      additionalProperties: false
+      type: object
+      title: ExamplePatch
+      description: 'Fields to change; those left out stay. A changed question, passage or answer is
+
+        embedded again; a changed answer, expected_output or metadata is checked again against the
+
+        pool''s domain (a failing check is a 422 and nothing changes).'
     ExampleUsed:
       properties:
         id:
@@ -1915,12 +2340,24 @@ components:
         created:
           type: integer
           title: Created
+          description: 'Examples stored (with dry_run: that would be stored).'
         duplicates:
           type: integer
           title: Duplicates
         header_set:
           type: boolean
           title: Header Set
+        rejected:
+          items:
+            $ref: '#/components/schemas/ImportRejectOut'
+          type: array
+          title: Rejected
+          description: 'Records whose answer failed the domain check (math: runs and sets ans; tabletop:
+            parses; python: the pool''s answer_check); not stored.'
+        dry_run:
+          type: boolean
+          title: Dry Run
+          default: false
       type: object
       required:
       - format
@@ -1929,6 +2366,25 @@ components:
       - duplicates
       - header_set
       title: ImportOut
+    ImportRejectOut:
+      properties:
+        where:
+          type: string
+          title: Where
+          description: 'The record''s place in the file: ''line 3'', ''item 0'', ...'
+        question:
+          type: string
+          title: Question
+        reason:
+          type: string
+          title: Reason
+          description: Why the answer failed the pool's domain check.
+      type: object
+      required:
+      - where
+      - question
+      - reason
+      title: ImportRejectOut
     JobImageRef:
       properties:
         name:
@@ -2304,6 +2760,7 @@ components:
           enum:
           - math
           - tabletop
+          - python
           title: Domain
         prompt_format:
           anyOf:
@@ -2331,6 +2788,21 @@ components:
           additionalProperties: true
           type: object
           title: Selection Params
+        require_approval:
+          type: boolean
+          title: Require Approval
+          description: Augmented examples are selected only once approved (PATCH the example or POST /v1/pools/{name}/review).
+          default: false
+        answer_check:
+          anyOf:
+          - type: string
+            enum:
+            - ans
+            - tests
+          - type: 'null'
+          title: Answer Check
+          description: 'python pools: what checks an answer, its expected `ans` (expected_output, the
+            default) or its tests (metadata.tests, run after the program). Only for the python domain.'
       additionalProperties: false
       type: object
       required:
@@ -2392,6 +2864,25 @@ components:
           type: string
           format: date-time
           title: Created At
+        require_approval:
+          type: boolean
+          title: Require Approval
+          default: false
+        answer_check:
+          anyOf:
+          - type: string
+            enum:
+            - ans
+            - tests
+          - type: 'null'
+          title: Answer Check
+        review_counts:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Review Counts
+          description: Examples by review state (seed, pending, approved, rejected); states with none
+            are left out.
       type: object
       required:
       - name
@@ -2403,6 +2894,23 @@ components:
       - example_count
       - created_at
       title: PoolOut
+    PoolPatch:
+      properties:
+        require_approval:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Require Approval
+          description: Whether selection waits for augmented examples' approval.
+        description:
+          anyOf:
+          - type: string
+            maxLength: 10000
+          - type: 'null'
+          title: Description
+      additionalProperties: false
+      type: object
+      title: PoolPatch
     ReadyOut:
       properties:
         status:
@@ -2446,6 +2954,83 @@ components:
       required:
       - name
       title: RenderRef
+    ReviewChangeOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        previous:
+          type: string
+          enum:
+          - seed
+          - pending
+          - approved
+          - rejected
+          title: Previous
+        state:
+          type: string
+          enum:
+          - seed
+          - pending
+          - approved
+          - rejected
+          title: State
+      type: object
+      required:
+      - id
+      - previous
+      - state
+      title: ReviewChangeOut
+    ReviewIn:
+      properties:
+        ids:
+          items:
+            type: integer
+            maximum: 2147483647.0
+            minimum: 1.0
+          type: array
+          minItems: 1
+          title: Ids
+          description: Example ids of the pool.
+        state:
+          type: string
+          enum:
+          - approved
+          - rejected
+          - pending
+          title: State
+        reason:
+          anyOf:
+          - type: string
+            maxLength: 2000
+          - type: 'null'
+          title: Reason
+      additionalProperties: false
+      type: object
+      required:
+      - ids
+      - state
+      title: ReviewIn
+      description: 'Approve or reject many examples at once (all or none: an id not in the pool is a 404).'
+    ReviewOut:
+      properties:
+        changed:
+          items:
+            $ref: '#/components/schemas/ReviewChangeOut'
+          type: array
+          title: Changed
+          description: Examples whose state changed.
+        unchanged:
+          items:
+            type: integer
+          type: array
+          title: Unchanged
+          description: Ids already in that state (or seeds, which keep theirs when asked for pending).
+      type: object
+      required:
+      - changed
+      - unchanged
+      title: ReviewOut
     RoleUsageOut:
       properties:
         role:
@@ -2898,9 +3483,14 @@ components:
           - type: number
           - type: boolean
           - type: string
+          - items: {}
+            type: array
+          - additionalProperties: true
+            type: object
           - type: 'null'
           title: Expected
-          description: 'Math: the gold answer; the response then has `correct` (never retried on).'
+          description: 'Math: the gold answer; the response then has `correct` (never retried on). Python
+            pools: the expected `ans`, any JSON value (compared as a whole).'
         use_abs:
           type: boolean
           title: Use Abs

@@ -103,17 +103,22 @@ def test_import_pot_gsm8k_and_export_round_trip(client):
     make_pool(client, "gsm8k")
     r = client.post("/v1/pools/gsm8k/import", content=(DATA / "pot" / "gsm8k_prompts.jsonl").read_bytes())
     assert r.status_code == 200, r.text
-    assert r.json() == {"format": "jsonl", "records": 9, "created": 9, "duplicates": 0,
-                        "header_set": False}
+    # two of PoT's own nine prompt programs name a variable they never set: not stored
+    body = r.json()
+    assert [(x["where"], x["reason"]) for x in body.pop("rejected")] == [
+        ("line 2", "NameError: name 'num_of_blue_fiber' is not defined (line 2)"),
+        ("line 4", "NameError: name 'num_of_chickens' is not defined (line 3)")]
+    assert body == {"format": "jsonl", "records": 9, "created": 7, "duplicates": 0,
+                    "header_set": False, "dry_run": False}
     again = client.post("/v1/pools/gsm8k/import", content=(DATA / "pot" / "gsm8k_prompts.jsonl").read_bytes())
-    assert again.json()["created"] == 0 and again.json()["duplicates"] == 9
+    assert again.json()["created"] == 0 and again.json()["duplicates"] == 7
     exported = client.get("/v1/pools/gsm8k/export")
     assert exported.headers["content-type"].startswith("application/x-ndjson")
     lines = [json.loads(line) for line in exported.text.splitlines()]
-    assert len(lines) == 9 and lines[0]["metadata"]["source_id"] == "pot-gsm8k-1"
+    assert len(lines) == 7 and lines[0]["metadata"]["source_id"] == "pot-gsm8k-1"
     make_pool(client, "copy")
     back = client.post("/v1/pools/copy/import", content=exported.content).json()
-    assert back["created"] == 9
+    assert back["created"] == 7 and back["rejected"] == []
 
 
 def test_import_svamp_and_cap(client):

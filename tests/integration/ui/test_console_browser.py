@@ -100,13 +100,14 @@ def test_pools_import_lineage_select_and_tabletop_job(console, browser, worker):
     d.find_element(By.CSS_SELECTOR, "#create-pool button").click()
     wait_for(d, lambda d: d.current_url.endswith("/ui/pools/gsm8k"), what="the new pool's page")
 
-    # Import PoT's nine GSM8K prompts as a file.
+    # Import PoT's nine GSM8K prompts as a file: the two whose programs fail are not stored.
     d.find_element(By.ID, "import-file").send_keys(str(GSM8K_PROMPTS))
     d.find_element(By.CSS_SELECTOR, "#import-form button").click()
     banner = wait_for(d, lambda d: d.find_element(By.ID, "imported"), what="the import banner").text
-    assert "9 records" in banner and "9 added" in banner, banner
+    assert "9 records" in banner and "7 added" in banner, banner
+    assert "line 2 not stored: NameError" in banner and "line 4 not stored" in banner, banner
     rows = d.find_elements(By.CSS_SELECTOR, "#examples tbody tr")
-    assert len(rows) == 9 and all("seed" in r.text for r in rows)
+    assert len(rows) == 7 and all("seed" in r.text for r in rows)
 
     # Search questions as you type (htmx swaps the table; the URL follows).
     d.find_element(By.ID, "q").send_keys("ducks")
