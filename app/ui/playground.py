@@ -110,7 +110,15 @@ def _int(text: str, field: str) -> int:
         raise InvalidInput(f"{field}: a whole number, not {text!r}", field=field) from None
 
 
-def _number(text: str) -> float | str:
+def _number(text: str) -> float | str | list[Any] | dict[str, Any]:
+    """A number, a JSON list or object (a python pool's expected ans), else the text."""
+    if text[:1] in "[{":
+        import json
+
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError:
+            return text
     try:
         return float(text.replace(",", ""))
     except ValueError:
