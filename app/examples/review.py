@@ -75,6 +75,9 @@ def _check_state_change(example: Example, state: str) -> None:
     if state == "seed" and example.origin != "seed":
         raise InvalidInput("review_state 'seed' is for seed examples; an augmented example is "
                            "pending, approved or rejected", field="review_state")
+    if state == "pending" and example.origin == "seed":
+        raise InvalidInput("a seed example is not pending: it is seed, approved or rejected",
+                           field="review_state")
 
 
 def update_example(session: Session, pool: Pool, example: Example, patch: ExamplePatch, *,
@@ -114,8 +117,9 @@ def update_example(session: Session, pool: Pool, example: Example, patch: Exampl
     if changes.keys() & {"answer", "expected_output", "metadata"}:
         verdict = checker.check(pool, answer, expected_output=expected, metadata=metadata)
         if not verdict.ok:
+            field = next(f for f in ("answer", "metadata", "expected_output") if f in changes)
             raise InvalidInput(f"the edited example fails the {pool.domain} pool's check: "
-                               f"{verdict.reason}", field="answer")
+                               f"{verdict.reason}", field=field)
     if changes.keys() & {"question", "answer", "passage"}:
         digest = content_hash(question, answer, passage)
         other = session.scalar(select(Example.id).where(

@@ -29,7 +29,8 @@ class ExamplePatch(_Strict):
     metadata: dict[str, Any] | None = Field(default=None, description="Replaces the metadata.")
     expected_output: Any = None
     review_state: ReviewState | None = Field(
-        default=None, description="approved, rejected or pending (seed only for a seed example)")
+        default=None, description="approved or rejected; pending for an augmented example, seed "
+        "for a seed example")
     reason: NoNulText | None = Field(default=None, max_length=2000,
                                      description="Why (kept in the example's history).")
 

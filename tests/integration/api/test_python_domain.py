@@ -115,6 +115,7 @@ def test_a_pool_checked_by_tests_runs_them_beside_the_program(http):
     r = http.patch(f"/v1/pools/funcs/examples/{example['id']}",
                    json={"metadata": {"tests": "assert dedupe([3, 3]) == [3, 3]"}})
     assert r.status_code == 422 and "tests failed" in r.json()["detail"]
+    assert r.json()["field"] == "metadata"
     r = http.patch(f"/v1/pools/funcs/examples/{example['id']}",
                    json={"metadata": {"tests": "assert dedupe([3, 3]) == [3]"}})
     assert r.status_code == 200, r.text

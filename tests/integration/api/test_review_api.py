@@ -141,6 +141,8 @@ def test_patch_reembeds_rechecks_and_keeps_the_history(http):
                  {"colour": "red"}):
         r = http.patch(f"/v1/pools/m/examples/{aug}", json=body)
         assert r.status_code == 422, (body, r.text)
+    r = http.patch(f"/v1/pools/m/examples/{seed}", json={"review_state": "pending"})
+    assert r.status_code == 422 and r.json()["field"] == "review_state"
     assert http.patch("/v1/pools/m/examples/999999", json={"question": "q?"}).status_code == 404
 
     events = http.get(f"/v1/pools/m/examples/{aug}/events").json()["items"]
