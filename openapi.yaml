@@ -1917,6 +1917,7 @@ components:
           - approved
           - rejected
           - pending
+          - seed
           - deleted
           title: Action
         changes:
@@ -2167,7 +2168,7 @@ components:
             - rejected
           - type: 'null'
           title: Review State
-          description: approved, rejected or pending (seed only for a seed example)
+          description: approved or rejected; pending for an augmented example, seed for a seed example
         reason:
           anyOf:
           - type: string
@@ -2177,6 +2178,7 @@ components:
           description: Why (kept in the example's history).
       additionalProperties: false
       type: object
+      minProperties: 1
       title: ExamplePatch
       description: 'Fields to change; those left out stay. A changed question, passage or answer is
 

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from app.config import get_settings
 from app.examples.schemas import ReviewState, _bounded_text
 from app.schema_types import DbId, NoNulText, UTCDateTime
 
 Decision = Literal["approved", "rejected", "pending"]
-EventAction = Literal["created", "edited", "approved", "rejected", "pending", "deleted"]
+# a decision is recorded as the state it sets (a seed set back to `seed` included)
+EventAction = Literal["created", "edited", "approved", "rejected", "pending", "seed", "deleted"]
 
 
 class _Strict(BaseModel):
@@ -22,6 +23,8 @@ class ExamplePatch(_Strict):
     """Fields to change; those left out stay. A changed question, passage or answer is
     embedded again; a changed answer, expected_output or metadata is checked again against the
     pool's domain (a failing check is a 422 and nothing changes)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"minProperties": 1})
 
     question: str | None = None
     answer: str | None = None
@@ -53,7 +56,7 @@ class ExamplePatch(_Strict):
 
 
 class PoolPatch(_Strict):
-    require_approval: bool | None = Field(
+    require_approval: StrictBool | None = Field(
         default=None, description="Whether selection waits for augmented examples' approval.")
     description: NoNulText | None = Field(default=None, max_length=10_000)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from app.config import get_settings
 from app.domains import DEFAULT_FORMAT  # noqa: F401 - re-exported
@@ -126,7 +126,7 @@ class PoolIn(Strict):
     description: NoNulText | None = Field(default=None, max_length=10_000)
     prompt_header: NoNulText | None = Field(default=None, max_length=100_000)
     selection_params: dict[str, Any] = Field(default_factory=dict)
-    require_approval: bool = Field(
+    require_approval: StrictBool = Field(
         default=False, description="Augmented examples are selected only once approved "
         "(PATCH the example or POST /v1/pools/{name}/review).")
     answer_check: AnswerCheck | None = Field(

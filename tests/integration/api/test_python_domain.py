@@ -168,3 +168,42 @@ def test_augmenting_a_python_pool_checks_consistency_by_the_whole_answer(setting
         # the pool requires approval: selection does not see the pending example yet
         chosen = services.selection.select("lists", "Double [4, 5].", strategy="all")
         assert result.accepted[0].id not in [e.id for e in chosen.examples]
+
+
+def test_augmenting_a_pool_checked_by_tests_runs_each_seeds_own_tests(settings, embedder):
+    """With answer_check "tests" a candidate's program must pass the tests of the seed it came
+    from (bound per seed): one that leaves the same ans but breaks the seed's function fails."""
+    from app.augmentation.schemas import AugmentIn
+    from app.augmentation.service import run_augment
+    from app.examples import service as examples
+    from app.examples.schemas import ExampleIn, PoolIn
+    from app.llm import LLMProvider
+    from app.services import build_services
+    from tests.integration.augmentation.test_augment_api import ScriptedLLM
+
+    class BreaksLast(ScriptedLLM):
+        def run(self, template, examples, query, **kwargs):
+            done = super().run(template, examples, query, **kwargs)
+            if "last(" in query.get("question", "") and template.startswith("augment_answer"):
+                done.text = "def last(xs):\n    return 5\nans = last([4, 5])"
+            return done
+
+    seeds = [ExampleIn(question="Write dedupe(xs) keeping first items; ans = dedupe([2, 2, 1]).",
+                       answer="def dedupe(xs):\n    return list(dict.fromkeys(xs))\n"
+                              "ans = dedupe([2, 2, 1])",
+                       metadata={"tests": "assert dedupe([1, 1]) == [1]"}),
+             ExampleIn(question="Write last(xs) returning the last item; ans = last([4, 5]).",
+                       answer="def last(xs):\n    return xs[-1]\nans = last([4, 5])",
+                       metadata={"tests": "assert last([7]) == 7"})]
+    with build_services(settings, embedder=embedder, llm=LLMProvider.of(BreaksLast())) as services:
+        with services.sessions() as session:
+            pool = examples.create_pool(session, PoolIn(name="funcs", domain="python",
+                                                        answer_check="tests"))
+            stored = examples.add_examples(session, pool, seeds, embedder).created
+            session.commit()
+            dedupe_id, last_id = stored[0].id, stored[1].id
+        result = run_augment(services, AugmentIn(pool="funcs", stages=[1], retries=0), tag="t2")
+    assert [(a.seed_id, a.expected_output) for a in result.accepted] == [(dedupe_id, [2, 1])]
+    failed, = result.rejected
+    assert failed.seed_id == last_id and failed.reason == "candidate_failed"
+    assert "tests failed: AssertionError" in failed.detail
