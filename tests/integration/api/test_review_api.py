@@ -70,6 +70,7 @@ def test_approval_gates_what_selection_uses(http):
     assert selected(http, "m") == sorted(seeds + [augmented[0]])
 
     # a pool that does not require approval selects pending ones, never rejected ones
+    assert http.patch("/v1/pools/m", json={"require_approval": 0}).status_code == 422
     r = http.patch("/v1/pools/m", json={"require_approval": False})
     assert r.status_code == 200 and r.json()["require_approval"] is False
     assert selected(http, "m") == sorted(seeds + augmented)
@@ -92,6 +93,13 @@ def test_bulk_review_is_all_or_nothing_and_seeds_stay_seeds(http):
     assert http.get(f"/v1/pools/m/examples/{augmented[0]}").json()["review_state"] == "pending"
     r = http.post("/v1/pools/m/review", json={"ids": [seeds[0], augmented[0]], "state": "pending"})
     assert r.json() == {"changed": [], "unchanged": [seeds[0], augmented[0]]}
+    # a seed approved, then set back to seed: both decisions are in its history
+    http.post("/v1/pools/m/review", json={"ids": [seeds[0]], "state": "approved"})
+    r = http.patch(f"/v1/pools/m/examples/{seeds[0]}", json={"review_state": "seed"})
+    assert r.status_code == 200 and r.json()["review_state"] == "seed"
+    events = http.get(f"/v1/pools/m/examples/{seeds[0]}/events")
+    assert events.status_code == 200, events.text
+    assert [e["action"] for e in events.json()["items"]] == ["created", "approved", "seed"]
     for body in ({"ids": [], "state": "approved"}, {"ids": [1], "state": "seed"},
                  {"ids": [1], "state": "approved", "extra": 1}):
         r = http.post("/v1/pools/m/review", json=body)
