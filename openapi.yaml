@@ -266,16 +266,90 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+<<<<<<< HEAD
+=======
+    patch:
+      tags:
+      - review
+      summary: Change a pool's options (require_approval, description)
+      operationId: update_pool_v1_pools__name__patch
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PoolPatch'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PoolOut'
+        '400':
+          description: The body is not valid JSON
+>>>>>>> review
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+<<<<<<< HEAD
+=======
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+>>>>>>> review
   /v1/pools/{name}/import:
     post:
       tags:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
+<<<<<<< HEAD
       operationId: import_examples
+=======
+      description: 'Every record''s answer is checked against the pool''s domain first (math: the program
+        runs
+
+        in the sandbox and sets `ans`; tabletop: it parses; python: the pool''s answer_check). Those
+
+        that fail are listed in `rejected` with their line and reason, and not stored.'
+      operationId: import_file_v1_pools__name__import_post
+>>>>>>> review
       security:
       - bearer: []
       - apiKey: []
@@ -302,7 +376,20 @@ paths:
           description: the file's format; auto tells JSONL, a JSON list and a CaP prompt apart
           default: auto
           title: Format
+<<<<<<< HEAD
         description: the file's format; auto tells JSONL, a JSON list and a CaP prompt apart
+=======
+        description: one of auto, jsonl, json, cap
+      - name: dry_run
+        in: query
+        required: false
+        schema:
+          type: boolean
+          description: 'Check and report only: nothing is stored'
+          default: false
+          title: Dry Run
+        description: 'Check and report only: nothing is stored'
+>>>>>>> review
       responses:
         '200':
           description: Successful Response
@@ -492,7 +579,14 @@ paths:
       tags:
       - examples
       summary: Add Examples
+<<<<<<< HEAD
       operationId: add_examples
+=======
+      description: 'In a python pool each example must pass the pool''s answer_check (422 naming the first
+
+        that does not); other domains store what they are given (imports are checked).'
+      operationId: add_examples_v1_pools__name__examples_post
+>>>>>>> review
       security:
       - bearer: []
       - apiKey: []
@@ -650,6 +744,19 @@ paths:
           type: boolean
           default: false
           title: Include Embeddings
+      - name: review_state
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - seed
+            - pending
+            - approved
+            - rejected
+            type: string
+          - type: 'null'
+          title: Review State
       responses:
         '200':
           description: Successful Response
@@ -820,6 +927,95 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+<<<<<<< HEAD
+=======
+    patch:
+      tags:
+      - review
+      summary: Edit an example or set its review state
+      description: 'A new question, passage or answer is embedded again; a new answer, expected_output
+        or
+
+        metadata is checked against the pool''s domain first (422 with the reason when it fails:
+
+        nothing changes). Every change is kept in the example''s history (GET .../events).'
+      operationId: update_example_v1_pools__name__examples__example_id__patch
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      - name: example_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 2147483647
+          minimum: 1
+          description: The example's id
+          title: Example Id
+        description: The example's id
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ExamplePatch'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ExampleOut'
+        '400':
+          description: The body is not valid JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '409':
+          description: the edit makes it a copy of another example
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+        '503':
+          description: A dependency is not available yet; retry
+>>>>>>> review
           content:
             application/json:
               schema:
@@ -1680,10 +1876,130 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '504':
           description: the LLM did not answer in time
+<<<<<<< HEAD
+=======
+  /v1/pools/{name}/review:
+    post:
+      tags:
+      - review
+      summary: Approve or reject many examples at once
+      operationId: review_examples_v1_pools__name__review_post
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ReviewIn'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ReviewOut'
+        '400':
+          description: The body is not valid JSON
+>>>>>>> review
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
+<<<<<<< HEAD
+=======
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '413':
+          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+  /v1/pools/{name}/examples/{example_id}/events:
+    get:
+      tags:
+      - review
+      summary: 'An example''s history: who changed what, when'
+      operationId: example_events_v1_pools__name__examples__example_id__events_get
+      security:
+      - bearer: []
+      - apiKey: []
+      parameters:
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9_.\-]{0,99}$
+          description: The pool's name
+          title: Name
+        description: The pool's name
+      - name: example_id
+        in: path
+        required: true
+        schema:
+          type: integer
+          maximum: 2147483647
+          minimum: 1
+          description: The example's id
+          title: Example Id
+        description: The example's id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EventPage'
+        '401':
+          description: no API key, or one that is unknown or revoked
+        '403':
+          description: the API key's scope does not allow this operation
+        '404':
+          description: Not found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '422':
+          description: A field is invalid (`field` names it)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
+        '429':
+          description: too many requests for this key (see Retry-After), or too many of its jobs queued
+            or running
+>>>>>>> review
   /v1/keys:
     post:
       tags:
@@ -2080,6 +2396,66 @@ components:
       - field
       title: ErrorOut
       description: The body of every 4xx (and 5xx) answer.
+    EventOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        example_id:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Example Id
+        actor:
+          type: string
+          title: Actor
+          description: 'Who: ''key <id>'', ''anonymous (<address>)'', ''job <id>'', ...'
+        action:
+          type: string
+          enum:
+          - created
+          - edited
+          - approved
+          - rejected
+          - pending
+          - seed
+          - deleted
+          title: Action
+        changes:
+          additionalProperties: true
+          type: object
+          title: Changes
+          description: '{field: {"from": old, "to": new}}'
+        reason:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Reason
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+      type: object
+      required:
+      - id
+      - example_id
+      - actor
+      - action
+      - changes
+      - reason
+      - created_at
+      title: EventOut
+    EventPage:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/EventOut'
+          type: array
+          title: Items
+      type: object
+      required:
+      - items
+      title: EventPage
     ExampleBatchIn:
       properties:
         examples:
@@ -2209,6 +2585,18 @@ components:
           type: string
           format: date-time
           title: Created At
+        review_state:
+          type: string
+          enum:
+          - seed
+          - pending
+          - approved
+          - rejected
+          title: Review State
+          description: seed (imported or added as a seed), pending (augmented, not reviewed), approved
+            or rejected; a pool with require_approval selects seed and approved examples only, any pool
+            leaves rejected ones out
+          default: seed
       type: object
       required:
       - id
@@ -2244,6 +2632,60 @@ components:
       - items
       - next_cursor
       title: ExamplePage
+    ExamplePatch:
+      properties:
+        question:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Question
+        answer:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Answer
+        passage:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Passage
+          description: An empty string removes the passage.
+        metadata:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Metadata
+          description: Replaces the metadata.
+        expected_output:
+          title: Expected Output
+        review_state:
+          anyOf:
+          - type: string
+            enum:
+            - seed
+            - pending
+            - approved
+            - rejected
+          - type: 'null'
+          title: Review State
+          description: approved or rejected; pending for an augmented example, seed for a seed example
+        reason:
+          anyOf:
+          - type: string
+            maxLength: 2000
+          - type: 'null'
+          title: Reason
+          description: Why (kept in the example's history).
+      additionalProperties: false
+      type: object
+      minProperties: 1
+      title: ExamplePatch
+      description: 'Fields to change; those left out stay. A changed question, passage or answer is
+
+        embedded again; a changed answer, expected_output or metadata is checked again against the
+
+        pool''s domain (a failing check is a 422 and nothing changes).'
     ExampleUsed:
       properties:
         id:
@@ -2401,12 +2843,24 @@ components:
         created:
           type: integer
           title: Created
+          description: 'Examples stored (with dry_run: that would be stored).'
         duplicates:
           type: integer
           title: Duplicates
         header_set:
           type: boolean
           title: Header Set
+        rejected:
+          items:
+            $ref: '#/components/schemas/ImportRejectOut'
+          type: array
+          title: Rejected
+          description: 'Records whose answer failed the domain check (math: runs and sets ans; tabletop:
+            parses; python: the pool''s answer_check); not stored.'
+        dry_run:
+          type: boolean
+          title: Dry Run
+          default: false
       type: object
       required:
       - format
@@ -2415,6 +2869,7 @@ components:
       - duplicates
       - header_set
       title: ImportOut
+<<<<<<< HEAD
     JobAttemptOut:
       properties:
         attempt:
@@ -2463,6 +2918,27 @@ components:
         back
 
         at a worker''s shutdown, not counted), lease_expired (its worker stopped heartbeating).'
+=======
+    ImportRejectOut:
+      properties:
+        where:
+          type: string
+          title: Where
+          description: 'The record''s place in the file: ''line 3'', ''item 0'', ...'
+        question:
+          type: string
+          title: Question
+        reason:
+          type: string
+          title: Reason
+          description: Why the answer failed the pool's domain check.
+      type: object
+      required:
+      - where
+      - question
+      - reason
+      title: ImportRejectOut
+>>>>>>> review
     JobImageRef:
       properties:
         name:
@@ -2852,6 +3328,7 @@ components:
           enum:
           - math
           - tabletop
+          - python
           title: Domain
         prompt_format:
           anyOf:
@@ -2879,6 +3356,21 @@ components:
           additionalProperties: true
           type: object
           title: Selection Params
+        require_approval:
+          type: boolean
+          title: Require Approval
+          description: Augmented examples are selected only once approved (PATCH the example or POST /v1/pools/{name}/review).
+          default: false
+        answer_check:
+          anyOf:
+          - type: string
+            enum:
+            - ans
+            - tests
+          - type: 'null'
+          title: Answer Check
+          description: 'python pools: what checks an answer, its expected `ans` (expected_output, the
+            default) or its tests (metadata.tests, run after the program). Only for the python domain.'
       additionalProperties: false
       type: object
       required:
@@ -2940,6 +3432,25 @@ components:
           type: string
           format: date-time
           title: Created At
+        require_approval:
+          type: boolean
+          title: Require Approval
+          default: false
+        answer_check:
+          anyOf:
+          - type: string
+            enum:
+            - ans
+            - tests
+          - type: 'null'
+          title: Answer Check
+        review_counts:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Review Counts
+          description: Examples by review state (seed, pending, approved, rejected); states with none
+            are left out.
       type: object
       required:
       - name
@@ -2951,6 +3462,23 @@ components:
       - example_count
       - created_at
       title: PoolOut
+    PoolPatch:
+      properties:
+        require_approval:
+          anyOf:
+          - type: boolean
+          - type: 'null'
+          title: Require Approval
+          description: Whether selection waits for augmented examples' approval.
+        description:
+          anyOf:
+          - type: string
+            maxLength: 10000
+          - type: 'null'
+          title: Description
+      additionalProperties: false
+      type: object
+      title: PoolPatch
     ReadyOut:
       properties:
         status:
@@ -2994,6 +3522,83 @@ components:
       required:
       - name
       title: RenderRef
+    ReviewChangeOut:
+      properties:
+        id:
+          type: integer
+          title: Id
+        previous:
+          type: string
+          enum:
+          - seed
+          - pending
+          - approved
+          - rejected
+          title: Previous
+        state:
+          type: string
+          enum:
+          - seed
+          - pending
+          - approved
+          - rejected
+          title: State
+      type: object
+      required:
+      - id
+      - previous
+      - state
+      title: ReviewChangeOut
+    ReviewIn:
+      properties:
+        ids:
+          items:
+            type: integer
+            maximum: 2147483647.0
+            minimum: 1.0
+          type: array
+          minItems: 1
+          title: Ids
+          description: Example ids of the pool.
+        state:
+          type: string
+          enum:
+          - approved
+          - rejected
+          - pending
+          title: State
+        reason:
+          anyOf:
+          - type: string
+            maxLength: 2000
+          - type: 'null'
+          title: Reason
+      additionalProperties: false
+      type: object
+      required:
+      - ids
+      - state
+      title: ReviewIn
+      description: 'Approve or reject many examples at once (all or none: an id not in the pool is a 404).'
+    ReviewOut:
+      properties:
+        changed:
+          items:
+            $ref: '#/components/schemas/ReviewChangeOut'
+          type: array
+          title: Changed
+          description: Examples whose state changed.
+        unchanged:
+          items:
+            type: integer
+          type: array
+          title: Unchanged
+          description: Ids already in that state (or seeds, which keep theirs when asked for pending).
+      type: object
+      required:
+      - changed
+      - unchanged
+      title: ReviewOut
     RoleUsageOut:
       properties:
         role:
@@ -3592,9 +4197,14 @@ components:
           - type: number
           - type: boolean
           - type: string
+          - items: {}
+            type: array
+          - additionalProperties: true
+            type: object
           - type: 'null'
           title: Expected
-          description: 'Math: the gold answer; the response then has `correct` (never retried on).'
+          description: 'Math: the gold answer; the response then has `correct` (never retried on). Python
+            pools: the expected `ans`, any JSON value (compared as a whole).'
         use_abs:
           type: boolean
           title: Use Abs

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Response, status
+from fastapi import APIRouter, Query, Request, Response, status
 
-from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.domains.checks import AnswerChecker, check_python_batch
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
+from app.api.review import actor_of
 from app.examples import service
 from app.examples.schemas import (
     AddExamplesOut,
@@ -17,6 +19,7 @@ from app.examples.schemas import (
     ExampleOut,
     ExamplePage,
     Origin,
+    ReviewState,
 )
 
 router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
@@ -25,10 +28,14 @@ router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut,
              responses=error_responses(404, 409, 503, s409="a concurrent request added some of "
                                        "these examples; retry"))
-def add_examples(name: PoolName, batch: ExampleBatchIn, session: SessionDep,
-                 embedder: EmbedderDep) -> AddExamplesOut:
+def add_examples(name: PoolName, batch: ExampleBatchIn, request: Request, session: SessionDep,
+                 embedder: EmbedderDep, services: ServicesDep) -> AddExamplesOut:
+    """In a python pool each example must pass the pool's answer_check (422 naming the first
+    that does not); other domains store what they are given (imports are checked)."""
     pool = service.get_pool(session, name)
-    result = service.add_examples(session, pool, batch.examples, embedder)
+    check_python_batch(pool, batch.examples, AnswerChecker(services))
+    result = service.add_examples(session, pool, batch.examples, embedder,
+                                  actor=actor_of(request))
     session.commit()
     return AddExamplesOut(
         created=[service.example_out(e, name) for e in result.created],
@@ -48,11 +55,13 @@ def list_examples(
     cursor: str | None = None,
     limit: Annotated[int | None, Query(ge=1, le=500)] = None,
     include_embeddings: bool = False,
+    review_state: ReviewState | None = None,
 ) -> ExamplePage:
     pool = service.get_pool(session, name)
     rows, next_cursor = service.list_examples(
         session, pool, origin=origin, metadata=service.parse_metadata_filters(metadata),
-        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max), q=q)
+        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max), q=q,
+        review_state=review_state)
     return ExamplePage(items=[service.example_out(e, name, with_vectors=include_embeddings)
                               for e in rows], next_cursor=next_cursor)
 

@@ -22,3 +22,11 @@ document.addEventListener("invalid", (event) => {
 document.addEventListener("input", (event) => {
   if (event.target.dataset && event.target.dataset.rule) event.target.setCustomValidity("");
 });
+// A "select all" box (data-check-all="NAME") ticks or clears every checkbox named NAME.
+document.addEventListener("change", (event) => {
+  const name = event.target.dataset && event.target.dataset.checkAll;
+  if (!name) return;
+  document.querySelectorAll(`input[type=checkbox][name="${name}"]`).forEach((box) => {
+    box.checked = event.target.checked;
+  });
+});
