@@ -266,13 +266,15 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
-<<<<<<< HEAD
-=======
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     patch:
       tags:
       - review
       summary: Change a pool's options (require_approval, description)
-      operationId: update_pool_v1_pools__name__patch
+      operationId: update_pool
       security:
       - bearer: []
       - apiKey: []
@@ -301,17 +303,22 @@ paths:
                 $ref: '#/components/schemas/PoolOut'
         '400':
           description: The body is not valid JSON
->>>>>>> review
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
-<<<<<<< HEAD
-=======
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -333,23 +340,22 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
->>>>>>> review
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/import:
     post:
       tags:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
-<<<<<<< HEAD
-      operationId: import_examples
-=======
       description: 'Every record''s answer is checked against the pool''s domain first (math: the program
         runs
 
         in the sandbox and sets `ans`; tabletop: it parses; python: the pool''s answer_check). Those
 
         that fail are listed in `rejected` with their line and reason, and not stored.'
-      operationId: import_file_v1_pools__name__import_post
->>>>>>> review
+      operationId: import_examples
       security:
       - bearer: []
       - apiKey: []
@@ -376,10 +382,7 @@ paths:
           description: the file's format; auto tells JSONL, a JSON list and a CaP prompt apart
           default: auto
           title: Format
-<<<<<<< HEAD
         description: the file's format; auto tells JSONL, a JSON list and a CaP prompt apart
-=======
-        description: one of auto, jsonl, json, cap
       - name: dry_run
         in: query
         required: false
@@ -389,7 +392,6 @@ paths:
           default: false
           title: Dry Run
         description: 'Check and report only: nothing is stored'
->>>>>>> review
       responses:
         '200':
           description: Successful Response
@@ -579,14 +581,10 @@ paths:
       tags:
       - examples
       summary: Add Examples
-<<<<<<< HEAD
-      operationId: add_examples
-=======
       description: 'In a python pool each example must pass the pool''s answer_check (422 naming the first
 
         that does not); other domains store what they are given (imports are checked).'
-      operationId: add_examples_v1_pools__name__examples_post
->>>>>>> review
+      operationId: add_examples
       security:
       - bearer: []
       - apiKey: []
@@ -927,8 +925,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
-<<<<<<< HEAD
-=======
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
     patch:
       tags:
       - review
@@ -939,7 +939,7 @@ paths:
         metadata is checked against the pool''s domain first (422 with the reason when it fails:
 
         nothing changes). Every change is kept in the example''s history (GET .../events).'
-      operationId: update_example_v1_pools__name__examples__example_id__patch
+      operationId: update_example
       security:
       - bearer: []
       - apiKey: []
@@ -984,8 +984,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -1013,9 +1021,12 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '503':
           description: A dependency is not available yet; retry
->>>>>>> review
           content:
             application/json:
               schema:
@@ -1876,14 +1887,16 @@ paths:
                 $ref: '#/components/schemas/ErrorOut'
         '504':
           description: the LLM did not answer in time
-<<<<<<< HEAD
-=======
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/review:
     post:
       tags:
       - review
       summary: Approve or reject many examples at once
-      operationId: review_examples_v1_pools__name__review_post
+      operationId: review_examples
       security:
       - bearer: []
       - apiKey: []
@@ -1912,17 +1925,22 @@ paths:
                 $ref: '#/components/schemas/ReviewOut'
         '400':
           description: The body is not valid JSON
->>>>>>> review
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
-<<<<<<< HEAD
-=======
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -1944,12 +1962,16 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/pools/{name}/examples/{example_id}/events:
     get:
       tags:
       - review
       summary: 'An example''s history: who changed what, when'
-      operationId: example_events_v1_pools__name__examples__example_id__events_get
+      operationId: example_events
       security:
       - bearer: []
       - apiKey: []
@@ -1982,8 +2004,16 @@ paths:
                 $ref: '#/components/schemas/EventPage'
         '401':
           description: no API key, or one that is unknown or revoked
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '403':
           description: the API key's scope does not allow this operation
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
         '404':
           description: Not found
           content:
@@ -1999,7 +2029,10 @@ paths:
         '429':
           description: too many requests for this key (see Retry-After), or too many of its jobs queued
             or running
->>>>>>> review
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorOut'
   /v1/keys:
     post:
       tags:
@@ -2869,7 +2902,25 @@ components:
       - duplicates
       - header_set
       title: ImportOut
-<<<<<<< HEAD
+    ImportRejectOut:
+      properties:
+        where:
+          type: string
+          title: Where
+          description: 'The record''s place in the file: ''line 3'', ''item 0'', ...'
+        question:
+          type: string
+          title: Question
+        reason:
+          type: string
+          title: Reason
+          description: Why the answer failed the pool's domain check.
+      type: object
+      required:
+      - where
+      - question
+      - reason
+      title: ImportRejectOut
     JobAttemptOut:
       properties:
         attempt:
@@ -2918,27 +2969,6 @@ components:
         back
 
         at a worker''s shutdown, not counted), lease_expired (its worker stopped heartbeating).'
-=======
-    ImportRejectOut:
-      properties:
-        where:
-          type: string
-          title: Where
-          description: 'The record''s place in the file: ''line 3'', ''item 0'', ...'
-        question:
-          type: string
-          title: Question
-        reason:
-          type: string
-          title: Reason
-          description: Why the answer failed the pool's domain check.
-      type: object
-      required:
-      - where
-      - question
-      - reason
-      title: ImportRejectOut
->>>>>>> review
     JobImageRef:
       properties:
         name:
