@@ -7,7 +7,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from app.core.selection import SelectionParams
@@ -134,9 +134,38 @@ class Settings(BaseSettings):
     # --- limits ----------------------------------------------------------------------------
     max_batch_examples: int = 1000
     max_text_chars: int = 100_000
-    max_import_bytes: int = 50 * 1024 * 1024
+    max_import_bytes: int = Field(
+        default=16 * 1024 * 1024, ge=1, description="Largest import file (POST "
+        "/v1/pools/{name}/import, the console's import form); larger: 413")
     page_size_default: int = 50
     page_size_max: int = 500
+    # Bounds on what a request body can make the server do before it is parsed (app/api/bodies.py)
+    max_body_bytes: int = Field(
+        default=2 * 1024 * 1024, ge=1, description="Largest request body of every route but the "
+        "import (JSON and form bodies); larger: 413 before it is read")
+    max_json_depth: int = Field(
+        default=32, ge=2, description="Deepest nesting of arrays and objects in a JSON body")
+    max_json_values: int = Field(
+        default=50_000, ge=1, description="Most values (array items and object members) in one "
+        "JSON body; more: 413 before it is parsed")
+    json_thread_bytes: int = Field(
+        default=64 * 1024, ge=0, description="JSON bodies from this size on are scanned, parsed "
+        "and checked in a worker thread, not on the event loop")
+    max_metadata_depth: int = Field(
+        default=8, ge=1, description="Deepest nesting in an example's metadata or "
+        "expected_output, and in a pool's selection_params")
+    max_metadata_bytes: int = Field(
+        default=16 * 1024, ge=2, description="Largest example metadata / expected_output / "
+        "selection_params, as compact JSON (UTF-8 bytes)")
+    # Imports (POST /v1/pools/{name}/import, the console's import form, `exemplar seed`)
+    max_import_records: int = Field(
+        default=20_000, ge=1, description="Most records one import file may hold; more: 413")
+    import_timeout_s: float = Field(
+        default=600.0, gt=0, description="An import still writing after this long stops (the "
+        "batches written stay; importing the file again reports them as duplicates)")
+    import_batch_examples: int = Field(
+        default=200, ge=1, description="Examples an import writes per transaction (embedded "
+        "before the transaction starts, so the write lock is held for the inserts only)")
 
     # --- API keys and per-key limits (app/keys, app/api/auth.py) ------------------------------
     auth: Literal["auto", "on", "off"] = Field(
@@ -149,6 +178,23 @@ class Settings(BaseSettings):
         "(one shared bucket per address; 0: no limit)")
     max_active_jobs_per_key: int = Field(
         default=20, ge=0, description="Queued + running jobs one API key may have (0: no limit)")
+    rate_limit_failed_auth_per_minute: int = Field(
+        default=30, ge=0, description="Failed authentications (an invalid API key, a failed "
+        "console login) a minute per client address; past it: 429 (0: no limit)")
+    rate_limit_store: Literal["database", "process"] = Field(
+        default="database", description="Where rate-limit buckets live: database (shared by "
+        "every replica on one database: a key gets its limit once) or process (each API "
+        "process counts alone: N replicas give N times the limit)")
+    trusted_proxies: str = Field(
+        default="", description="Comma-separated addresses (or CIDR networks) of reverse "
+        "proxies whose X-Forwarded-For / X-Forwarded-Proto are believed; empty: none, the "
+        "client address is the TCP peer's (rate limits go by it)")
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _trusted_proxies(cls, value: str) -> str:
+        trusted_proxy_list(value)
+        return value
+
     metrics_require_key: bool = Field(
         default=False, description="/metrics asks for a key (any scope) when auth is on")
 
@@ -230,6 +276,25 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = 8000
     load_seeds_on_start: bool = False
+
+
+def trusted_proxy_list(value: str) -> list[str]:
+    """EXEMPLAR_TRUSTED_PROXIES as a list of addresses and networks ("*": any peer).
+
+    >>> trusted_proxy_list(" 10.0.0.5, 172.16.0.0/12 ")
+    ['10.0.0.5', '172.16.0.0/12']
+    """
+    import ipaddress
+
+    entries = [e.strip() for e in value.split(",") if e.strip()]
+    for entry in entries:
+        if entry != "*":
+            try:
+                ipaddress.ip_network(entry, strict=False)
+            except ValueError:
+                raise ValueError(f"EXEMPLAR_TRUSTED_PROXIES: {entry!r} is not an IP address or "
+                                 "network (e.g. 10.0.0.5 or 10.0.0.0/8)") from None
+    return entries
 
 
 @lru_cache

@@ -21,7 +21,7 @@ from app.api import metrics as metrics_api
 from app.api import select as select_api
 from app.api import solve as solve_api
 from app.api.auth import ADMIN, AUTH, AUTH_RESPONSES
-from app.api.body_limit import BodyLimitMiddleware
+from app.api.body_limit import BodyLimitMiddleware, BodyLimits
 from app.api.contract import install_contract
 from app.api.errors import install_error_handlers
 from app.api.middleware import RequestContextMiddleware
@@ -70,7 +70,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
     )
     app.state.services = services
 
-    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_import_bytes)
+    app.add_middleware(BodyLimitMiddleware, limits=BodyLimits.of(settings))
     # Outermost: every answer gets its X-Request-ID and is timed.
     app.add_middleware(RequestContextMiddleware)
     install_error_handlers(app)

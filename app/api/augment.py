@@ -7,6 +7,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import QueueDep, SessionDep, SettingsDep
 from app.api.errors import error_responses
 from app.augmentation import AUGMENT_KIND
@@ -16,7 +17,7 @@ from app.errors import InvalidInput
 from app.jobs.schemas import JobOut
 from app.jobs.service import get_job
 
-router = APIRouter(prefix="/v1", tags=["augment"])
+router = APIRouter(prefix="/v1", tags=["augment"], route_class=BoundedJSONRoute)
 
 
 @router.post("/augment", status_code=202, response_model=JobOut,

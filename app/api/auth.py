@@ -12,14 +12,15 @@ server listens on a non-loopback address (`EXEMPLAR_HOST`, what `exemplar serve`
 request reaches it through one (an app started by other means, e.g. plain `uvicorn --host`).
 The scope a request needs: read for GET/HEAD/OPTIONS, write for other methods, admin on routes
 that ask for it (key management). Without auth every client is anonymous; rate limits then go by
-client address (`EXEMPLAR_RATE_LIMIT_ANONYMOUS_PER_MINUTE`).
+client address (`EXEMPLAR_RATE_LIMIT_ANONYMOUS_PER_MINUTE`). The buckets are kept in the
+database, so that every replica counts against the same limit (app/api/ratelimit.py). A client
+address that sends invalid keys gets 429 past `EXEMPLAR_RATE_LIMIT_FAILED_AUTH_PER_MINUTE`
+(`verify_key_limited`, which the console's login calls too).
 """
 
 from __future__ import annotations
 
 import ipaddress
-import math
-import time
 from dataclasses import dataclass
 
 from fastapi import Depends, HTTPException, Request, Security
@@ -28,8 +29,8 @@ from starlette.concurrency import run_in_threadpool
 
 from app import context
 from app.config import Settings
-from app.core.ratelimit import RateLimiter
-from app.keys.service import MISS, KeyVerifier, scope_allows
+from app.api.ratelimit import rate_limits, too_many
+from app.keys.service import MISS, ApiKeyInfo, KeyVerifier, scope_allows
 
 _bearer = HTTPBearer(auto_error=False, scheme_name="bearer",
                      description="`Authorization: Bearer <key>`; create one with "
@@ -101,19 +102,45 @@ def key_verifier(request: Request) -> KeyVerifier:
                   lambda: KeyVerifier(request.app.state.services.sessions))
 
 
-def _limiter(request: Request, name: str, per_minute: int) -> RateLimiter | None:
-    if per_minute <= 0:
-        return None
-    return _state(request, f"rate_limiter_{name}", lambda: RateLimiter(per_minute))
+def client_address(request: Request) -> str:
+    """The client's address: the TCP peer's, or what a trusted proxy said it was
+    (EXEMPLAR_TRUSTED_PROXIES; app/api/proxies.py)."""
+    return request.client.host if request.client else "unknown"
+
+
+_INVALID = ("the API key is not valid: unknown, revoked or mistyped (keys look like "
+            "exk_<12 hex digits>_<43 characters>)")
+
+
+async def verify_key_limited(request: Request, key: str) -> ApiKeyInfo | None:
+    """The key's record, or None when it is not valid; a client address that sent more than
+    EXEMPLAR_RATE_LIMIT_FAILED_AUTH_PER_MINUTE invalid keys (here or at the console's login)
+    gets 429 instead, and is not looked up again until its bucket refills."""
+    settings: Settings = request.app.state.services.settings
+    per_minute = settings.rate_limit_failed_auth_per_minute
+    client = client_address(request)
+    bucket = f"authfail:{client}"
+    limits = rate_limits(request)
+    verifier = key_verifier(request)
+    info = verifier.verify_cached(key)
+    if info is MISS:
+        # While the address is refused, no key of it is looked up (a key this process has
+        # seen lately is still known without one, so its owner behind the same address goes on).
+        waiting = limits.refused_for(bucket) if per_minute > 0 else 0.0
+        if waiting > 0:
+            raise too_many(f"client {client}", per_minute, waiting, "invalid API keys")
+        info = await run_in_threadpool(verifier.verify, key)  # off the event loop
+    if info is None:
+        await limits.check(bucket, per_minute, who=f"client {client}", what="invalid API keys")
+    return info
 
 
 async def _authenticate(request: Request, need: str | None, bearer, api_key) -> Principal:
     settings: Settings = request.app.state.services.settings
-    client = request.client.host if request.client else "unknown"
+    client = client_address(request)
     server = request.scope.get("server")
     if not auth_required(settings, server[0] if server else None):
         principal = Principal(None, None, client)
-        limiter = _limiter(request, "anonymous", settings.rate_limit_anonymous_per_minute)
         bucket, per_minute = f"client:{client}", settings.rate_limit_anonymous_per_minute
     else:
         key = bearer.credentials if bearer is not None else api_key
@@ -126,30 +153,19 @@ async def _authenticate(request: Request, need: str | None, bearer, api_key) -> 
                                 "<key>` or `X-API-Key: <key>` (an operator creates one with "
                                 "`exemplar keys create --scope read|write|admin`)",
                                 headers=_CHALLENGE)
-        verifier = key_verifier(request)
-        info = verifier.verify_cached(key)
-        if info is MISS:  # a database lookup: off the event loop
-            info = await run_in_threadpool(verifier.verify, key)
+        info = await verify_key_limited(request, key)
         if info is None:
-            raise HTTPException(401, "the API key is not valid: unknown, revoked or mistyped "
-                                "(keys look like exk_<12 hex digits>_<43 characters>)",
-                                headers={"WWW-Authenticate":
-                                         'Bearer realm="exemplar", error="invalid_token"'})
+            raise HTTPException(401, _INVALID, headers={
+                "WWW-Authenticate": 'Bearer realm="exemplar", error="invalid_token"'})
         need = need or ("read" if request.method in _READ_METHODS else "write")
         if not scope_allows(info.scope, need):
             raise HTTPException(403, f"API key {info.id} has scope {info.scope!r}; "
                                 f"{request.method} {request.url.path} needs {need!r} (create a "
                                 f"key with `exemplar keys create --scope {need}`)")
         principal = Principal(info.id, info.scope, client)
-        limiter = _limiter(request, "keys", settings.rate_limit_per_minute)
         bucket, per_minute = f"key:{info.id}", settings.rate_limit_per_minute
-    if limiter is not None:
-        wait_s = limiter.take(bucket, now=time.monotonic())
-        if wait_s > 0:
-            who = f"API key {principal.key_id}" if principal.key_id else f"client {client}"
-            retry = max(1, math.ceil(wait_s))
-            raise HTTPException(429, f"{who} sent more than {per_minute} requests a minute; "
-                                f"retry in {retry} s", headers={"Retry-After": str(retry)})
+    who = f"API key {principal.key_id}" if principal.key_id else f"client {client}"
+    await rate_limits(request).check(bucket, per_minute, who=who)
     request.state.principal = principal
     context.current_key_id.set(principal.key_id)
     return principal

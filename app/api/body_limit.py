@@ -1,5 +1,9 @@
 """A pure ASGI middleware that refuses request bodies over a size limit with 413.
 
+The limit depends on the route class: an import file (``/v1/pools/{name}/import`` and the
+console's import form) may be `EXEMPLAR_MAX_IMPORT_BYTES`, every other body
+`EXEMPLAR_MAX_BODY_BYTES` (`BodyLimits.of(settings)`).
+
 A declared ``Content-Length`` over the limit is refused before the app runs; a body without one
 (chunked) is counted as it streams and refused once it passes the limit, before the app sees the
 chunk that crossed it. Pure ASGI (no ``BaseHTTPMiddleware``): it adds one header lookup per
@@ -8,10 +12,33 @@ request and no task or queue per request.
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
+
 from fastapi import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api.errors import error_body
+from app.config import Settings
+
+IMPORT_PATH = re.compile(r"^/(v1|ui)/pools/[^/]+/import/?$")
+
+
+@dataclass(frozen=True)
+class BodyLimits:
+    """The largest body of each route class, and the setting that says so."""
+
+    body_bytes: int
+    import_bytes: int
+
+    @classmethod
+    def of(cls, settings: Settings) -> BodyLimits:
+        return cls(settings.max_body_bytes, settings.max_import_bytes)
+
+    def for_path(self, path: str) -> tuple[int, str]:
+        if IMPORT_PATH.match(path):
+            return self.import_bytes, "EXEMPLAR_MAX_IMPORT_BYTES"
+        return self.body_bytes, "EXEMPLAR_MAX_BODY_BYTES"
 
 
 class BodyTooLarge(HTTPException):
@@ -23,33 +50,30 @@ class BodyTooLarge(HTTPException):
 
 
 class BodyLimitMiddleware:
-    def __init__(self, app: ASGIApp, *, max_bytes: int, setting: str = "EXEMPLAR_MAX_IMPORT_BYTES",
-                 response_class=None) -> None:
+    def __init__(self, app: ASGIApp, *, limits: BodyLimits, response_class=None) -> None:
         from fastapi.responses import JSONResponse
 
         self.app = app
-        self.max_bytes = max_bytes
-        self.setting = setting
+        self.limits = limits
         self.response_class = response_class or JSONResponse
-
-    def _message(self, size: str) -> str:
-        return f"request body is {size} bytes; the limit is {self.max_bytes:,} ({self.setting})"
-
-    def _refusal(self, size: str):
-        return self.response_class(error_body(self._message(size)), status_code=413)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        max_bytes, setting = self.limits.for_path(scope.get("path", ""))
+
+        def message(size: str) -> str:
+            return f"request body is {size} bytes; the limit is {max_bytes:,} ({setting})"
         declared = None
         for key, value in scope["headers"]:
             if key == b"content-length":
                 declared = value
                 break
         if declared is not None:
-            if declared.isdigit() and int(declared) > self.max_bytes:
-                await self._refusal(f"{int(declared):,}")(scope, receive, send)
+            if declared.isdigit() and int(declared) > max_bytes:
+                await self.response_class(error_body(message(f"{int(declared):,}")),
+                                          status_code=413)(scope, receive, send)
                 return
             # A truthful Content-Length bounds the body: the server refuses to read past it.
             if declared.isdigit():
@@ -64,8 +88,8 @@ class BodyLimitMiddleware:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > self.max_bytes:
-                    raise BodyTooLarge(self._message(f"over {self.max_bytes:,}"))
+                if received > max_bytes:
+                    raise BodyTooLarge(message(f"over {max_bytes:,}"))
             return message
 
         async def tracking_send(message: Message) -> None:

@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Annotated, Any
 
-from fastapi import Depends, Request
+from fastapi import Depends, Request, Response
+from pydantic import BaseModel
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session
 
@@ -37,6 +38,16 @@ def get_session(services: ServicesDep) -> Iterator[Session]:
             # The database went away after the answer was sent (a restart): the answer stands,
             # and the pool drops the dead connection.
             session.invalidate()
+
+
+def commit_answer(session: Session, out: BaseModel, *, status_code: int = 200,
+                  headers: dict[str, str] | None = None) -> Response:
+    """Write `out` as the JSON answer, then commit: an answer that cannot be written (a 500)
+    leaves no row behind, since the session's transaction is rolled back instead."""
+    content = out.model_dump_json().encode()
+    session.commit()
+    return Response(content, status_code=status_code, media_type="application/json",
+                    headers=headers)
 
 
 def get_embedder(services: ServicesDep) -> Embedder:

@@ -39,7 +39,10 @@ ERROR_DESCRIPTIONS: dict[int, str] = {
     400: "The body is not valid JSON",
     404: "Not found",
     409: "Conflicts with the current state",
-    413: "The body is larger than EXEMPLAR_MAX_IMPORT_BYTES",
+    413: "The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file: "
+         "EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding "
+         "more values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than "
+         "EXEMPLAR_MAX_IMPORT_RECORDS",
     422: "A field is invalid (`field` names it)",
     503: "A dependency is not available yet; retry",
 }
@@ -112,11 +115,12 @@ def install_error_handlers(app: FastAPI) -> None:
                     error_body(f"request body is not valid JSON (at position {where[-1]}): "
                                f"{ctx.get('error', 'syntax error')}; send a JSON object"),
                     status_code=400)
-        problems = [_describe(e) for e in errors]
-        body = error_body("; ".join(problems[:5]) + (" …" if len(problems) > 5 else ""),
+        shown = errors[:50]  # a body with thousands of errors is described by its first ones
+        problems = [_describe(e) for e in shown]
+        body = error_body("; ".join(problems[:5]) + (" …" if len(errors) > 5 else ""),
                           _field(errors[0], exc.body) if errors else None)
-        body["errors"] = [{"field": _loc(e.get("loc", ())), "message": _describe(e),
-                           "type": e.get("type")} for e in errors[:50]]
+        body["errors"] = [{"field": _loc(e.get("loc", ())), "message": problem,
+                           "type": e.get("type")} for e, problem in zip(shown, problems)]
         return JSONResponse(body, status_code=422)
 
     @app.exception_handler(DataError)

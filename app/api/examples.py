@@ -6,7 +6,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response, status
 
-from app.api.deps import EmbedderDep, SessionDep, SettingsDep
+from app.api.bodies import BoundedJSONRoute
+from app.api.deps import EmbedderDep, SessionDep, SettingsDep, commit_answer
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
 from app.examples import service
@@ -19,21 +20,20 @@ from app.examples.schemas import (
     Origin,
 )
 
-router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
+router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"], route_class=BoundedJSONRoute)
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut,
              responses=error_responses(404, 409, 503, s409="a concurrent request added some of "
                                        "these examples; retry"))
 def add_examples(name: PoolName, batch: ExampleBatchIn, session: SessionDep,
-                 embedder: EmbedderDep) -> AddExamplesOut:
+                 embedder: EmbedderDep) -> Response:
     pool = service.get_pool(session, name)
     result = service.add_examples(session, pool, batch.examples, embedder)
-    session.commit()
-    return AddExamplesOut(
+    return commit_answer(session, AddExamplesOut(
         created=[service.example_out(e, name) for e in result.created],
         duplicates=[DuplicateOut(index=i, existing_id=x) for i, x in result.duplicates],
-    )
+    ), status_code=status.HTTP_201_CREATED)
 
 
 @router.get("", response_model=ExamplePage, responses=error_responses(404))

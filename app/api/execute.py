@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from pydantic import Discriminator, Tag
 from starlette.concurrency import run_in_threadpool
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import ServicesDep
 from app.api.params import WaitS
 from app.api.errors import error_responses
@@ -21,7 +22,7 @@ from app.sandbox.service import execute_python
 from app.tabletop.jobs import submit_tabletop
 from app.tabletop.schemas import TabletopExecuteIn
 
-router = APIRouter(prefix="/v1", tags=["execute"])
+router = APIRouter(prefix="/v1", tags=["execute"], route_class=BoundedJSONRoute)
 
 
 def _kind(body) -> str:

@@ -6,12 +6,13 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import QueueDep, SettingsDep
 from app.api.errors import error_responses
 from app.jobs import service
 from app.jobs.schemas import JobList, JobOut, JobStatus
 
-router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], route_class=BoundedJSONRoute)
 
 
 @router.get("", response_model=JobList, summary="The newest jobs, and how many are in each state")

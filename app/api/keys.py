@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, Request, status
+from fastapi import APIRouter, Path, Request, status
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.errors import error_responses
 from app.errors import Conflict
 from app.api.deps import SessionDep
 from app.keys import ApiKeyInfo, create_key, list_keys, revoke_key
 
-router = APIRouter(prefix="/v1/keys", tags=["keys"])
+KeyId = Annotated[str, Path(pattern=r"^[0-9a-f]{12}$", description="the key's id: the 12 hex "
+                            "digits after `exk_` (never the whole key)")]
+
+router = APIRouter(prefix="/v1/keys", tags=["keys"], route_class=BoundedJSONRoute)
 
 
 class KeyIn(BaseModel):
@@ -62,9 +66,10 @@ async def list_all(session: SessionDep, include_revoked: bool = False) -> KeyLis
 @router.delete("/{key_id}", response_model=KeyOut, summary="Revoke an API key",
                responses=error_responses(404, 409, s404="no such key",
                                          s409="the key making the request"))
-async def revoke(key_id: str, session: SessionDep, request: Request) -> KeyOut:
+async def revoke(key_id: KeyId, session: SessionDep, request: Request) -> KeyOut:
     """Revokes another key; a key cannot revoke itself over the API (an admin would lock itself
-    out): use another admin key, or `exemplar keys revoke`."""
+    out): use another admin key, or `exemplar keys revoke`. Only the id: a whole key in a URL
+    is refused (400) before any route runs, since URLs end up in proxies' and servers' logs."""
     principal = getattr(request.state, "principal", None)
     if principal is not None and principal.key_id == key_id:
         raise Conflict(f"API key {key_id} is the one making this request; revoke it with another "

@@ -8,11 +8,12 @@ from fastapi import APIRouter, Query
 from pydantic import BaseModel, Field
 from sqlalchemy import func, select
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import ServicesDep
 from app.llm.sql_store import SqlLLMStore
 from app.store.models import LlmCacheEntry
 
-router = APIRouter(prefix="/v1/llm", tags=["llm"])
+router = APIRouter(prefix="/v1/llm", tags=["llm"], route_class=BoundedJSONRoute)
 
 
 class RoleUsageOut(BaseModel):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+import threading
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response, status
@@ -9,7 +11,15 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep, SettingsDep
+from app.api.bodies import BoundedJSONRoute
+from app.api.deps import (
+    EmbedderDep,
+    QueueDep,
+    ServicesDep,
+    SessionDep,
+    SettingsDep,
+    commit_answer,
+)
 from app.api.errors import error_responses
 from app.api.params import PoolName
 from app.examples import service
@@ -20,15 +30,15 @@ from app.jobs.schemas import JobOut
 from app.jobs.service import get_job
 from app.store.db import session_scope
 
-router = APIRouter(prefix="/v1/pools", tags=["pools"])
+router = APIRouter(prefix="/v1/pools", tags=["pools"], route_class=BoundedJSONRoute)
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut,
              responses=error_responses(409, s409="a pool of that name exists"))
-def create_pool(spec: PoolIn, session: SessionDep) -> PoolOut:
+def create_pool(spec: PoolIn, session: SessionDep) -> Response:
     pool = service.create_pool(session, spec)
-    session.commit()
-    return service.pool_out(session, pool)
+    return commit_answer(session, service.pool_out(session, pool),
+                         status_code=status.HTTP_201_CREATED)
 
 
 @router.get("", response_model=PoolList)
@@ -66,12 +76,32 @@ async def import_file(
     settings: SettingsDep,
     format: Annotated[str, Query(description=f"one of {', '.join(FORMATS)}")] = "auto",
 ) -> ImportOut:
+    """At most EXEMPLAR_MAX_IMPORT_BYTES and EXEMPLAR_MAX_IMPORT_RECORDS (413). The file is
+    validated whole, then written in batches, each its own transaction: an import that stops
+    (after EXEMPLAR_IMPORT_TIMEOUT_S: 413, or when the client goes away) keeps the batches
+    written, and the same file sent again reports them as duplicates."""
     text = service.decode_import(await request.body(), settings.max_import_bytes)
     pool = service.get_pool(session, name)
-    result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
-                                     settings.max_batch_examples)
-    session.commit()
-    return ImportOut(**result.__dict__)
+    gone = threading.Event()
+    watcher = asyncio.create_task(_watch_disconnect(request, gone))
+    try:
+        result = await run_in_threadpool(
+            service.import_text, session, pool, text, format, embedder,
+            settings.max_batch_examples, max_records=settings.max_import_records,
+            timeout_s=settings.import_timeout_s, batch_examples=settings.import_batch_examples,
+            stopped=gone.is_set)
+    finally:
+        watcher.cancel()
+    return commit_answer(session, ImportOut(**result.__dict__))
+
+
+async def _watch_disconnect(request: Request, gone: threading.Event) -> None:
+    """Once the body is read, the next message from the server is the client's disconnect."""
+    while True:
+        message = await request.receive()
+        if message["type"] == "http.disconnect":
+            gone.set()
+            return
 
 
 @router.get("/{name}/export", response_class=StreamingResponse,

@@ -5,11 +5,12 @@ from __future__ import annotations
 from fastapi import APIRouter
 from starlette.concurrency import run_in_threadpool
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import SelectionDep
 from app.api.errors import error_responses
 from app.selection.schemas import SelectIn, SelectOut
 
-router = APIRouter(prefix="/v1", tags=["select"])
+router = APIRouter(prefix="/v1", tags=["select"], route_class=BoundedJSONRoute)
 
 
 @router.post("/select", response_model=SelectOut, responses=error_responses(404, 503),

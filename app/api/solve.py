@@ -9,6 +9,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import ServicesDep
 from app.api.params import WaitS
 from app.jobs.schemas import JobOut
@@ -16,7 +17,7 @@ from app.solve import SolveIn, SolveOut, check_request, solve
 from app.solve.jobs import job_error_status, submit_solve
 from app.solve.service import TABLETOP_DOMAIN
 
-router = APIRouter(prefix="/v1", tags=["solve"])
+router = APIRouter(prefix="/v1", tags=["solve"], route_class=BoundedJSONRoute)
 
 ERROR = {"description": "`{detail, field?}`", "content": {"application/json": {"example": {
     "detail": "no pool named 'nope'; ...", "field": "pool"}}}}

@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from app.config import get_settings
+from app.config import get_settings, trusted_proxy_list
 from app.store.db import redact_url
 
 
@@ -40,10 +40,17 @@ def serve(
     print(isolation_banner(), flush=True)
     keys = ("on: clients send `Authorization: Bearer <key>` (`exemplar keys create`)"
             if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth}, loopback)")
+    proxies = settings.trusted_proxies or "none (EXEMPLAR_TRUSTED_PROXIES)"
     print(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
-          f"docs: http://{host}:{port}/docs); API keys {keys}; stop with Ctrl-C", flush=True)
+          f"docs: http://{host}:{port}/docs); API keys {keys}; proxy headers trusted from "
+          f"{proxies}; stop with Ctrl-C", flush=True)
+    # X-Forwarded-For is believed from EXEMPLAR_TRUSTED_PROXIES only (uvicorn's default trusts
+    # 127.0.0.1: any local process, or a client behind a proxy that passes the header on,
+    # could then pick its own address and its own rate-limit bucket).
+    trusted = trusted_proxy_list(settings.trusted_proxies)
     uvicorn.run("app.main:create_app", factory=True, host=host, port=port,
-                log_level=settings.log_level.lower(), log_config=None, access_log=False)
+                log_level=settings.log_level.lower(), log_config=None, access_log=False,
+                proxy_headers=bool(trusted), forwarded_allow_ips=",".join(trusted) or None)
 
 
 def isolation_banner() -> str:

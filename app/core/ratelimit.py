@@ -1,4 +1,6 @@
-"""Token buckets, one per client, in this process (no I/O; the clock is passed in).
+"""Token buckets (no I/O; the clock is passed in): `RateLimiter` keeps one per client in this
+process; `app.api.ratelimit` keeps them in the database, for every replica, with the same rule
+(`refill`, `wait_s`).
 
 Each bucket holds up to `per_minute` tokens and refills at `per_minute / 60` a second; a request
 takes one. A client may therefore burst a minute's worth of requests, then goes at the rate.
@@ -13,6 +15,29 @@ takes one. A client may therefore burst a minute's worth of requests, then goes 
 from __future__ import annotations
 
 import threading
+
+# Every bucket is full again after this long unused, whatever its rate: such a row carries no
+# state and may be forgotten.
+FULL_AFTER_S = 60.0
+
+
+def refill(tokens: float, at: float, now: float, per_minute: int) -> float:
+    """The tokens of a bucket that held `tokens` at `at`, at `now` (a clock that went back
+    refills nothing).
+
+    >>> refill(0.0, at=0.0, now=30.0, per_minute=2), refill(1.5, at=0.0, now=60.0, per_minute=2)
+    (1.0, 2.0)
+    """
+    return min(float(per_minute), tokens + max(0.0, now - at) * per_minute / 60.0)
+
+
+def wait_s(tokens: float, per_minute: int) -> float:
+    """Seconds until a bucket holding `tokens` (< 1) has one.
+
+    >>> wait_s(0.5, per_minute=60)
+    0.5
+    """
+    return max(0.0, (1.0 - tokens) * 60.0 / per_minute)
 
 
 class RateLimiter:

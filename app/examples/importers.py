@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,6 +23,15 @@ FORMATS = ("auto", "jsonl", "json", "cap")
 
 class ImportFormatError(ValueError):
     """The file is not in the named shape; the message says where and what to fix."""
+
+
+class TooManyRecords(ImportFormatError):
+    """The file holds more records than the import may take (found before all are parsed)."""
+
+
+def _too_many(max_records: int) -> TooManyRecords:
+    return TooManyRecords(f"the file holds more than {max_records:,} records, the most one import "
+                          "takes")
 
 
 @dataclass
@@ -47,7 +57,9 @@ def detect_format(text: str) -> str:
     )
 
 
-def parse(text: str, fmt: str = "auto") -> ParsedFile:
+def parse(text: str, fmt: str = "auto", *, max_records: int | None = None) -> ParsedFile:
+    """The records (and CaP preamble) of `text`; past `max_records` records, TooManyRecords
+    before the rest is parsed."""
     if fmt not in FORMATS:
         raise ImportFormatError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}")
     if not text.strip():
@@ -55,10 +67,12 @@ def parse(text: str, fmt: str = "auto") -> ParsedFile:
     if fmt == "auto":
         fmt = detect_format(text)
     if fmt == "jsonl":
-        return ParsedFile(parse_jsonl(text), format="jsonl")
+        return ParsedFile(parse_jsonl(text, max_records=max_records), format="jsonl")
     if fmt == "json":
-        return ParsedFile(parse_json_list(text), format="json")
+        return ParsedFile(parse_json_list(text, max_records=max_records), format="json")
     header, records = parse_cap(text)
+    if max_records is not None and len(records) > max_records:
+        raise _too_many(max_records)
     return ParsedFile(records, header=header, format="cap")
 
 
@@ -72,9 +86,9 @@ def _record_from_object(obj: Any, where: str) -> dict[str, Any]:
             f"{', '.join(sorted(obj)) or 'none'})"
         )
     record = {k: obj[k] for k in KNOWN_KEYS if k in obj}
-    meta = dict(record.get("metadata") or {})
-    if not isinstance(meta, dict):
+    if not isinstance(record.get("metadata") or {}, dict):
         raise ImportFormatError(f"{where}: 'metadata' must be an object")
+    meta = dict(record.get("metadata") or {})
     for key, value in obj.items():
         if key in KNOWN_KEYS:
             continue
@@ -83,28 +97,47 @@ def _record_from_object(obj: Any, where: str) -> dict[str, Any]:
     return record
 
 
-def parse_jsonl(text: str) -> list[dict[str, Any]]:
+def _lines(text: str) -> Iterator[str]:
+    """The lines of `text` one at a time (``splitlines`` would copy a whole file of them)."""
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start)
+        if end < 0:
+            end = len(text)
+        yield text[start:end].rstrip("\r")
+        start = end + 1
+
+
+def parse_jsonl(text: str, *, max_records: int | None = None) -> list[dict[str, Any]]:
     records = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in enumerate(_lines(text), start=1):
         if not line.strip():
             continue
+        if max_records is not None and len(records) >= max_records:
+            raise _too_many(max_records)
         try:
             obj = json.loads(line)
         except json.JSONDecodeError as exc:
             raise ImportFormatError(f"line {lineno}: not valid JSON ({exc.msg})") from None
+        except RecursionError:
+            raise ImportFormatError(f"line {lineno}: the JSON nests too deep") from None
         records.append(_record_from_object(obj, f"line {lineno}"))
     if not records:
         raise ImportFormatError("no records found")
     return records
 
 
-def parse_json_list(text: str) -> list[dict[str, Any]]:
+def parse_json_list(text: str, *, max_records: int | None = None) -> list[dict[str, Any]]:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ImportFormatError(f"not valid JSON at line {exc.lineno}: {exc.msg}") from None
+    except RecursionError:
+        raise ImportFormatError("the JSON nests too deep") from None
     if not isinstance(data, list) or not data:
         raise ImportFormatError("expected a non-empty JSON list of {question, answer} objects")
+    if max_records is not None and len(data) > max_records:
+        raise _too_many(max_records)
     return [_record_from_object(obj, f"item {i}") for i, obj in enumerate(data)]
 
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import json
+import re
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from app.config import get_settings
-from app.schema_types import INT32_MAX, DbId, NoNulText, UTCDateTime, no_nul
+from app.schema_types import INT32_MAX, DbId, UTCDateTime, no_nul
 
 Origin = Literal["seed", "augmented"]
 Domain = Literal["math", "tabletop"]
@@ -21,6 +23,70 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def no_surrogates(value: str | None) -> str | None:
+    """Lone surrogates (JSON's ``"\\ud800"``) are not text: no UTF-8 encoder (hashing, the
+    database driver, the export) takes them."""
+    if value is not None:
+        found = _SURROGATE.search(value)
+        if found is not None:
+            raise ValueError(f"holds a lone surrogate (U+{ord(found.group()):04X} at "
+                             f"{found.start()}); send valid Unicode text")
+    return value
+
+
+def plain_text(value: str | None) -> str | None:
+    return no_surrogates(no_nul(value))
+
+
+# Text that reaches a text column: no NUL (PostgreSQL refuses it), no lone surrogate.
+PlainText = Annotated[str, AfterValidator(plain_text)]
+
+
+def check_json_value(value: Any, name: str) -> Any:
+    """A free-form JSON value a client stores (metadata, expected_output, selection_params):
+    nested at most EXEMPLAR_MAX_METADATA_DEPTH deep, at most EXEMPLAR_MAX_METADATA_BYTES as
+    compact JSON, finite numbers only and valid Unicode text, so that every later read and
+    export can write it back as JSON.
+
+    >>> check_json_value({"a": [1, {"b": "c"}]}, "metadata")
+    {'a': [1, {'b': 'c'}]}
+    >>> check_json_value({"a": float("nan")}, "metadata")
+    Traceback (most recent call last):
+    ...
+    ValueError: metadata holds a number that is not finite (NaN or Infinity); JSON has none
+    """
+    settings = get_settings()
+    limit = settings.max_metadata_depth
+    depth, level = 0, [value]
+    while True:
+        containers = [n for n in level if isinstance(n, (dict, list, tuple))]
+        if not containers:
+            break
+        depth += 1
+        if depth > limit:
+            raise ValueError(f"{name} nests deeper than {limit} levels "
+                             "(EXEMPLAR_MAX_METADATA_DEPTH); flatten it")
+        level = [child for c in containers for child in (c.values() if isinstance(c, dict) else c)]
+    try:
+        size = len(json.dumps(value, ensure_ascii=False, allow_nan=False,
+                              separators=(",", ":")).encode("utf-8"))
+    except UnicodeEncodeError:
+        raise ValueError(f"{name} holds a lone surrogate (e.g. \"\\ud800\"); send valid "
+                         "Unicode text") from None
+    except ValueError:
+        raise ValueError(f"{name} holds a number that is not finite (NaN or Infinity); JSON "
+                         "has none") from None
+    except TypeError as exc:
+        raise ValueError(f"{name} is not JSON: {exc}") from None
+    if size > settings.max_metadata_bytes:
+        raise ValueError(f"{name} is {size:,} bytes as JSON; the limit is "
+                         f"{settings.max_metadata_bytes:,} (EXEMPLAR_MAX_METADATA_BYTES)")
+    return value
+
+
 def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None:
     if value is None:
         if required:
@@ -29,6 +95,10 @@ def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None
     if required and not value.strip():
         raise ValueError(f"{name} must not be empty or only whitespace")
     no_nul(value)
+    try:
+        no_surrogates(value)
+    except ValueError as exc:
+        raise ValueError(f"{name} {exc}") from None
     limit = get_settings().max_text_chars
     if len(value) > limit:
         raise ValueError(
@@ -64,15 +134,26 @@ class ExampleIn(Strict):
     def _passage(cls, v: str | None) -> str | None:
         return _bounded_text(v, "passage", required=False)
 
+    @field_validator("metadata")
+    @classmethod
+    def _metadata(cls, v: dict[str, Any]) -> dict[str, Any]:
+        return check_json_value(v, "metadata")
+
+    @field_validator("expected_output")
+    @classmethod
+    def _expected_output(cls, v: Any) -> Any:
+        return check_json_value(v, "expected_output")
+
 
 class ExampleBatchIn(Strict):
     examples: list[ExampleIn] = Field(min_length=1)
 
-    @field_validator("examples")
+    # Before the items are validated: a batch too long is refused without looking at them.
+    @field_validator("examples", mode="before")
     @classmethod
-    def _batch_size(cls, v: list[ExampleIn]) -> list[ExampleIn]:
+    def _batch_size(cls, v: Any) -> Any:
         limit = get_settings().max_batch_examples
-        if len(v) > limit:
+        if isinstance(v, (list, tuple)) and len(v) > limit:
             raise ValueError(f"a batch holds at most {limit} examples; got {len(v)}: split it")
         return v
 
@@ -118,9 +199,14 @@ class PoolIn(Strict):
     domain: Domain
     prompt_format: PromptFormat | None = Field(
         default=None, description="Default: pot for math, cap for tabletop.")
-    description: NoNulText | None = Field(default=None, max_length=10_000)
-    prompt_header: NoNulText | None = Field(default=None, max_length=100_000)
+    description: PlainText | None = Field(default=None, max_length=10_000)
+    prompt_header: PlainText | None = Field(default=None, max_length=100_000)
     selection_params: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("selection_params")
+    @classmethod
+    def _selection_params(cls, v: dict[str, Any]) -> dict[str, Any]:
+        return check_json_value(v, "selection_params")
 
 
 class PoolOut(BaseModel):

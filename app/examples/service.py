@@ -6,7 +6,10 @@ from __future__ import annotations
 import base64
 import hashlib
 import json
-from collections.abc import Iterator, Sequence
+import math
+import re
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +20,8 @@ from sqlalchemy.orm import Session
 
 from app.core.texts import embedded_text
 from app.embeddings import Embedder
-from app.errors import Conflict, InvalidInput, NotFound, TooLarge
+from app.config import get_settings
+from app.errors import Conflict, ExemplarError, InvalidInput, NotFound, TooLarge
 from app.examples import importers
 from app.examples.pool_embedding import claim_for_write
 from app.examples.schemas import (
@@ -31,6 +35,9 @@ from app.examples.schemas import (
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
 from app.store.vectors import from_blob, to_blob
+
+
+_SURROGATE = re.compile("[\ud800-\udfff]")
 
 
 def content_hash(question: str, answer: str, passage: str | None) -> str:
@@ -306,8 +313,31 @@ def iter_export(session: Session, pool: Pool, batch: int = 500) -> Iterator[str]
                 record["expected_output"] = e.expected_output
             record["metadata"] = {**record["metadata"], "exported_id": e.id,
                                   **({"exported_parent_id": e.parent_id} if e.parent_id else {})}
-            yield json.dumps(record, ensure_ascii=False) + "\n"
+            yield json_line(record)
         last = rows[-1].id
+
+
+def json_line(record: dict[str, Any]) -> str:
+    """One JSONL line, always JSON: a row stored before values were checked (NaN, Infinity, a
+    lone surrogate) is written with those values as null and U+FFFD, not as `NaN`."""
+    try:
+        line = json.dumps(record, ensure_ascii=False, allow_nan=False)
+        line.encode("utf-8")
+    except ValueError:  # UnicodeEncodeError is one too
+        line = json.dumps(_json_safe(record), ensure_ascii=False, allow_nan=False)
+    return line + "\n"
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, str):
+        return _SURROGATE.sub("\ufffd", value)
+    if isinstance(value, dict):
+        return {_json_safe(str(k)): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def drafts_from_records(records: list[dict[str, Any]]) -> list[ExampleIn]:
@@ -350,16 +380,52 @@ def decode_import(raw: bytes, max_bytes: int) -> str:
     return text
 
 
+class ImportStopped(ExemplarError):
+    """An import stopped between two batches: the client went away (the batches written stay;
+    importing the file again reports them as duplicates)."""
+
+    status_code = 400
+
+
 def import_text(session: Session, pool: Pool, text: str, fmt: str,
-                embedder: Embedder, batch_limit: int) -> ImportResult:
+                embedder: Embedder, batch_limit: int, *, max_records: int | None = None,
+                timeout_s: float | None = None, batch_examples: int | None = None,
+                stopped: Callable[[], bool] | None = None) -> ImportResult:
+    """Parse and validate the whole file (the first bad record fails it before anything is
+    written), then write it in batches of `batch_examples`, each embedded first and committed
+    on its own: the database's write lock is held for one batch's inserts at a time, never for
+    the whole file or while the encoder runs. Between batches the import stops when `stopped()`
+    says so (the client went away) or after `timeout_s` (413). Limits not given are the
+    settings' (EXEMPLAR_MAX_IMPORT_RECORDS, EXEMPLAR_IMPORT_TIMEOUT_S,
+    EXEMPLAR_IMPORT_BATCH_EXAMPLES)."""
+    settings = get_settings()
+    max_records = max_records or settings.max_import_records
+    deadline = time.monotonic() + (timeout_s or settings.import_timeout_s)
+    batch = max(1, min(batch_limit, batch_examples or settings.import_batch_examples))
     try:
-        parsed = importers.parse(text, fmt)
+        parsed = importers.parse(text, fmt, max_records=max_records)
+    except importers.TooManyRecords as exc:
+        raise TooLarge(f"import file: {exc} (EXEMPLAR_MAX_IMPORT_RECORDS): split it") from None
     except importers.ImportFormatError as exc:
         raise InvalidInput(f"import file: {exc}", field="file") from None
     drafts = drafts_from_records(parsed.records)
+    # The pool's encoder is recorded in a transaction of its own, so that no batch below holds
+    # the write lock while it embeds.
+    claim_for_write(session, pool, embedder)
+    session.commit()
     created = duplicates = 0
-    for start in range(0, len(drafts), batch_limit):
-        result = add_examples(session, pool, drafts[start:start + batch_limit], embedder)
+    for start in range(0, len(drafts), batch):
+        if start:
+            written = f"{start:,} of {len(drafts):,} records were written"
+            if stopped is not None and stopped():
+                raise ImportStopped(f"the client went away; the import stopped: {written}")
+            if time.monotonic() > deadline:
+                raise TooLarge(f"the import took longer than {timeout_s or settings.import_timeout_s:g} s "
+                               f"(EXEMPLAR_IMPORT_TIMEOUT_S) and stopped: {written}. Import the "
+                               "rest (a file sent again reports the written records as "
+                               "duplicates), or split the file")
+        result = add_examples(session, pool, drafts[start:start + batch], embedder)
+        session.commit()
         created += len(result.created)
         duplicates += len(result.duplicates)
     header_set = False

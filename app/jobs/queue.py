@@ -40,7 +40,7 @@ from sqlalchemy import Connection, Engine, and_, false, func, insert, or_, selec
 
 from app import context
 from app.errors import TooManyRequests
-from app.store.models import Job, JobImage
+from app.store.models import ApiKey, Job, JobImage
 
 STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled"})
@@ -51,6 +51,7 @@ _SUMMARY_COLUMNS = ("id", "kind", "status", "progress", "attempts", "max_attempt
 
 _jobs = Job.__table__
 _images = JobImage.__table__
+_keys = ApiKey.__table__
 
 
 def utcnow() -> datetime:
@@ -133,7 +134,9 @@ class JobQueue:
 
         The job remembers the API key and request id of the context it is enqueued in
         (app.context); a key that already has `max_active_per_key` jobs queued or running gets
-        TooManyRequests (429). On PostgreSQL two requests of one key racing may both pass.
+        TooManyRequests (429). The count and the insert are one transaction that holds the
+        key: SQLite's write lock, or on PostgreSQL the key's row (FOR UPDATE), so requests of one
+        key reaching several API replicas at once count in turn and the limit holds.
         """
         if max_attempts < 1:
             raise ValueError("max_attempts must be >= 1")
@@ -141,6 +144,8 @@ class JobQueue:
         key_id = context.current_key_id.get()
         with self._write() as conn:
             if key_id is not None and self.max_active_per_key > 0:
+                if self._postgres:
+                    conn.execute(select(_keys.c.id).where(_keys.c.id == key_id).with_for_update())
                 active = conn.execute(
                     select(func.count()).select_from(_jobs).where(
                         _jobs.c.key_id == key_id, _jobs.c.status.in_(("queued", "running")))

@@ -35,6 +35,8 @@ Scope = Literal["read", "write", "admin"]
 SCOPES: tuple[str, ...] = ("read", "write", "admin")
 PREFIX = "exk_"
 _KEY = re.compile(r"exk_([0-9a-f]{12})_[A-Za-z0-9_-]{43}")
+# Anything that looks like a key's secret part in free text (a URL, a log line).
+_KEY_IN_TEXT = re.compile(r"(exk_[0-9a-f]{12}_)[A-Za-z0-9_-]{16,}")
 MISS = object()  # verify_cached: the answer needs the database
 # How long a process trusts what it looked up: a key revoked elsewhere stops working this soon.
 CACHE_S = 5.0
@@ -56,6 +58,24 @@ class ApiKeyInfo:
 def scope_allows(have: str, need: str) -> bool:
     """Whether a key of scope `have` may do what needs scope `need` (scopes nest)."""
     return SCOPES.index(have) >= SCOPES.index(need)
+
+
+def holds_key(text: str) -> bool:
+    """Whether `text` holds what looks like a whole key (its secret part, not only the id).
+
+    >>> holds_key("/v1/keys/exk_0123456789ab_" + "A" * 43), holds_key("/v1/keys/0123456789ab")
+    (True, False)
+    """
+    return _KEY_IN_TEXT.search(text) is not None
+
+
+def redact_keys(text: str) -> str:
+    """`text` with each key's secret part replaced: ``exk_<id>_<redacted>``.
+
+    >>> redact_keys("/v1/keys/exk_0123456789ab_" + "A" * 43)
+    '/v1/keys/exk_0123456789ab_<redacted>'
+    """
+    return _KEY_IN_TEXT.sub(r"\1<redacted>", text)
 
 
 def _hash(key: str) -> str:

@@ -10,6 +10,7 @@ from sqlalchemy import (
     JSON,
     Boolean,
     DateTime,
+    Float,
     ForeignKey,
     Index,
     Integer,
@@ -195,3 +196,18 @@ class WorkerRow(Base):
     llm_endpoint: Mapped[str] = mapped_column(String(500), nullable=False, default="")
     started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     seen_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)
+
+
+class RateBucket(Base):
+    """A token bucket of the rate limits (app/api/ratelimit.py), shared by every API replica on
+    this database: ``key:<id>``, ``client:<address>`` (auth off), ``authfail:<address>`` (failed
+    keys and console logins). A row unused for a minute is full again and may be deleted."""
+
+    __tablename__ = "rate_buckets"
+
+    bucket: Mapped[str] = mapped_column(String(200), primary_key=True)
+    tokens: Mapped[float] = mapped_column(Float, nullable=False)
+    # Seconds since the epoch (the API hosts' clocks) of the last take.
+    at: Mapped[float] = mapped_column(Float, nullable=False, index=True)
+    # Whether the last take got a token (read back by the same statement that took it).
+    granted: Mapped[bool] = mapped_column(Boolean, nullable=False, default=True)
