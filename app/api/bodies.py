@@ -20,6 +20,7 @@ The byte size itself is bounded earlier, by `app.api.body_limit.BodyLimitMiddlew
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -33,6 +34,9 @@ from app.config import Settings
 
 _BRACKET = re.compile(rb"[\[\]{}]")
 _BACKSLASH = ord("\\")
+# Where a lone surrogate can come from: a \uD800-\uDFFF escape, or its UTF-8 form (json.loads
+# decodes bytes with "surrogatepass"). A body with neither holds none, and needs no check.
+_MAYBE_SURROGATE = re.compile(rb"\\u[dD][89a-fA-F]|\xed[\xa0-\xbf]")
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,7 @@ def parse_json(body: bytes, limits: JsonLimits) -> Any:
     lone surrogate anywhere in it."""
     scan_json(body, limits)
     try:
-        value = json.loads(body, parse_constant=_no_constants)
+        value = json.loads(body, parse_constant=_no_constants, parse_float=_finite_float)
     except json.JSONDecodeError as exc:
         raise RequestValidationError([{"type": "json_invalid", "loc": ("body", exc.pos),
                                        "msg": "JSON decode error", "input": {},
@@ -124,7 +128,23 @@ def parse_json(body: bytes, limits: JsonLimits) -> Any:
     except (ValueError, RecursionError) as exc:
         raise BodyRejected(422, f"the JSON body holds a value this service does not take: {exc}"
                            ) from None
-    check_text_and_numbers(value)
+    if _maybe_surrogate(body):
+        check_text_and_numbers(value)
+    return value
+
+
+def _maybe_surrogate(body: bytes) -> bool:
+    # Substring tests are memchr-fast; the regex runs only on bodies that have a candidate.
+    if b"\\ud" in body or b"\\uD" in body or b"\xed" in body:
+        return _MAYBE_SURROGATE.search(body) is not None
+    return False
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise BodyRejected(422, f"the JSON body holds {text[:40]}, a number too large for a "
+                           "double (it would be Infinity): numbers must be finite")
     return value
 
 
