@@ -120,7 +120,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -227,6 +229,14 @@ paths:
       tags:
       - pools
       summary: Import a file (JSONL, JSON list, PoT prompt records or a CaP prompt) into a pool
+      description: 'At most EXEMPLAR_MAX_IMPORT_BYTES and EXEMPLAR_MAX_IMPORT_RECORDS (413). The file
+        is
+
+        validated whole, then written in batches, each its own transaction: an import that stops
+
+        (after EXEMPLAR_IMPORT_TIMEOUT_S: 413, or when the client goes away) keeps the batches
+
+        written, and the same file sent again reports them as duplicates.'
       operationId: import_file_v1_pools__name__import_post
       security:
       - bearer: []
@@ -268,7 +278,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -442,7 +454,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -750,7 +764,9 @@ paths:
         '403':
           description: the API key's scope does not allow this operation
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1036,7 +1052,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1131,7 +1149,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1234,7 +1254,9 @@ paths:
                 detail: no pool named 'nope'; ...
                 field: pool
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1287,7 +1309,9 @@ paths:
         '403':
           description: the API key's scope does not allow this operation
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1345,7 +1369,9 @@ paths:
       description: 'Revokes another key; a key cannot revoke itself over the API (an admin would lock
         itself
 
-        out): use another admin key, or `exemplar keys revoke`.'
+        out): use another admin key, or `exemplar keys revoke`. Only the id: a whole key in a URL
+
+        is refused (400) before any route runs, since URLs end up in proxies'' and servers'' logs.'
       operationId: revoke_v1_keys__key_id__delete
       security:
       - bearer: []
@@ -1356,7 +1382,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[0-9a-f]{12}$
+          description: 'the key''s id: the 12 hex digits after `exk_` (never the whole key)'
           title: Key Id
+        description: 'the key''s id: the 12 hex digits after `exk_` (never the whole key)'
       responses:
         '200':
           description: Successful Response

@@ -18,7 +18,8 @@ RFC3339_UTC = re.compile(r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?(Z|\+00:00)$")
 
 @pytest.fixture(scope="module")
 def api(db_url):
-    with serve(db_url, env={"EXEMPLAR_MAX_IMPORT_BYTES": str(LIMIT_BYTES)}) as server:
+    with serve(db_url, env={"EXEMPLAR_MAX_IMPORT_BYTES": str(LIMIT_BYTES),
+                            "EXEMPLAR_MAX_BODY_BYTES": str(LIMIT_BYTES)}) as server:
         with httpx.Client(base_url=server.base_url, timeout=30) as client:
             yield client
 
@@ -68,7 +69,7 @@ def test_a_body_over_the_limit_is_413_with_or_without_content_length(api, pool):
     assert r.request.headers.get("transfer-encoding") == "chunked"
     assert "EXEMPLAR_MAX_IMPORT_BYTES" in assert_error(r, 413)["detail"]
     r = api.post("/v1/execute", content=chunks(), headers={"content-type": "application/json"})
-    assert_error(r, 413)
+    assert "EXEMPLAR_MAX_BODY_BYTES" in assert_error(r, 413)["detail"]
     # Under the limit, chunked, the body goes through whole.
     small = api.post("/v1/execute", content=iter([b'{"code": "ans = ', b'12 * 5"}']),
                      headers={"content-type": "application/json"})
