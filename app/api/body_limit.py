@@ -63,7 +63,7 @@ class BodyLimitMiddleware:
             return
         max_bytes, setting = self.limits.for_path(scope.get("path", ""))
 
-        def message(size: str) -> str:
+        def describe(size: str) -> str:
             return f"request body is {size} bytes; the limit is {max_bytes:,} ({setting})"
         declared = None
         for key, value in scope["headers"]:
@@ -72,7 +72,7 @@ class BodyLimitMiddleware:
                 break
         if declared is not None:
             if declared.isdigit() and int(declared) > max_bytes:
-                await self.response_class(error_body(message(f"{int(declared):,}")),
+                await self.response_class(error_body(describe(f"{int(declared):,}")),
                                           status_code=413)(scope, receive, send)
                 return
             # A truthful Content-Length bounds the body: the server refuses to read past it.
@@ -89,7 +89,7 @@ class BodyLimitMiddleware:
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > max_bytes:
-                    raise BodyTooLarge(message(f"over {max_bytes:,}"))
+                    raise BodyTooLarge(describe(f"over {max_bytes:,}"))
             return message
 
         async def tracking_send(message: Message) -> None:

@@ -137,7 +137,7 @@ def test_import_svamp_and_cap(client):
     (json.dumps({"examples": [{"question": "q", "answer": 5}]}), 422, "answer"),
     (json.dumps({"examples": [{"question": "q", "answer": "a", "colour": 1}]}), 422, "unknown field"),
     (json.dumps({"examples": []}), 422, "examples"),
-    (json.dumps({"examples": [{"question": "q", "answer": "x" * 10_000_000}]}), 422, "limit"),
+    (json.dumps({"examples": [{"question": "q", "answer": "x" * 150_000}]}), 422, "limit"),
     (json.dumps({"examples": [{"question": "q", "answer": "a"}] * 1001}), 422, "at most 1000"),
 ])
 def test_bad_batches_get_a_4xx_naming_the_problem_and_write_nothing(client, body, status, needle):
