@@ -28,8 +28,8 @@ from fastapi.security import APIKeyHeader, HTTPAuthorizationCredentials, HTTPBea
 from starlette.concurrency import run_in_threadpool
 
 from app import context
-from app.config import Settings
 from app.api.ratelimit import rate_limits, too_many
+from app.config import Settings
 from app.keys.service import MISS, ApiKeyInfo, KeyVerifier, scope_allows
 
 _bearer = HTTPBearer(auto_error=False, scheme_name="bearer",
@@ -130,8 +130,9 @@ async def verify_key_limited(request: Request, key: str) -> ApiKeyInfo | None:
         if waiting > 0:
             raise too_many(f"client {client}", per_minute, waiting, "invalid API keys")
         info = await run_in_threadpool(verifier.verify, key)  # off the event loop
-    if info is None:
+    if not isinstance(info, ApiKeyInfo):
         await limits.check(bucket, per_minute, who=f"client {client}", what="invalid API keys")
+        return None
     return info
 
 

@@ -174,7 +174,7 @@ class BoundedJSONRoute(APIRoute):
     """An APIRoute whose JSON body is bounded, parsed and (when large) validated as the module
     docstring says. Routers of /v1 use it: ``APIRouter(route_class=BoundedJSONRoute)``."""
 
-    def get_route_handler(self):  # noqa: ANN201 - FastAPI's own signature
+    def get_route_handler(self):
         handler = super().get_route_handler()
         if self.body_field is None:
             return handler

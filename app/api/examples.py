@@ -20,7 +20,8 @@ from app.examples.schemas import (
     Origin,
 )
 
-router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"], route_class=BoundedJSONRoute)
+router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"],
+                   route_class=BoundedJSONRoute)
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut,
@@ -44,7 +45,7 @@ def list_examples(
     origin: Origin | None = None,
     q: Annotated[str | None, Query(max_length=1000, description="Only examples whose question "
                                    "contains this text (case-insensitive)")] = None,
-    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],  # noqa: B006
+    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],
     cursor: str | None = None,
     limit: Annotated[int | None, Query(ge=1, le=500)] = None,
     include_embeddings: bool = False,

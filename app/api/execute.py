@@ -12,8 +12,8 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.bodies import BoundedJSONRoute
 from app.api.deps import ServicesDep
-from app.api.params import WaitS
 from app.api.errors import error_responses
+from app.api.params import WaitS
 from app.errors import InvalidInput, Unavailable
 from app.jobs.schemas import JobOut
 from app.sandbox import SandboxUnavailable

@@ -10,9 +10,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
 from app.api.bodies import BoundedJSONRoute
+from app.api.deps import SessionDep
 from app.api.errors import error_responses
 from app.errors import Conflict
-from app.api.deps import SessionDep
 from app.keys import ApiKeyInfo, create_key, list_keys, revoke_key
 
 KeyId = Annotated[str, Path(pattern=r"^[0-9a-f]{12}$", description="the key's id: the 12 hex "

@@ -26,16 +26,16 @@ import time
 from collections.abc import Callable
 
 from fastapi import HTTPException, Request
-from sqlalchemy import Engine, case, delete, literal
+from sqlalchemy import Engine, Table, case, delete, literal
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from starlette.concurrency import run_in_threadpool
 
 from app.config import Settings
-from app.core.ratelimit import FULL_AFTER_S, RateLimiter, refill, wait_s
+from app.core.ratelimit import FULL_AFTER_S, RateLimiter, wait_s
 from app.store.models import RateBucket
 
-_table = RateBucket.__table__
+_table: Table = RateBucket.__table__  # type: ignore[assignment]
 _MEMO_MAX = 100_000
 _SWEEP_EVERY_S = 60.0
 
@@ -48,7 +48,8 @@ class DatabaseBuckets:
         self.clock = clock
         dialect = engine.dialect.name
         if dialect not in ("sqlite", "postgresql"):
-            raise ValueError(f"rate limits in the database need SQLite or PostgreSQL, not {dialect}")
+            raise ValueError(f"rate limits in the database need SQLite or PostgreSQL, not "
+                             f"{dialect}")
         self._insert = pg_insert if dialect == "postgresql" else sqlite_insert
         self._swept = 0.0
         self._lock = threading.Lock()
@@ -141,7 +142,8 @@ class RateLimits:
                 self._refused[bucket] = time.monotonic() + wait
         return wait
 
-    async def check(self, bucket: str, per_minute: int, *, who: str, what: str = "requests") -> None:
+    async def check(self, bucket: str, per_minute: int, *, who: str,
+                    what: str = "requests") -> None:
         """Take a token or raise 429 (with Retry-After) naming `who` and the limit."""
         wait = await self.take(bucket, per_minute)
         if wait > 0:

@@ -109,7 +109,7 @@ def _lines(text: str) -> Iterator[str]:
 
 
 def parse_jsonl(text: str, *, max_records: int | None = None) -> list[dict[str, Any]]:
-    records = []
+    records: list[dict[str, Any]] = []
     for lineno, line in enumerate(_lines(text), start=1):
         if not line.strip():
             continue

@@ -417,10 +417,11 @@ def import_text(session: Session, pool: Pool, text: str, fmt: str,
     for start in range(0, len(drafts), batch):
         if start:
             written = f"{start:,} of {len(drafts):,} records were written"
+            limit_s = timeout_s or settings.import_timeout_s
             if stopped is not None and stopped():
                 raise ImportStopped(f"the client went away; the import stopped: {written}")
             if time.monotonic() > deadline:
-                raise TooLarge(f"the import took longer than {timeout_s or settings.import_timeout_s:g} s "
+                raise TooLarge(f"the import took longer than {limit_s:g} s "
                                f"(EXEMPLAR_IMPORT_TIMEOUT_S) and stopped: {written}. Import the "
                                "rest (a file sent again reports the written records as "
                                "duplicates), or split the file")

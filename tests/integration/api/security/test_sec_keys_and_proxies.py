@@ -33,13 +33,13 @@ def test_a_key_in_a_url_is_refused_never_revokes_and_never_reaches_the_log(db):
             assert "never in a URL" in error(api.delete(f"/v1/keys/{other}"), 400)
             assert error(api.get("/v1/pools", params={"api_key": mine}), 400)
             assert api.get("/v1/keys").status_code == 200  # mine still works
-            assert httpx.get(f"{server.base_url}/v1/pools", headers=bearer(other)).status_code == 200
+            assert api.get("/v1/pools", headers=bearer(other)).status_code == 200
             # Anything but a 12-hex-digit id is not a key id.
             assert error(api.delete(f"/v1/keys/exk_{other.split('_')[1]}"), 422)
             # By its id, the other key is revoked as before; its own id is a 409.
             assert api.delete(f"/v1/keys/{other.split('_')[1]}").status_code == 200
             assert error(api.delete(f"/v1/keys/{mine.split('_')[1]}"), 409)
-            assert httpx.get(f"{server.base_url}/v1/pools", headers=bearer(other)).status_code == 401
+            assert api.get("/v1/pools", headers=bearer(other)).status_code == 401
         log = server.log()
     assert "/v1/keys/" in log  # the access log did write those requests
     assert f"exk_{mine.split('_')[1]}_<redacted>" in log

@@ -52,6 +52,7 @@ def test_two_replicas_share_rate_limits_and_job_limits(db_url, settings):
                 assert "jobs queued or running" in answer.json()["detail"]
 
         # Failed keys: the failure bucket of an address is shared as well.
-        guesses = [httpx.get(f"{replicas[i % 2]}/v1/pools", headers=bearer(f"exk_{i:012x}_{'A' * 43}"),
-                             timeout=30).status_code for i in range(6)]
+        guesses = [httpx.get(f"{replicas[i % 2]}/v1/pools", timeout=30,
+                             headers=bearer(f"exk_{i:012x}_{'A' * 43}")).status_code
+                   for i in range(6)]
         assert guesses == [401, 401, 401, 429, 429, 429]
