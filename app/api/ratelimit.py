@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable
 
 from fastapi import HTTPException, Request
-from sqlalchemy import Engine, Table, case, delete, literal
+from sqlalchemy import Engine, Float, Table, bindparam, case, delete
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from starlette.concurrency import run_in_threadpool
@@ -40,6 +40,27 @@ _MEMO_MAX = 100_000
 _SWEEP_EVERY_S = 60.0
 
 
+def _take_statement(insert):  # noqa: ANN001, ANN202 - a dialect's insert(); its statement
+    """The upsert that takes a token, built once (its values are bound parameters): refill
+    the bucket from its last take (a clock behind the stored one refills nothing), take a token
+    when there is one, and return the tokens left and whether it took one."""
+    c = _table.c
+    now = bindparam("b_now", type_=Float)
+    capacity = bindparam("b_capacity", type_=Float)
+    elapsed = case((c.at < now, now - c.at), else_=0.0)
+    filled = c.tokens + elapsed * bindparam("b_rate", type_=Float)
+    level = case((filled > capacity, capacity), else_=filled)
+    return (insert(_table)
+            .values(bucket=bindparam("b_bucket"), tokens=bindparam("b_first", type_=Float),
+                    at=now, granted=True)
+            .on_conflict_do_update(index_elements=[c.bucket], set_={
+                "tokens": case((level >= 1.0, level - 1.0), else_=level),
+                "at": case((c.at < now, now), else_=c.at),
+                "granted": level >= 1.0,
+            })
+            .returning(c.tokens, c.granted))
+
+
 class DatabaseBuckets:
     """Token buckets in the `rate_buckets` table of `engine`."""
 
@@ -50,28 +71,18 @@ class DatabaseBuckets:
         if dialect not in ("sqlite", "postgresql"):
             raise ValueError(f"rate limits in the database need SQLite or PostgreSQL, not "
                              f"{dialect}")
-        self._insert = pg_insert if dialect == "postgresql" else sqlite_insert
+        insert = pg_insert if dialect == "postgresql" else sqlite_insert
+        self._take = _take_statement(insert)
         self._swept = 0.0
         self._lock = threading.Lock()
 
     def take(self, bucket: str, per_minute: int) -> float:
         """Take a token: 0.0 when there was one, else the seconds until there is."""
         now = self.clock()
-        capacity, rate = float(per_minute), per_minute / 60.0
-        c = _table.c
-        elapsed = case((c.at < now, literal(now) - c.at), else_=0.0)
-        filled = c.tokens + elapsed * rate
-        level = case((filled > capacity, capacity), else_=filled)
-        stmt = (self._insert(_table)
-                .values(bucket=bucket, tokens=capacity - 1.0, at=now, granted=True)
-                .on_conflict_do_update(index_elements=[c.bucket], set_={
-                    "tokens": case((level >= 1.0, level - 1.0), else_=level),
-                    "at": case((c.at < now, literal(now)), else_=c.at),
-                    "granted": level >= 1.0,
-                })
-                .returning(c.tokens, c.granted))
         with self.engine.begin() as conn:
-            tokens, granted = conn.execute(stmt).one()
+            tokens, granted = conn.execute(self._take, {
+                "b_bucket": bucket, "b_now": now, "b_capacity": float(per_minute),
+                "b_first": float(per_minute) - 1.0, "b_rate": per_minute / 60.0}).one()
         self._sweep(now)
         return 0.0 if granted else wait_s(tokens, per_minute)
 
