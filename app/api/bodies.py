@@ -11,8 +11,8 @@ through `BoundedJSONRoute`, which, before FastAPI sees the body:
    infinity and lone surrogates (``"\\ud800"``: valid JSON, but not Unicode text, and no UTF-8
    encoder takes it) with 422;
 3. for a body of `json_thread_bytes` or more, does 1-2 and the validation of the route's body
-   model in a worker thread, and answers an invalid body from there: the event loop only ever
-   validates a bounded body that is known to be valid.
+   model in a worker thread (two at a time), and answers an invalid body from there: the event
+   loop only ever validates a bounded body that is known to be valid.
 
 The byte size itself is bounded earlier, by `app.api.body_limit.BodyLimitMiddleware`.
 """
@@ -25,7 +25,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from anyio import to_thread
+from anyio import CapacityLimiter, to_thread
 from fastapi import HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
@@ -189,13 +189,26 @@ class BoundedJSONRoute(APIRoute):
                 if body:
                     limits = JsonLimits.of(request.app.state.services.settings)
                     if len(body) >= limits.thread_bytes:
-                        request._json = await to_thread.run_sync(_parse_and_validate, body,
-                                                                 limits, single)
+                        request._json = await to_thread.run_sync(
+                            _parse_and_validate, body, limits, single,
+                            limiter=_body_threads(request))
                     else:
                         request._json = parse_json(body, limits)
             return await handler(request)
 
         return bounded
+
+
+# Large bodies parsed at once: more threads busy with bodies would only take the GIL from the
+# event loop more often; the others wait for a turn without holding anything.
+_BODY_THREADS = 2
+
+
+def _body_threads(request: Request) -> CapacityLimiter:
+    limiter = getattr(request.app.state, "body_threads", None)
+    if limiter is None:
+        limiter = request.app.state.body_threads = CapacityLimiter(_BODY_THREADS)
+    return limiter
 
 
 def _embedded(field: Any) -> bool:
