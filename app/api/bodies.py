@@ -11,8 +11,9 @@ through `BoundedJSONRoute`, which, before FastAPI sees the body:
    infinity and lone surrogates (``"\\ud800"``: valid JSON, but not Unicode text, and no UTF-8
    encoder takes it) with 422;
 3. for a body of `json_thread_bytes` or more, does 1-2 and the validation of the route's body
-   model in a worker thread (two at a time), and answers an invalid body from there: the event
-   loop only ever validates a bounded body that is known to be valid.
+   model in a worker thread (two at a time): an invalid body is answered from there, a valid
+   one reaches FastAPI as the validated model, which its validation on the event loop passes
+   through as is.
 
 The byte size itself is bounded earlier, by `app.api.body_limit.BodyLimitMiddleware`.
 """
@@ -217,11 +218,15 @@ def _embedded(field: Any) -> bool:
 
 
 def _parse_and_validate(body: bytes, limits: JsonLimits, field: Any) -> Any:
+    """The parsed body, validated when the route takes it whole: then the validated value
+    (a model instance) is what FastAPI gets, and it passes FastAPI's own validation on the
+    event loop as it is (pydantic does not validate an instance of the model again)."""
     value = parse_json(body, limits)
     if field is not None:
-        _, errors = field.validate(value, {}, loc=("body",))
+        validated, errors = field.validate(value, {}, loc=("body",))
         if errors:
             raise RequestValidationError(_flat(errors), body=value)
+        return validated
     return value
 
 

@@ -146,7 +146,9 @@ class ExampleIn(Strict):
 
 
 class ExampleBatchIn(Strict):
-    examples: list[ExampleIn] = Field(min_length=1)
+    # fail_fast: a batch is refused at its first bad example, so an invalid batch costs one
+    # item's validation, not a thousand (the answer names that item and its field).
+    examples: list[ExampleIn] = Field(min_length=1, fail_fast=True)
 
     # Before the items are validated: a batch too long is refused without looking at them.
     @field_validator("examples", mode="before")

@@ -105,7 +105,8 @@ def test_hostile_body_of_empty_objects_is_413_and_healthz_stays_responsive(serve
 
 
 def test_large_invalid_body_is_validated_off_the_loop(server, tmp_path):
-    # 1,000 examples (the batch limit), each with a wrong type: 1.2 MB, 1,000 errors.
+    # 1,000 examples (the batch limit), each with a wrong type: 1.2 MB. Validated in a thread,
+    # and only up to the first bad example (it took 1,000 errors before).
     body = json.dumps({"examples": [{"question": "q" * 1000, "answer": 5}] * 1000}).encode()
     cpu_before = _cpu_s(server.pid)
     with HealthProbe(server.base_url, tmp_path) as probe:
@@ -114,7 +115,7 @@ def test_large_invalid_body_is_validated_off_the_loop(server, tmp_path):
     for answer in answers:
         detail = error(answer, 422)
         assert "examples.0.answer" in detail
-        assert len(answer.json()["errors"]) == 50  # the first 50 of 1,000
+        assert [e["field"] for e in answer.json()["errors"]] == ["examples.0.answer"]
     _report("8 invalid 1.2 MB bodies", probe.latencies, cpu_s)
     _assert_responsive(probe.latencies)
 
@@ -181,3 +182,23 @@ def _api_routes(app):
             yield from (r for r in original.routes if isinstance(r, APIRoute))
         elif isinstance(route, APIRoute):
             yield route
+
+
+def test_large_valid_bodies_go_through_the_thread_and_are_stored(server):
+    """Bodies from EXEMPLAR_JSON_THREAD_BYTES (64 KiB) on are validated in a thread and handed
+    to the route as the validated model: they must work as small ones do."""
+    examples = [{"question": f"How many apples does Tom have after buying {i}? " + "x" * 300,
+                 "answer": f"ans = 3 + {i}", "metadata": {"n": i, "tags": ["a", "b"]}}
+                for i in range(300)]
+    body = json.dumps({"examples": examples}).encode()
+    assert len(body) > 64 * 1024
+    with httpx.Client(base_url=server.base_url, timeout=120) as client:
+        r = raw_json(client, "POST", "/v1/pools/P/examples", body)
+        assert r.status_code == 201, r.text[:300]
+        assert len(r.json()["created"]) == 300
+        assert r.json()["created"][7]["metadata"] == {"n": 7, "tags": ["a", "b"]}
+        code = "# " + "y" * 80_000 + "\nans = 6 * 7"
+        r = client.post("/v1/execute", json={"code": code})
+        assert r.status_code == 200 and r.json()["ans"] == 42, r.text[:300]
+        r = client.post("/v1/execute", json={"kind": "python", "code": code, "use_abs": 0})
+        assert error(r, 422)
