@@ -140,7 +140,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -326,7 +328,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -354,7 +358,17 @@ paths:
 
         in the sandbox and sets `ans`; tabletop: it parses; python: the pool''s answer_check). Those
 
-        that fail are listed in `rejected` with their line and reason, and not stored.'
+        that fail are listed in `rejected` with their line and reason, and not stored.
+
+        `dry_run=true` reports the same and stores nothing. At most EXEMPLAR_MAX_IMPORT_BYTES and
+
+        EXEMPLAR_MAX_IMPORT_RECORDS (413). The file is validated whole, then written in batches,
+
+        each its own transaction: an import that stops (after EXEMPLAR_IMPORT_TIMEOUT_S: 413, or
+
+        when the client goes away) keeps the batches written, and the same file sent again reports
+
+        them as duplicates.'
       operationId: import_examples
       security:
       - bearer: []
@@ -418,7 +432,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -642,7 +658,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1007,7 +1025,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1123,7 +1143,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1538,7 +1560,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1657,7 +1681,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1731,7 +1757,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1854,7 +1882,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -1948,7 +1978,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -2074,7 +2106,9 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorOut'
         '413':
-          description: The body is larger than EXEMPLAR_MAX_IMPORT_BYTES
+          description: 'The body is too large: more bytes than EXEMPLAR_MAX_BODY_BYTES (an import file:
+            EXEMPLAR_MAX_IMPORT_BYTES), JSON nested deeper than EXEMPLAR_MAX_JSON_DEPTH or holding more
+            values than EXEMPLAR_MAX_JSON_VALUES, or an import of more records than EXEMPLAR_MAX_IMPORT_RECORDS'
           content:
             application/json:
               schema:
@@ -2148,7 +2182,9 @@ paths:
       description: 'Revokes another key; a key cannot revoke itself over the API (an admin would lock
         itself
 
-        out): use another admin key, or `exemplar keys revoke`.'
+        out): use another admin key, or `exemplar keys revoke`. Only the id: a whole key in a URL
+
+        is refused (400) before any route runs, since URLs end up in proxies'' and servers'' logs.'
       operationId: revoke_key
       security:
       - bearer: []
@@ -2159,7 +2195,10 @@ paths:
         required: true
         schema:
           type: string
+          pattern: ^[0-9a-f]{12}$
+          description: 'the key''s id: the 12 hex digits after `exk_` (never the whole key)'
           title: Key Id
+        description: 'the key''s id: the 12 hex digits after `exk_` (never the whole key)'
       responses:
         '200':
           description: Successful Response

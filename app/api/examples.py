@@ -6,7 +6,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response, status
 
-from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
+from app.api.bodies import BoundedJSONRoute
+from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep, commit_answer
 from app.domains.checks import AnswerChecker, check_python_batch
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
@@ -22,25 +23,25 @@ from app.examples.schemas import (
     ReviewState,
 )
 
-router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"])
+router = APIRouter(prefix="/v1/pools/{name}/examples", tags=["examples"],
+                   route_class=BoundedJSONRoute)
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=AddExamplesOut,
              responses=error_responses(404, 409, 503, s409="a concurrent request added some of "
                                        "these examples; retry"))
 def add_examples(name: PoolName, batch: ExampleBatchIn, request: Request, session: SessionDep,
-                 embedder: EmbedderDep, services: ServicesDep) -> AddExamplesOut:
+                 embedder: EmbedderDep, services: ServicesDep) -> Response:
     """In a python pool each example must pass the pool's answer_check (422 naming the first
     that does not); other domains store what they are given (imports are checked)."""
     pool = service.get_pool(session, name)
     check_python_batch(pool, batch.examples, AnswerChecker(services))
     result = service.add_examples(session, pool, batch.examples, embedder,
                                   actor=actor_of(request))
-    session.commit()
-    return AddExamplesOut(
+    return commit_answer(session, AddExamplesOut(
         created=[service.example_out(e, name) for e in result.created],
         duplicates=[DuplicateOut(index=i, existing_id=x) for i, x in result.duplicates],
-    )
+    ), status_code=status.HTTP_201_CREATED)
 
 
 @router.get("", response_model=ExamplePage, responses=error_responses(404))
@@ -51,7 +52,7 @@ def list_examples(
     origin: Origin | None = None,
     q: Annotated[str | None, Query(max_length=1000, description="Only examples whose question "
                                    "contains this text (case-insensitive)")] = None,
-    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],  # noqa: B006
+    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],
     cursor: str | None = None,
     limit: Annotated[int | None, Query(ge=1, le=500)] = None,
     include_embeddings: bool = False,

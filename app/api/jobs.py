@@ -7,14 +7,15 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response
 
-from app.api.deps import QueueDep
+from app.api.bodies import BoundedJSONRoute
+from app.api.deps import QueueDep, SettingsDep
 from app.api.errors import error_responses
 from app.api.params import PollWaitS
 from app.job_kinds import JOB_KINDS
 from app.jobs import service
 from app.jobs.schemas import JobList, JobOut, JobStatus
 
-router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], route_class=BoundedJSONRoute)
 
 JobKind = Literal["tabletop", "augment", "solve", "reembed"]
 assert set(JobKind.__args__) == set(JOB_KINDS)  # type: ignore[attr-defined]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+import threading
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request, Response, status
@@ -9,7 +11,15 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep, SettingsDep
+from app.api.bodies import BoundedJSONRoute
+from app.api.deps import (
+    EmbedderDep,
+    QueueDep,
+    ServicesDep,
+    SessionDep,
+    SettingsDep,
+    commit_answer,
+)
 from app.api.errors import error_responses
 from app.api.params import PoolName
 from app.domains.checks import AnswerChecker
@@ -21,7 +31,7 @@ from app.jobs.schemas import JobOut
 from app.jobs.service import get_job
 from app.store.db import session_scope
 
-router = APIRouter(prefix="/v1/pools", tags=["pools"])
+router = APIRouter(prefix="/v1/pools", tags=["pools"], route_class=BoundedJSONRoute)
 
 ImportFormat = Literal["auto", "jsonl", "json", "cap"]
 assert ImportFormat.__args__ == FORMATS  # type: ignore[attr-defined]
@@ -29,10 +39,10 @@ assert ImportFormat.__args__ == FORMATS  # type: ignore[attr-defined]
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut,
              responses=error_responses(409, s409="a pool of that name exists"))
-def create_pool(spec: PoolIn, session: SessionDep) -> PoolOut:
+def create_pool(spec: PoolIn, session: SessionDep) -> Response:
     pool = service.create_pool(session, spec)
-    session.commit()
-    return service.pool_out(session, pool)
+    return commit_answer(session, service.pool_out(session, pool),
+                         status_code=status.HTTP_201_CREATED)
 
 
 @router.get("", response_model=PoolList)
@@ -78,15 +88,36 @@ async def import_file(
 ) -> ImportOut:
     """Every record's answer is checked against the pool's domain first (math: the program runs
     in the sandbox and sets `ans`; tabletop: it parses; python: the pool's answer_check). Those
-    that fail are listed in `rejected` with their line and reason, and not stored."""
+    that fail are listed in `rejected` with their line and reason, and not stored.
+    `dry_run=true` reports the same and stores nothing. At most EXEMPLAR_MAX_IMPORT_BYTES and
+    EXEMPLAR_MAX_IMPORT_RECORDS (413). The file is validated whole, then written in batches,
+    each its own transaction: an import that stops (after EXEMPLAR_IMPORT_TIMEOUT_S: 413, or
+    when the client goes away) keeps the batches written, and the same file sent again reports
+    them as duplicates."""
     text = service.decode_import(await request.body(), settings.max_import_bytes)
     pool = service.get_pool(session, name)
-    result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
-                                     settings.max_batch_examples,
-                                     checker=AnswerChecker(services), dry_run=dry_run)
-    if not dry_run:
-        session.commit()
-    return ImportOut(**result.__dict__)
+    gone = threading.Event()
+    watcher = asyncio.create_task(_watch_disconnect(request, gone))
+    try:
+        result = await run_in_threadpool(
+            service.import_text, session, pool, text, format, embedder,
+            settings.max_batch_examples, checker=AnswerChecker(services), dry_run=dry_run,
+            max_records=settings.max_import_records, timeout_s=settings.import_timeout_s,
+            batch_examples=settings.import_batch_examples, stopped=gone.is_set)
+    finally:
+        watcher.cancel()
+    if dry_run:
+        return ImportOut(**result.__dict__)
+    return commit_answer(session, ImportOut(**result.__dict__))
+
+
+async def _watch_disconnect(request: Request, gone: threading.Event) -> None:
+    """Once the body is read, the next message from the server is the client's disconnect."""
+    while True:
+        message = await request.receive()
+        if message["type"] == "http.disconnect":
+            gone.set()
+            return
 
 
 @router.get("/{name}/export", response_class=StreamingResponse,
