@@ -4,34 +4,30 @@ write key for needs one here too, because it stores something: running a selecti
 (LLM calls and their cache rows, a tabletop job), creating, deleting and importing. A read key
 sees those forms and a 403 page naming the scope when it sends one.
 
-Failed sign-ins are rate limited per client address in this process (a burst of
-LOGIN_FAILURES_PER_MINUTE, then that many a minute; past it 429 with Retry-After, before the
-key is even looked up), through app/core/ratelimit.py's token buckets."""
+Failed sign-ins are rate limited per client address with the API's invalid keys, in one bucket
+kept in the database so that it holds across replicas (EXEMPLAR_RATE_LIMIT_FAILED_AUTH_PER_MINUTE;
+past it 429 with Retry-After, before the key is even looked up: `verify_key_limited`)."""
 
 from __future__ import annotations
 
 import math
-import time
 from typing import Annotated
 from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Form, HTTPException, Request
-from starlette.concurrency import run_in_threadpool
 
 from app.api.auth import (
     CONSOLE_COOKIE,
     auth_required,
     authorize_read,
     authorize_write,
-    key_verifier,
+    verify_key_limited,
 )
-from app.core.ratelimit import RateLimiter
 from app.keys.service import scope_allows
 from app.ui.rendering import UIRoute, redirect, render
 
 ui_read = authorize_read
 ui_write = authorize_write
-LOGIN_FAILURES_PER_MINUTE = 10
 
 
 def require_write(request: Request) -> None:
@@ -68,32 +64,19 @@ def login_page(request: Request, next: str = "/ui"):
 @router.post("/login")
 async def login(request: Request, key: Annotated[str, Form(max_length=200)],
                 next: Annotated[str, Form()] = "/ui"):
-    limiter, blocked = _login_failures(request)
-    client = request.client.host if request.client else "unknown"
-    now = time.monotonic()
-    if blocked.get(client, 0.0) > now:  # refused before its key is even looked up
-        return _too_many(request, next, blocked[client] - now)
-    info = await run_in_threadpool(key_verifier(request).verify, key)
+    try:  # the API's limit on invalid keys, kept in the database: it holds across replicas
+        info = await verify_key_limited(request, key)
+    except HTTPException as exc:
+        if exc.status_code != 429:
+            raise
+        return _too_many(request, next, float((exc.headers or {}).get("Retry-After", 60)))
     if info is None:
-        if (wait_s := limiter.take(client, now=now)) > 0:
-            if len(blocked) > 10_000:
-                blocked.clear()
-            blocked[client] = now + wait_s
-            return _too_many(request, next, wait_s)
         return render(request, "login.html", status_code=401, next=_safe_next(next),
                       error="That key is not valid: unknown, revoked or mistyped.")
     response = redirect(request, _safe_next(next))
     response.set_cookie(CONSOLE_COOKIE, key.strip(), httponly=True, samesite="strict",
                         path="/ui", secure=request.url.scheme == "https")
     return response
-
-
-def _login_failures(request: Request) -> tuple[RateLimiter, dict[str, float]]:
-    """The app's bucket of failures per client, and until when each refused client waits."""
-    state = request.app.state
-    if getattr(state, "ui_login_failures", None) is None:
-        state.ui_login_failures = (RateLimiter(LOGIN_FAILURES_PER_MINUTE), {})
-    return state.ui_login_failures
 
 
 def _too_many(request: Request, next: str, wait_s: float):
