@@ -6,6 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 
+from app.api.bodies import BoundedJSONRoute
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
@@ -23,7 +24,7 @@ from app.examples.review_schemas import (
 from app.examples.schemas import ExampleOut, PoolOut
 from app.store.models import ExampleEvent
 
-router = APIRouter(tags=["review"])
+router = APIRouter(tags=["review"], route_class=BoundedJSONRoute)
 
 
 def actor_of(request: Request) -> str:
