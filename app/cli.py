@@ -25,6 +25,7 @@ cli.command("llm-server", short_help="serve the embedded LLM for the host")(serv
 cli.command(short_help="claim and run jobs until SIGTERM")(worker.worker)
 cli.command(short_help="augment a pool's examples with the LLM")(augment.augment)
 cli.command(short_help="tune a pool's selection weights")(tune.tune)
+cli.command(short_help="choose a pool's auto strategy by accuracy")(tune.calibrate)
 cli.command(short_help="rebuild a pool's vectors with the current encoder")(reembed.reembed)
 
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.",

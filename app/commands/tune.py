@@ -114,3 +114,41 @@ def print_report(report, *, saved: bool, pool: str) -> None:
               "held-out questions")
     else:
         print("not stored (--no-save)")
+
+
+def calibrate(
+    pool: Annotated[str, typer.Option(help="pool whose `auto` strategy to calibrate")],
+    questions: Annotated[int, typer.Option(help="held-out GSM8K train questions to answer with "
+                                           "every setting (the paired test needs enough)")] = 100,
+    data_dir: Annotated[Optional[Path], typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
+    out: Annotated[Optional[Path], typer.Option(
+        help="report directory (default reports/math/<llm>/calibration-<pool>-n<N>); rerunning "
+        "resumes it")] = None,
+    prefix_cache: Annotated[str, typer.Option(help="on (as a user has it) or off")] = "on",
+    allow_dirty: Annotated[bool, typer.Option(
+        help="write the report from a checkout with uncommitted changes")] = False,
+) -> None:
+    """Calibrate a math pool for accuracy: fixed, all, top_k, mmr and Scheme 1 (a few epsilon,
+    delta, with and without the LLM metrics) answer held-out train questions; the cheapest
+    setting not worse than fixed by the paired test becomes the pool's `auto` strategy."""
+    from app.commands.bench import DEFAULT_REPORTS, _commit_or_exit, calibrate_pool_for_accuracy
+    from app.evaluation import report
+    from app.services import build_services
+
+    if prefix_cache not in ("on", "off"):
+        raise typer.BadParameter("on or off", param_hint="--prefix-cache")
+    commit = _commit_or_exit(allow_dirty)
+    with build_services() as services:
+        with services.sessions() as session:
+            info = services.selection.pool_info(session, pool)
+        if info.domain != "math":
+            raise typer.BadParameter(f"pool {pool} is a {info.domain} pool; calibration answers "
+                                     "math train questions", param_hint="--pool")
+        llm = services.llm.get()
+        folder = Path(data_dir or services.settings.data_dir)
+        path = out or (DEFAULT_REPORTS / "math" / report.slug(llm.model) /
+                       f"calibration-{report.slug(pool)}-n{questions}")
+        choice = calibrate_pool_for_accuracy(
+            services, llm, pool, "gsm8k", folder, questions, lambda m: print(m, flush=True),
+            out=path, commit=commit, prefix_cache=prefix_cache, recalibrate=True)
+    print(f"auto for {pool}: {choice['setting']}: {choice['why']}")

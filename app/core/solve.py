@@ -110,3 +110,47 @@ def follow_up_prompt(prompt: str, failed: Sequence[tuple[str, str]], prompt_form
         body = program.rstrip("\n")
         out += (body + "\n" if body else "") + f"# Error: {error_line(error)}\n" + fresh
     return out
+
+
+# --- self-consistency (PoT's majority vote over sampled programs) ------------------------------
+
+MAX_SAMPLES = 10
+SAMPLE_TEMPERATURE = 0.4  # PoT's self-consistency decoding
+
+
+def same_answer(a: Any, b: Any) -> bool:
+    """Whether two programs' answers count as one in the vote: PoT's comparison rule.
+
+    >>> same_answer(18.0, 18.000000001), same_answer(3.0, 4.0), same_answer("x", "x")
+    (True, False, True)
+    """
+    from app.core.answers import answers_match
+
+    return answers_match(a, b)
+
+
+def majority_vote(answers: Sequence[Any]) -> tuple[int | None, list[tuple[int, list[int]]]]:
+    """PoT's self-consistency vote over the samples' answers (None: the sample's programs never
+    ran to an answer, so it has no vote). Answers that `same_answer` joins form one group; the
+    largest group wins, a tie goes to the group whose first sample came first.
+
+    Returns (the index of the winning group's first sample, or None when no sample has an
+    answer; the groups as (first sample, all samples), largest first).
+
+    >>> majority_vote([None, 3.0, 4.0, 4.0, 3.0])
+    (1, [(1, [1, 4]), (2, [2, 3])])
+    >>> majority_vote([None, None])
+    (None, [])
+    """
+    groups: list[tuple[int, list[int]]] = []
+    for i, ans in enumerate(answers):
+        if ans is None:
+            continue
+        for first, members in groups:
+            if same_answer(answers[first], ans):
+                members.append(i)
+                break
+        else:
+            groups.append((i, [i]))
+    groups.sort(key=lambda g: (-len(g[1]), g[0]))
+    return (groups[0][0] if groups else None), groups

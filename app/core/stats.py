@@ -69,3 +69,86 @@ def mean(values: Sequence[float]) -> float:
 def ratio(a: float, b: float) -> float | None:
     """a / b, None when b is 0."""
     return None if not b else a / b
+
+
+# --- paired comparisons (the same questions answered two ways) ---------------------------------
+
+def binomial_tail(k: int, n: int) -> float:
+    """P(X <= k) for X ~ Binomial(n, 1/2).
+
+    >>> binomial_tail(0, 3), binomial_tail(3, 3)
+    (0.125, 1.0)
+    """
+    if n <= 0:
+        return 1.0
+    k = min(max(k, -1), n)
+    return min(1.0, sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n)
+
+
+def discordant(a: Sequence[bool], b: Sequence[bool]) -> tuple[int, int]:
+    """(questions only a answers right, questions only b answers right).
+
+    >>> discordant([True, True, False, False], [True, False, True, False])
+    (1, 1)
+    """
+    if len(a) != len(b):
+        raise ValueError(f"paired results need the same questions: {len(a)} against {len(b)}")
+    only_a = sum(1 for x, y in zip(a, b) if x and not y)
+    only_b = sum(1 for x, y in zip(a, b) if y and not x)
+    return only_a, only_b
+
+
+def mcnemar_exact(a: Sequence[bool], b: Sequence[bool]) -> float:
+    """Two-sided exact McNemar p-value (the binomial test on the discordant pairs) that a and b
+    answer the same share of the questions right; 1.0 when they never disagree.
+
+    >>> round(mcnemar_exact([True] * 10 + [False] * 10, [False] * 10 + [False] * 10), 4)
+    0.002
+    >>> mcnemar_exact([True, False], [True, False])
+    1.0
+    """
+    only_a, only_b = discordant(a, b)
+    n = only_a + only_b
+    return min(1.0, 2 * binomial_tail(min(only_a, only_b), n)) if n else 1.0
+
+
+def mcnemar_worse(a: Sequence[bool], b: Sequence[bool]) -> float:
+    """One-sided exact McNemar p-value that a is worse than b (small: a loses questions b wins
+    more often than chance allows).
+
+    >>> round(mcnemar_worse([False] * 6, [True] * 6), 4)
+    0.0156
+    >>> mcnemar_worse([True] * 6, [False] * 6)
+    1.0
+    """
+    only_a, only_b = discordant(a, b)
+    return binomial_tail(only_a, only_a + only_b)
+
+
+def detectable(correct: int, alpha: float = 0.05) -> bool:
+    """Whether a dev set on which the baseline answers `correct` questions right can tell, by
+    the one-sided exact McNemar test at `alpha`, a setting that loses half of them (and wins
+    none back) from noise. Below that a 'not worse' verdict means nothing.
+
+    >>> detectable(8), detectable(10)
+    (False, True)
+    """
+    lost = correct // 2
+    return lost > 0 and binomial_tail(0, lost) < alpha
+
+
+def paired_comparison(a: Sequence[bool], b: Sequence[bool], *, resamples: int = 2000,
+                      seed: int = 0) -> dict[str, float | int]:
+    """a against b on the same questions: the accuracy difference in points with its paired
+    bootstrap 95 % interval, the discordant counts and the exact McNemar p-value.
+
+    >>> c = paired_comparison([True, True, False, True], [True, False, False, True])
+    >>> c["difference_points"], c["only_a"], c["only_b"], c["mcnemar_p"]
+    (25.0, 1, 0, 1.0)
+    """
+    diff, lo, hi = paired_difference_interval([float(x) for x in a], [float(y) for y in b],
+                                              resamples=resamples, seed=seed)
+    only_a, only_b = discordant(a, b)
+    return {"questions": len(a), "difference_points": round(100 * diff, 1),
+            "ci95_points": [round(100 * lo, 1), round(100 * hi, 1)],
+            "only_a": only_a, "only_b": only_b, "mcnemar_p": round(mcnemar_exact(a, b), 4)}

@@ -23,7 +23,8 @@ answers the train questions with both, and keeps them only when they answer more
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 EPSILONS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.2)
@@ -152,3 +153,313 @@ def store_calibration(sessions: Any, pool: str, calibration: dict[str, Any], sou
         row.selection_params = params
         row.version = (row.version or 0) + 1
         session.commit()
+
+
+# --- calibration for accuracy (what `strategy: "auto"` uses) -----------------------------------
+#
+# Choosing a number of examples is not choosing accuracy: with a small model, Scheme 1 held to
+# the paper's share of the fixed prompt answers fewer questions right than the fixed prompt.
+# `calibrate_accuracy` answers held-out train questions with a small grid of settings (the
+# baselines and Scheme 1 at a few epsilon, delta, with and without the LLM metrics) and
+# `choose_setting` keeps the cheapest one whose dev accuracy is not worse than fixed's by the
+# paired test; when the dev set is too weak for that test, or nothing cheaper qualifies, fixed.
+
+BASELINE = "fixed"
+ALPHA = 0.05
+MARGIN_POINTS = 2.0
+AUTO_EPSILONS = (0.005, 0.05)
+AUTO_DELTAS = (0.1, 0.3)
+AUTO_KS = (3, 5)
+DEFAULT_DEV_QUESTIONS = 100
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One point of the grid: a strategy and the selection knobs over the pool's."""
+
+    name: str
+    strategy: str
+    overrides: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A setting's answers to the dev questions (in one order for every setting) and its cost."""
+
+    correct: tuple[bool, ...]
+    tokens: float           # per question: feature calls' + generation's prompt and completion
+    seconds: float = 0.0    # LLM seconds per question
+    examples: float = 0.0
+
+
+def settings_grid(weights: Mapping[str, float], *, epsilons: Sequence[float] = AUTO_EPSILONS,
+                  deltas: Sequence[float] = AUTO_DELTAS, ks: Sequence[int] = AUTO_KS,
+                  ) -> list[Setting]:
+    """fixed, all, top_k and mmr at each k, Scheme 1 at each (epsilon, delta) with the pool's
+    weights and with the LLM metrics off.
+
+    >>> [s.name for s in settings_grid({"relevance": 1.0}, epsilons=(0.05,), deltas=(0.3,), ks=(3,))]
+    ['fixed', 'all', 'top_k k=3', 'mmr k=3', 'scheme1 eps=0.05 delta=0.3', 'scheme1-nollm eps=0.05 delta=0.3']
+    """
+    out = [Setting("fixed", "fixed", {}), Setting("all", "all", {})]
+    for k in ks:
+        out.append(Setting(f"top_k k={k}", "top_k", {"max_examples": k}))
+    for k in ks:
+        out.append(Setting(f"mmr k={k}", "mmr", {"max_examples": k}))
+    without = {**weights, **{m: 0.0 for m in LLM_METRICS}}
+    for label, w in (("scheme1", dict(weights)), ("scheme1-nollm", without)):
+        for eps in epsilons:
+            for delta in deltas:
+                out.append(Setting(f"{label} eps={eps:g} delta={delta:g}", "scheme1",
+                                   {"weights": w, "epsilon": eps, "delta": delta}))
+    return out
+
+
+def choose_setting(outcomes: Mapping[str, Outcome], *, baseline: str = BASELINE,
+                   alpha: float = ALPHA, margin_points: float = MARGIN_POINTS
+                   ) -> dict[str, Any]:
+    """The cheapest setting (fewest tokens a question, then fewest seconds) that is not worse
+    than `baseline` on the same dev questions: the one-sided exact McNemar test does not find
+    it worse at `alpha`, and it loses at most `margin_points` points. The baseline always
+    qualifies; when the dev set cannot detect a setting that loses half the baseline's right
+    answers (`stats.detectable`), the baseline is kept whatever the others score.
+
+    >>> fixed = Outcome((True,) * 12 + (False,) * 8, tokens=700)
+    >>> two = Outcome((True,) * 4 + (False,) * 16, tokens=290)
+    >>> same = Outcome((True,) * 12 + (False,) * 8, tokens=430)
+    >>> choice = choose_setting({"fixed": fixed, "two": two, "same": same})
+    >>> choice["chosen"], choice["settings"]["two"]["qualifies"]
+    ('same', False)
+    """
+    from app.core.stats import detectable, mcnemar_worse, paired_comparison, wilson_interval
+
+    base = outcomes[baseline]
+    n = len(base.correct)
+    rows: dict[str, dict[str, Any]] = {}
+    for name, o in outcomes.items():
+        if len(o.correct) != n:
+            raise ValueError(f"{name}: {len(o.correct)} answers, {baseline}: {n}; a paired test "
+                             "needs the same questions")
+        right = sum(o.correct)
+        lo, hi = wilson_interval(right, n)
+        vs = paired_comparison(o.correct, base.correct)
+        p_worse = round(mcnemar_worse(o.correct, base.correct), 4)
+        qualifies = name == baseline or (p_worse >= alpha
+                                         and vs["difference_points"] >= -margin_points)
+        rows[name] = {"correct": right, "questions": n,
+                      "accuracy": round(right / n, 4) if n else 0.0,
+                      "accuracy_ci95": [round(lo, 4), round(hi, 4)],
+                      "tokens": round(o.tokens, 1), "seconds": round(o.seconds, 3),
+                      "examples": round(o.examples, 2),
+                      "tokens_ratio": round(o.tokens / base.tokens, 4) if base.tokens else None,
+                      "vs_baseline": {**vs, "mcnemar_p_worse": p_worse},
+                      "qualifies": qualifies}
+    power = detectable(sum(base.correct), alpha)
+    if not power:
+        chosen = baseline
+    else:
+        chosen = min((k for k, r in rows.items() if r["qualifies"]),
+                     key=lambda k: (rows[k]["tokens"], rows[k]["seconds"], k != baseline, k))
+    return {"chosen": chosen, "baseline": baseline, "questions": n, "alpha": alpha,
+            "margin_points": margin_points, "test_has_power": power,
+            "why": why_chosen(chosen, baseline, rows, power, alpha, margin_points),
+            "settings": rows}
+
+
+def why_chosen(chosen: str, baseline: str, rows: Mapping[str, Mapping[str, Any]], power: bool,
+               alpha: float, margin_points: float) -> str:
+    """One sentence a reader can act on: what was chosen, at what cost, on what evidence."""
+    b = rows[baseline]
+    n = b["questions"]
+    lo, hi = b["accuracy_ci95"]
+    base = f"{baseline} answers {b['correct']}/{n} dev (train) questions right ({100 * b['accuracy']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
+    if not power:
+        return (f"{baseline}: {base}, too few for a paired test to tell a setting that loses half "
+                "of them from noise, so nothing cheaper can be shown not to be worse")
+    if chosen == baseline:
+        cheaper = [k for k, r in rows.items() if r["tokens"] < b["tokens"]]
+        return (f"{baseline}: {base}; none of the {len(cheaper)} cheaper settings is not worse "
+                f"(one-sided exact McNemar p >= {alpha:g} and at most {margin_points:g} points lost)")
+    r = rows[chosen]
+    vs = r["vs_baseline"]
+    clo, chi = vs["ci95_points"]
+    return (f"{chosen}: {r['tokens_ratio']:.2f}x {baseline}'s tokens a question, "
+            f"{vs['difference_points']:+.1f} points against it on {n} dev (train) questions "
+            f"(paired 95 % CI {clo:+.1f} to {chi:+.1f}, McNemar p {vs['mcnemar_p']:.2f}); {base}")
+
+
+def calibrate_accuracy(settings: Sequence[Setting], questions: Sequence[Any],
+                       answer: Callable[[Any, Setting], Any], *,
+                       progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Answer every question with every setting (`answer(question, setting)` -> a scored
+    `QuestionResult`; a resumable log is the caller's) and choose the setting."""
+    results: dict[str, list[Any]] = {s.name: [] for s in settings}
+    total, done = len(settings) * len(questions), 0
+    for q in questions:
+        for s in settings:
+            results[s.name].append(answer(q, s))
+            done += 1
+            if progress:
+                progress(done, total)
+    return choose_from_results(settings, results)
+
+
+def choose_from_results(settings: Sequence[Setting], results: Mapping[str, Sequence[Any]]
+                        ) -> dict[str, Any]:
+    """`choose_setting` over each setting's QuestionResults, with the choice as auto stores it."""
+    def per_q(rows, f):
+        return sum(f(r) for r in rows) / len(rows) if rows else 0.0
+
+    outcomes = {s.name: Outcome(tuple(bool(r.correct) for r in results[s.name]),
+                                tokens=per_q(results[s.name], total_tokens),
+                                seconds=per_q(results[s.name], lambda r: r.llm_seconds),
+                                examples=per_q(results[s.name], lambda r: r.examples))
+                for s in settings}
+    choice = choose_setting(outcomes)
+    by_name = {s.name: s for s in settings}
+    picked = by_name[choice["chosen"]]
+    return {**choice, "strategy": picked.strategy, "overrides": picked.overrides,
+            "grid": [{"name": s.name, "strategy": s.strategy, "overrides": s.overrides}
+                     for s in settings]}
+
+
+def total_tokens(result: Any) -> float:
+    """A QuestionResult's tokens: every call's prompt and completion (features included)."""
+    return float(getattr(result, "total_tokens", 0) or
+                 (result.prompt_tokens + result.completion_tokens))
+
+
+def store_auto_choice(sessions: Any, pool: str, choice: Mapping[str, Any], source: str) -> None:
+    """Keep the choice and its evidence in the pool's selection_params["auto"] (what
+    `strategy: "auto"` reads); the pool's own selection knobs stay as they were."""
+    import datetime as dt
+
+    from sqlalchemy import select
+
+    from app.selection.auto import AUTO_KEY
+    from app.store.models import Pool
+
+    with sessions() as session:
+        row = session.scalar(select(Pool).where(Pool.name == pool))
+        if row is None:
+            from app.errors import NotFound
+
+            raise NotFound(f"no pool named {pool!r}", field="pool")
+        params = dict(row.selection_params or {})
+        params[AUTO_KEY] = {
+            "strategy": choice["strategy"], "overrides": dict(choice["overrides"]),
+            "setting": choice["chosen"], "why": choice["why"], "on": source,
+            "at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "evidence": {k: choice[k] for k in ("baseline", "questions", "alpha", "margin_points",
+                                                "test_has_power", "settings")}}
+        row.selection_params = params
+        session.commit()
+
+
+def run_accuracy_calibration(services: Any, llm: Any, pool: str, questions: Sequence[Any], *,
+                             out: Any, source: str, commit: str, model: str,
+                             weights: Mapping[str, float],
+                             progress: Callable[[int, int], None] | None = None,
+                             settings: Sequence[Setting] | None = None) -> dict[str, Any]:
+    """Answer `questions` (held-out train questions) with every setting of the grid through
+    the solve service (one greedy program each, PoT's protocol), resumably (`out`/results.jsonl),
+    choose, store the choice on the pool and write the calibration's report in `out`."""
+    from pathlib import Path
+
+    from app.evaluation import report
+    from app.evaluation.math import ResultLog, paired_against, run_math_bench, summarise
+    from app.evaluation.solvers import math_solver
+
+    out = Path(out)
+    grid = list(settings or settings_grid(weights))
+    solver = math_solver(services, pool, llm, use_abs=False, tag="bench:calibrate",
+                         specs={s.name: (s.strategy, s.overrides) for s in grid})
+    log = ResultLog(out / "results.jsonl")
+    described = report.portable_llm(llm.describe())
+
+    def write(results: Mapping[str, Sequence[Any]], partial: str | None) -> dict[str, Any]:
+        choice = choose_from_results(grid, results)
+        summary = {s.name: summarise(results[s.name]) for s in grid}
+        write_calibration_report(out, choice, summary, paired_against(dict(results), BASELINE),
+                                 pool=pool, model=model, source=source, commit=commit,
+                                 questions=len(next(iter(results.values()))), llm=described,
+                                 partial=partial)
+        return choice
+
+    every = 10 * len(grid)
+    seen = {"n": 0}
+
+    def on_result(_r: Any) -> None:
+        seen["n"] += 1
+        if seen["n"] % every:
+            return
+        done = log.load()
+        complete = [q for q in questions if all((s.name, q.index) in done for s in grid)]
+        if complete:
+            write({s.name: [done[(s.name, q.index)] for q in complete] for s in grid},
+                  f"{len(complete)} of {len(questions)} dev questions so far; the pool keeps "
+                  "its previous choice until the calibration ends")
+
+    results = run_math_bench(questions, [s.name for s in grid], solver, log=log, use_abs=False,
+                             progress=progress, on_result=on_result)
+    choice = write(results, None)
+    store_auto_choice(services.sessions, pool, choice, source)
+    return choice
+
+
+def write_calibration_report(out: Any, choice: Mapping[str, Any], summary: Mapping[str, Any],
+                             paired: Mapping[str, Any], *, pool: str, model: str, source: str,
+                             commit: str, questions: int, llm: Mapping[str, Any],
+                             partial: str | None = None) -> None:
+    """report.md (+ result.json, the Pareto plot) of one calibration."""
+    import datetime as dt
+    import json
+    from pathlib import Path
+
+    from app.evaluation import report
+
+    out = Path(out)
+    rows = choice["settings"]
+    result = {"bench": "calibration", "pool": pool, "questions": questions, "choice": {
+        k: choice[k] for k in ("chosen", "strategy", "overrides", "why", "test_has_power", "alpha",
+                               "margin_points")}, "settings": rows, "summary": summary,
+        "paired": paired, "partial": partial, "meta": {"commit": commit, "llm": llm, "source": source,
+                                   "date": dt.datetime.now().isoformat(timespec="seconds")}}
+    report.write_result(out, result)
+    points = {n: {"x": r["tokens"], "accuracy": r["accuracy"], "accuracy_ci95": r["accuracy_ci95"]}
+              for n, r in rows.items()}
+    report.plot_pareto(out / "accuracy_vs_tokens.png", points,
+                       f"calibration of {pool}, {model}", chosen=choice["chosen"],
+                       xlabel="LLM tokens per question (mean, every call)")
+    lines = [f"**auto for pool `{pool}` with {model}: `{choice['chosen']}`.** {choice['why']}.", "",
+             *([f"**Partial**: {partial}.", ""] if partial else []),
+             f"# Calibration of `{pool}` for accuracy", "",
+             f"{questions} held-out train questions ({source}); LLM **{model}** "
+             f"({llm.get('server')}; loop cut {'on' if llm.get('cut_loops') else 'off'}, prefix "
+             f"cache on); one greedy program a question (PoT's protocol); commit `{commit}`.", "",
+             f"Rule: the cheapest setting (tokens a question, every call) that is not worse than "
+             f"fixed on the same questions: the one-sided exact McNemar test does not find it worse "
+             f"at {choice['alpha']:g}, and it loses at most {choice['margin_points']:g} points. "
+             "When fixed answers too few questions right for that test to detect a setting that "
+             "loses half of them, fixed is kept.", "",
+             "| setting | accuracy (95 % CI) | difference | paired 95 % CI | McNemar p | p (worse) "
+             "| examples | tokens/question | tokens | qualifies |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in sorted(rows.items(), key=lambda kv: kv[1]["tokens"]):
+        lo, hi = r["accuracy_ci95"]
+        vs = r["vs_baseline"]
+        clo, chi = vs["ci95_points"]
+        mark = " **(chosen)**" if name == choice["chosen"] else ""
+        lines.append(f"| {name}{mark} | {report.pct(r['accuracy'])} ({report.pct(lo)} – "
+                     f"{report.pct(hi)}) | {report.points_text(vs['difference_points'])} | "
+                     f"{clo:+.1f} to {chi:+.1f} | {vs['mcnemar_p']:.3f} | {vs['mcnemar_p_worse']:.3f} "
+                     f"| {r['examples']:.2f} | {r['tokens']:.0f} | {report.ratio_text(r['tokens_ratio'])} "
+                     f"| {'yes' if r['qualifies'] else 'no'} |")
+    lines += ["", "![accuracy against tokens, the Pareto front, the chosen point ringed]"
+              "(accuracy_vs_tokens.png)", "",
+              "The choice is stored on the pool (`selection_params.auto`); `strategy: \"auto\"` "
+              "(the default on a calibrated pool) uses it. Knobs of each setting:", "",
+              "```json", json.dumps({g["name"]: {"strategy": g["strategy"], **g["overrides"]}
+                                     for g in choice["grid"]}, indent=1), "```",
+              "", "Per-question results: `results.jsonl`.", ""]
+    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")

@@ -110,3 +110,20 @@ def load_train_questions(dataset: str, data_dir: Path, *, n: int, seed: int = 0)
     if n < len(items):
         items = random.Random(seed).sample(items, n)
     return items
+
+
+def as_passage_question(q: MathQuestion) -> MathQuestion:
+    """A GSM8K question in SVAMP's shape: the sentences before the last as the passage, the last
+    as the question (so a SVAMP pool's prompt format sees what it is made for).
+
+    >>> as_passage_question(MathQuestion(0, "Ann has 3 pens. She buys 2 more. How many now?", 5.0)).passage
+    'Ann has 3 pens. She buys 2 more.'
+    """
+    import re
+
+    if q.passage:
+        return q
+    parts = re.split(r"(?<=[.!?])\s+(?=[A-Z0-9$])", q.question.strip())
+    if len(parts) < 2:
+        return q
+    return MathQuestion(q.index, parts[-1], q.gold, " ".join(parts[:-1]))

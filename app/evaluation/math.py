@@ -65,6 +65,10 @@ class QuestionResult:
     code: str | None = None
     example_ids: list[int] = field(default_factory=list)
     finish_reason: str | None = None  # the generation's: stop, length, cut (a loop, cut short)
+    strategy_used: str | None = None  # auto: the strategy the pool's calibration chose
+    total_tokens: int = 0       # every call's prompt + completion tokens (features, retries, samples)
+    tries: int = 1              # programs generated (retries and samples included)
+    failed: bool | None = None  # the reported answer's program did not run to an answer
 
     @property
     def llm_seconds(self) -> float:
@@ -78,8 +82,10 @@ class Solver(Protocol):
 
 
 def score(result: QuestionResult, *, use_abs: bool) -> QuestionResult:
-    """PoT's verdict on the program's answer (SVAMP: abs)."""
-    result.correct = (not result.crashed and result.answer is not None
+    """PoT's verdict on the reported answer (SVAMP: abs): the first program's in PoT's
+    protocol, the last try's with retries, the vote's winner with samples."""
+    failed = result.crashed if result.failed is None else result.failed
+    result.correct = (not failed and result.answer is not None
                       and answers_match(result.answer, result.gold, use_abs=use_abs))
     return result
 
@@ -183,6 +189,10 @@ def summarise(results: Iterable[QuestionResult]) -> dict[str, Any]:
             "total": round(mean([r.llm_seconds for r in rows]), 3),
         },
         "execution_seconds": round(mean([r.execution_seconds for r in rows]), 4),
+        "tokens_per_question": round(mean([question_tokens(r) for r in rows]), 1),
+        "tries_per_question": round(mean([r.tries for r in rows]), 2),
+        "failure_rate": round(sum(bool(r.crashed if r.failed is None else r.failed)
+                                  for r in rows) / n, 4) if n else 0.0,
         "cached_calls": sum(r.cached_calls for r in rows),
         "by_examples": by_examples(rows),
     }
@@ -205,6 +215,92 @@ def by_examples(rows: list[QuestionResult]) -> dict[str, dict[str, float]]:
                      "completion_tokens": round(mean([r.completion_tokens for r in g]), 1),
                      "generation_seconds": round(mean([r.generation_seconds for r in g]), 3)}
             for k, g in sorted(groups.items())}
+
+
+def question_tokens(r: QuestionResult) -> int:
+    """Every LLM token a question cost (features, each try and sample); older results that
+    have no total count their first generation."""
+    return r.total_tokens or (r.prompt_tokens + r.completion_tokens)
+
+
+NOT_WORSE_ALPHA = 0.05
+NOT_WORSE_MARGIN_POINTS = 2.0
+
+
+def paired_against(results: dict[str, list[QuestionResult]], baseline: str = "fixed"
+                   ) -> dict[str, dict[str, Any]]:
+    """Each strategy against `baseline` on the questions both answered: the accuracy difference
+    in points with its paired bootstrap 95 % interval, the exact McNemar p-values (two-sided,
+    and one-sided for "worse"), the cost ratios and the verdict (better / not worse / worse)."""
+    from app.core.stats import mcnemar_worse, paired_comparison
+
+    if baseline not in results:
+        return {}
+    base = {r.index: r for r in results[baseline] if r is not None}
+    out: dict[str, dict[str, Any]] = {}
+    for name, rows in results.items():
+        if name == baseline:
+            continue
+        pairs = [(r, base[r.index]) for r in rows if r is not None and r.index in base]
+        if not pairs:
+            continue
+        a = [bool(r.correct) for r, _ in pairs]
+        b = [bool(f.correct) for _, f in pairs]
+        comp = paired_comparison(a, b)
+        comp["mcnemar_p_worse"] = round(mcnemar_worse(a, b), 4)
+        tok_a, tok_b = mean([question_tokens(r) for r, _ in pairs]), mean([question_tokens(f) for _, f in pairs])
+        sec_a, sec_b = mean([r.llm_seconds for r, _ in pairs]), mean([f.llm_seconds for _, f in pairs])
+        comp["tokens_ratio"] = round(tok_a / tok_b, 4) if tok_b else None
+        comp["llm_seconds_ratio"] = round(sec_a / sec_b, 4) if sec_b else None
+        comp["verdict"] = verdict(comp)
+        out[name] = comp
+    return out
+
+
+def verdict(comp: dict[str, Any]) -> str:
+    """better: McNemar p < 0.05 and ahead; worse: the one-sided test finds it worse or it loses
+    more than 2 points; else not worse (the calibration's rule).
+
+    >>> verdict({"difference_points": -6.0, "mcnemar_p": 0.11, "mcnemar_p_worse": 0.06})
+    'worse'
+    >>> verdict({"difference_points": 1.0, "mcnemar_p": 1.0, "mcnemar_p_worse": 0.8})
+    'not worse'
+    """
+    if comp["difference_points"] > 0 and comp["mcnemar_p"] < NOT_WORSE_ALPHA:
+        return "better"
+    if comp["mcnemar_p_worse"] < NOT_WORSE_ALPHA or comp["difference_points"] < -NOT_WORSE_MARGIN_POINTS:
+        return "worse"
+    return "not worse"
+
+
+def conclusion(summary: dict[str, dict[str, Any]], paired: dict[str, dict[str, Any]], *,
+               baseline: str, pool: str, model: str) -> str:
+    """The report's first line: which strategy to use for this pool and model, and why, with
+    the paired figure. A strategy significantly better than the baseline wins (the most
+    accurate of those); else the cheapest one not worse; else the baseline."""
+    def figure(name: str) -> str:
+        c = paired[name]
+        lo, hi = c["ci95_points"]
+        return (f"{name} against {baseline}: {c['difference_points']:+.1f} points (paired 95 % CI "
+                f"{lo:+.1f} to {hi:+.1f}, McNemar p {c['mcnemar_p']:.2f}, {c['questions']} "
+                f"questions), {c['tokens_ratio']:.2f}x its tokens" if c.get("tokens_ratio") is not None
+                else f"{name} against {baseline}: {c['difference_points']:+.1f} points")
+
+    better = [n for n, c in paired.items() if c["verdict"] == "better"]
+    if better:
+        best = max(better, key=lambda n: (summary[n]["accuracy"], -summary[n]["tokens_per_question"]))
+        return (f"**Use `{best}`** for pool `{pool}` with {model}: it answers more questions right "
+                f"than {baseline} beyond the paired test's noise ({figure(best)}).")
+    cheaper = [n for n, c in paired.items() if c["verdict"] == "not worse"
+               and (c.get("tokens_ratio") or 1.0) < 1.0]
+    if cheaper:
+        pick = min(cheaper, key=lambda n: paired[n]["tokens_ratio"])
+        return (f"**Use `{pick}`** for pool `{pool}` with {model}: no strategy beats {baseline}, "
+                f"and `{pick}` is the cheapest that is not worse ({figure(pick)}).")
+    others = "; ".join(figure(n) for n in paired) or "nothing to compare"
+    return (f"**Use `{baseline}`** for pool `{pool}` with {model}: no strategy answers more "
+            f"questions right beyond the paired test's noise, and none cheaper is not worse "
+            f"({others}).")
 
 
 def compare(summary: dict[str, dict[str, Any]], a: str, b: str) -> dict[str, float | None]:

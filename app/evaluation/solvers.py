@@ -132,9 +132,13 @@ class BenchServices:
         return getattr(self._services, name)
 
 
-def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag: str = "bench:math"):
+def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag: str = "bench:math",
+                retries: int = 0, samples: int = 1,
+                specs: dict[str, tuple[str, dict[str, Any]]] | None = None):
     """A `Solver` for `run_math_bench`: one `app.solve.solve` (select, prompt, generate, run in
-    the sandbox; no retries, as PoT) per question and strategy, its LLM calls metered."""
+    the sandbox; by default no retries and one greedy program, as PoT) per question and
+    strategy, its LLM calls metered. `specs`: bench names -> (strategy, knobs) beyond
+    `strategy_spec`'s (calibration's grid)."""
     from app.selection.llm_features import LlmFeatureSource
     from app.selection.schemas import SelectKnobs
     from app.selection.service import SelectionService
@@ -154,13 +158,14 @@ def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag
 
     def run(q: MathQuestion, name: str, extra: dict[str, Any] | None = None) -> QuestionResult:
         """`extra`: selection knobs over the strategy's own (calibration tries its candidates)."""
-        strategy, overrides = strategy_spec(name)
+        strategy, overrides = (specs or {}).get(name) or strategy_spec(name)
         if extra:
             weights = {**overrides.get("weights", {}), **extra.get("weights", {})}
             overrides = {**overrides, **extra, **({"weights": weights} if weights else {})}
         spec = SolveIn(pool=pool, question=q.question, passage=q.passage, strategy=strategy,
                        select=SelectKnobs.model_validate(overrides) if overrides else None,
-                       retries=0, expected=q.gold, use_abs=use_abs, timeout_s=POT_TIMEOUT_S)
+                       retries=retries, samples=samples, expected=q.gold, use_abs=use_abs,
+                       timeout_s=POT_TIMEOUT_S)
         llm.ledger.clear()
         out = solve(view_for(name), spec, tag=tag).out
         feat_s, feat_calls, feat_cached = llm.charged(FEATURE_ROLES)
@@ -174,6 +179,8 @@ def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag
             feature_seconds=round(feat_s, 4), generation_seconds=round(gen_s, 4),
             execution_seconds=round(execution, 4), cached_calls=feat_cached + gen_cached,
             error=first.failure, code=out.code[:2000], example_ids=[e.id for e in out.examples],
-            finish_reason=first.finish_reason)
+            finish_reason=first.finish_reason, strategy_used=out.strategy_used,
+            total_tokens=out.totals.prompt_tokens + out.totals.completion_tokens,
+            tries=len(out.tries), failed=not out.ok)
 
     return run

@@ -145,23 +145,80 @@ def summarise_all(results: dict[str, list[TrialResult]]) -> dict[str, Any]:
     return out
 
 
+def paired_against(results: dict[str, list[TrialResult]], baseline: str = "fixed") -> dict[str, dict[str, Any]]:
+    """Each strategy against `baseline` on the same trials (template, seed): the success
+    difference in points (paired bootstrap 95 % CI), the exact McNemar p-values, the verdict."""
+    from app.core.stats import mcnemar_worse, paired_comparison
+    from app.evaluation.math import verdict
+
+    if baseline not in results:
+        return {}
+    base = {(t.template, t.seed): t for t in results[baseline]}
+    out: dict[str, dict[str, Any]] = {}
+    for name, trials in results.items():
+        if name == baseline:
+            continue
+        pairs = [(t, base[(t.template, t.seed)]) for t in trials if (t.template, t.seed) in base]
+        if not pairs:
+            continue
+        a = [t.success for t, _ in pairs]
+        b = [f.success for _, f in pairs]
+        comp = paired_comparison(a, b)
+        comp["mcnemar_p_worse"] = round(mcnemar_worse(a, b), 4)
+        tok_a = mean([t.prompt_tokens for t, _ in pairs])
+        tok_b = mean([f.prompt_tokens for _, f in pairs])
+        comp["tokens_ratio"] = round(tok_a / tok_b, 4) if tok_b else None
+        comp["verdict"] = verdict(comp)
+        out[name] = comp
+    return out
+
+
+def conclusion(summary: dict[str, Any], paired: dict[str, dict[str, Any]], *, pool: str, model: str) -> str:
+    """The report's first line (the math bench's rule, on the trials' successes)."""
+    from app.evaluation.math import conclusion as math_conclusion
+
+    flat = {name: {"accuracy": row["overall"]["success_rate"],
+                   "tokens_per_question": row["overall"]["prompt_tokens"]} for name, row in summary.items()}
+    return math_conclusion(flat, paired, baseline="fixed", pool=pool, model=model)
+
+
 def tabletop_markdown(result: dict[str, Any]) -> str:
     from app.evaluation.report import pct, settings_table
 
     meta, summary = result["meta"], result["summary"]
-    lines = [f"# bench tabletop: {meta['split']} ({meta['trials_per_instruction']} trials per "
-             "instruction)", "",
-             f"LLM **{meta['llm']['model']}** at `{meta['llm'].get('base_url')}`; commit "
+    from app.evaluation.report import points_text, ratio_text
+
+    llm = meta["llm"]
+    settings = meta.get("settings", {})
+    retries = meta.get("retries", settings.get("retries", 0))
+    lines = [result.get("conclusion") or "", "",
+             f"# bench tabletop: {meta['split']} ({meta['trials_per_instruction']} trials per "
+             f"instruction, {'retries=' + str(retries) if retries else 'one shot'})", "",
+             f"LLM **{llm['model']}** ({llm.get('server', llm.get('base_url'))}; LLM prefix cache "
+             f"on, loop cut {'on' if llm.get('cut_loops') else 'off'}); commit "
              f"`{meta['commit']}`; {meta['date']}; pool `{meta['pool']}` "
              f"({meta['pool_examples']} examples, exported to `pool.jsonl`).", "",
-             "| strategy | success (95 % CI) | crash rate | examples | prompt tokens | LLM calls/trial |",
-             "|---|---|---|---|---|---|"]
+             "| strategy | success (95 % CI) | successes | crash rate | examples | prompt tokens | LLM calls/trial |",
+             "|---|---|---|---|---|---|---|"]
     for name, row in summary.items():
         o = row["overall"]
         lo, hi = o["success_ci95"]
         lines.append(f"| {name} | {pct(o['success_rate'])} ({pct(lo)} – {pct(hi)}) | "
+                     f"{o['successes']}/{o['trials']} | "
                      f"{pct(o['crash_rate'])} | {o['examples']:.2f} | {o['prompt_tokens']:.0f} | "
                      f"{o['llm_calls']:.1f} |")
+    paired = result.get("paired") or {}
+    if paired:
+        lines += ["", "## Against fixed, trial by trial", "",
+                  "Same trials (instruction, scene seed) both sides: the success difference in "
+                  "points with its paired bootstrap 95 % interval, the exact McNemar p-value.", "",
+                  "| strategy | difference | paired 95 % CI | only it succeeds | only fixed succeeds "
+                  "| McNemar p | verdict | prompt tokens |", "|---|---|---|---|---|---|---|---|"]
+        for name, c in paired.items():
+            lo, hi = c["ci95_points"]
+            lines.append(f"| {name} | {points_text(c['difference_points'])} | {lo:+.1f} to {hi:+.1f} | "
+                         f"{c['only_a']} | {c['only_b']} | {c['mcnemar_p']:.3f} | {c['verdict']} | "
+                         f"{ratio_text(c.get('tokens_ratio'))} |")
     lines += ["", "## Per instruction", "", "| instruction | " +
               " | ".join(f"{s} success / crash" for s in summary) + " |",
               "|---|" + "---|" * len(summary)]
@@ -170,7 +227,8 @@ def tabletop_markdown(result: dict[str, Any]) -> str:
         cells = []
         for s in summary:
             r = summary[s]["by_instruction"].get(tpl)
-            cells.append("n/a" if r is None else f"{pct(r['success_rate'])} / {pct(r['crash_rate'])}")
+            cells.append("n/a" if r is None else
+                         f"{r['successes']}/{r['trials']} / {pct(r['crash_rate'])}")
         lines.append(f"| {tpl} | " + " | ".join(cells) + " |")
     if result.get("notes"):
         lines += ["", "## Notes", ""] + [f"- {n}" for n in result["notes"]]
@@ -190,10 +248,12 @@ def write_tabletop_report(path: Path, result: dict[str, Any]) -> None:
               for s in summary}
     errors = {s: [tuple(summary[s]["by_instruction"].get(t, {}).get("success_ci95", (0, 0)))
                   for t in templates] for s in summary}
+    labels = {s: [(lambda r: f"{r['successes']}/{r['trials']}" if r else "")(
+        summary[s]["by_instruction"].get(t)) for t in templates] for s in summary}
     plot_grouped_bars(Path(path) / "success_by_instruction.png", templates, series,
                       ylabel="success rate (95 % interval)",
                       title=f"tabletop {result['meta']['split']}, {result['meta']['llm']['model']}",
-                      errors=errors)
+                      errors=errors, labels=labels)
     (Path(path) / "report.md").write_text(tabletop_markdown(result), encoding="utf-8")
 
 

@@ -10,8 +10,13 @@ from app.core.metrics import METRIC_NAMES
 from app.core.selection import STRATEGIES
 from app.schema_types import NoNulText
 
-StrategyName = Literal["scheme1", "top_k", "mmr", "fixed", "all"]
-assert set(StrategyName.__args__) == set(STRATEGIES)  # type: ignore[attr-defined]
+StrategyName = Literal["scheme1", "top_k", "mmr", "fixed", "all", "auto"]
+assert set(StrategyName.__args__) == set(STRATEGIES) | {"auto"}  # type: ignore[attr-defined]
+STRATEGY_HELP = (
+    "scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples in pool order: PoT's fixed "
+    "prompt), all (every example of the pool) or auto (the strategy and knobs the pool's accuracy "
+    "calibration chose; fixed on a pool never calibrated). Default: auto on a calibrated pool, "
+    "else scheme1.")
 
 
 class Weights(BaseModel):
@@ -60,9 +65,7 @@ class SelectIn(SelectKnobs):
     question: NoNulText = Field(min_length=1, max_length=100_000, description="The test question.")
     passage: NoNulText | None = Field(default=None, max_length=100_000,
                                 description="Context of the question (SVAMP passage, CaP `objects = [...]`).")
-    strategy: StrategyName = Field(
-        default="scheme1", description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples "
-        "in pool order: PoT's fixed prompt) or all (every example of the pool).")
+    strategy: StrategyName | None = Field(default=None, description=STRATEGY_HELP)
 
     @field_validator("question")
     @classmethod
@@ -113,7 +116,11 @@ class ParamsOut(BaseModel):
 
 class SelectOut(BaseModel):
     pool: str
-    strategy: str
+    strategy: str = Field(description="The strategy asked for (auto when the default was auto).")
+    strategy_used: str = Field(default="", description="The strategy that selected the examples "
+                               "(auto's calibrated choice, else the one asked for).")
+    why: str | None = Field(default=None, description="auto: why this strategy (the calibration's "
+                            "paired evidence, or that the pool was never calibrated).")
     examples: list[ChosenOut] = Field(description="Chosen examples in prompt order.")
     prompt: str = Field(description="The few-shot prompt in the pool's format, ending with the open question.")
     prompt_tokens: int

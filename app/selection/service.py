@@ -53,6 +53,7 @@ from app.selection.features import (
     compute_query_features,
     feature_key,
 )
+from app.selection.auto import AUTO, resolve_strategy
 from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
 from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
 from app.store import pgvector
@@ -219,7 +220,7 @@ class SelectionService:
         *,
         passage: str | None = None,
         overrides: dict | None = None,
-        strategy: str = "scheme1",
+        strategy: str | None = None,
         order: PromptOrder | None = None,
         session: Session | None = None,
     ) -> SelectOut:
@@ -233,17 +234,21 @@ class SelectionService:
         *,
         passage: str | None = None,
         overrides: dict | None = None,
-        strategy: str = "scheme1",
+        strategy: str | None = None,
         order: PromptOrder | None = None,
         session: Session | None = None,
         variants: Sequence[dict] = ({},),
     ) -> list[SelectOut]:
         """`select` once per variant (knobs over `overrides` that leave the candidates and the
         weights alone, such as epsilon and delta): the pool, the question's features and the
-        candidates' metrics are computed once (calibration's grid)."""
+        candidates' metrics are computed once (calibration's grid).
+
+        `strategy` None is the default ("auto" on a calibrated pool, else Scheme 1); "auto" is
+        the pool's calibrated choice (app/selection/auto.py)."""
         t0 = time.perf_counter()
-        if strategy not in STRATEGIES:
-            raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES)}", field="strategy")
+        requested = strategy
+        if strategy is not None and strategy != AUTO and strategy not in STRATEGIES:
+            raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES) + [AUTO]}", field="strategy")
         if not question or not question.strip():
             raise InvalidInput("question must be a non-empty string", field="question")
         own = session is None
@@ -251,6 +256,7 @@ class SelectionService:
         try:
             info = self.pool_info(session, pool)
             check_selectable(info.name, info.embedding_model, info.embedding_dim, self.embedder)
+            strategy, overrides, why = resolve_strategy(requested, info.selection_params, overrides)
             params = resolve_params(self.defaults, info.selection_params, overrides)
             vector_search = self.uses_vector_search(session, info, strategy)
             matrix = None if vector_search else self.pool_matrix(session, info)
@@ -284,7 +290,8 @@ class SelectionService:
             prompt = render_prompt(info, examples, question, passage)
             t_render = time.perf_counter()
             outs.append(SelectOut(
-                pool=info.name, strategy=strategy, examples=examples, prompt=prompt,
+                pool=info.name, strategy=requested or (AUTO if why else strategy),
+                strategy_used=strategy, why=why, examples=examples, prompt=prompt,
                 prompt_tokens=approx_tokens(prompt), params=ParamsOut(**chosen.as_dict()),
                 trace=trace_out(selection, matrix.example_ids[rows]),
                 stop_reason=selection.stop_reason, candidates=len(selection.candidates),

@@ -6,8 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from app.core.solve import MAX_RETRIES
-from app.selection.schemas import SelectKnobs, StrategyName
+from app.core.solve import MAX_RETRIES, MAX_SAMPLES, SAMPLE_TEMPERATURE
+from app.selection.schemas import STRATEGY_HELP, SelectKnobs, StrategyName
 
 StepName = Literal["features", "generation", "retry", "execution"]
 
@@ -28,14 +28,23 @@ class SolveIn(BaseModel):
         "query `objects = [...]\\n# <instruction>.` is the question and its check decides success.")
     scene: dict[str, Any] | None = Field(
         default=None, description='Tabletop: an explicit scene {"objects": [...], "seed"?} (no check).')
-    strategy: StrategyName = Field(
-        default="scheme1", description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples in "
-        "pool order: PoT's fixed prompt) or all (every example of the pool).")
+    strategy: StrategyName | None = Field(default=None, description=STRATEGY_HELP)
     select: SelectKnobs | None = Field(default=None, description="The /v1/select knobs (weights, epsilon, ...).")
     retries: int = Field(
         default=0, ge=0, le=MAX_RETRIES,
         description="Tries after the first: a program that crashes, times out, sets no `ans` or (with a "
         "task) fails its check goes back to the LLM with its error.")
+    samples: int = Field(
+        default=1, ge=1, le=MAX_SAMPLES,
+        description="Self-consistency (PoT): programs sampled at `temperature`, each with its own "
+        "`retries`; the answer is the majority over the samples whose program ran (ties: the "
+        "answer that came first). 1: one greedy program.")
+    temperature: float | None = Field(
+        default=None, ge=0, le=2,
+        description="Sampling temperature; default 0 for one sample, 0.4 (PoT's) for several.")
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True,
+                      description="Samples: sample i is drawn with seed + i (and cached under it), "
+                      "so the same request gives the same samples; change it for fresh ones.")
     max_tokens: int | None = Field(default=None, ge=1, le=4096,
                                    description="Completion limit per try (default: the pool format's).")
     expected: float | bool | str | None = Field(
@@ -55,7 +64,15 @@ class SolveIn(BaseModel):
     def _one_scene_source(self) -> SolveIn:
         if self.scene is not None and self.task is not None:
             raise ValueError("give either `scene` or `task`, not both (a task samples its own scene)")
+        if self.samples > 1 and self.temperature == 0:
+            raise ValueError("samples > 1 needs temperature > 0: greedy samples are all the same program")
         return self
+
+    @property
+    def sampling_temperature(self) -> float:
+        if self.temperature is not None:
+            return self.temperature
+        return SAMPLE_TEMPERATURE if self.samples > 1 else 0.0
 
 
 class ExampleUsed(BaseModel):
@@ -71,6 +88,7 @@ class StepOut(BaseModel):
 
     step: StepName
     attempt: int = Field(description="The try the step belongs to (0 for features).")
+    sample: int = Field(default=1, description="The sample the step belongs to (1-based).")
     llm_calls: int = Field(description="Calls that reached the LLM (not the cache).")
     cached_calls: int = Field(description="Calls answered from the LLM cache.")
     prompt_tokens: int
@@ -84,7 +102,8 @@ class RenderRef(BaseModel):
 
 
 class TryOut(BaseModel):
-    attempt: int = Field(description="1 for the first try.")
+    attempt: int = Field(description="1 for the first try (of its sample).")
+    sample: int = Field(default=1, description="The sample this try belongs to (1-based).")
     code: str = Field(description="The program the LLM wrote.")
     prompt_added: str | None = Field(
         default=None, description="Retries: what the follow-up added after `prompt` (each failed program, "
@@ -121,10 +140,28 @@ class Totals(BaseModel):
     seconds: float
 
 
+class VoteGroup(BaseModel):
+    ans: Any = Field(description="The answer (as its first sample gave it).")
+    samples: list[int] = Field(description="The samples that gave it (1-based).")
+
+
+class VoteOut(BaseModel):
+    """PoT's self-consistency: the samples whose program ran vote with their answer."""
+
+    samples: int = Field(description="Samples drawn.")
+    voted: int = Field(description="Samples whose last try ran to an answer (the others have no vote).")
+    chosen_sample: int | None = Field(description="The sample whose answer won (its first; null: no "
+                                      "sample had an answer, the last sample is reported).")
+    temperature: float
+    groups: list[VoteGroup] = Field(description="Answers by votes, most first; ties: first seen first.")
+
+
 class SolveOut(BaseModel):
     pool: str
     domain: str
-    strategy: str
+    strategy: str = Field(description="The strategy asked for (auto when the default was auto).")
+    strategy_used: str = Field(default="", description="The strategy that selected the examples.")
+    why: str | None = Field(default=None, description="auto: why this strategy.")
     model: str = Field(description="The LLM that wrote the code.")
     question: str = Field(description="The question as the prompt ends with it (tabletop: the CaP query).")
     passage: str | None = None
@@ -143,4 +180,6 @@ class SolveOut(BaseModel):
     selection: SelectionSummary
     steps: list[StepOut] = Field(description="features, then per try generation (or retry) and execution.")
     totals: Totals
+    vote: VoteOut | None = Field(default=None, description="With samples > 1: the vote; the top-level "
+                                 "answer fields are then the winning sample's last try.")
     job_id: str | None = Field(default=None, description="Set when the solve ran as a job.")

@@ -43,6 +43,8 @@ from app.solve.schemas import (
     StepOut,
     Totals,
     TryOut,
+    VoteGroup,
+    VoteOut,
 )
 
 TABLETOP_DOMAIN = "tabletop"
@@ -78,6 +80,9 @@ def problem_for(domain: str, spec: SolveIn) -> Problem:
     with the instruction; InvalidInput (422) when the request does not fit the pool's domain."""
     from app.tabletop.cap_format import format_query, parse_query
 
+    if domain == TABLETOP_DOMAIN and spec.samples > 1:
+        raise InvalidInput("samples (a vote over the answers) is for math pools; a tabletop "
+                           "episode has no answer to vote on: use retries", field="samples")
     if domain != TABLETOP_DOMAIN:
         if spec.task is not None or spec.scene is not None:
             field = "task" if spec.task is not None else "scene"
@@ -165,51 +170,80 @@ def solve(
     llm = None
     tries: list[TryOut] = []
     images: dict[str, bytes] = {}
-    failed: list[tuple[str, str]] = []
-    while True:
-        attempt = len(tries) + 1
-        cancelled()
-        report({"stage": "generating", "attempt": attempt, "tries": spec.retries + 1})
-        if llm is None:
-            llm = services.llm.get()
-        prompt = core.follow_up_prompt(selected.prompt, failed, selected.prompt_format)
-        t_gen = time.perf_counter()
-        done = llm.complete(prompt, role=template.role, stop=template.stop,
-                            max_tokens=spec.max_tokens or template.max_tokens,
-                            repeat_penalty=template.repeat_penalty, tag=tag,
-                            **({"grammar": template.grammar} if template.grammar else {}))
-        steps.append(StepOut(step="generation" if attempt == 1 else "retry", attempt=attempt,
-                             llm_calls=0 if done.cached else 1, cached_calls=int(done.cached),
-                             prompt_tokens=done.usage.prompt_tokens,
-                             completion_tokens=done.usage.completion_tokens,
-                             seconds=round(time.perf_counter() - t_gen, 4)))
-        code = core.clean_program(prefill + done.text)
-        cancelled()
-        report({"stage": "executing", "attempt": attempt, "tries": spec.retries + 1})
-        t_run = time.perf_counter()
-        outcome, usage, episode_images = run(code, attempt)
-        steps.append(StepOut(step="execution", attempt=attempt, **usage,
-                             seconds=round(time.perf_counter() - t_run, 4)))
-        for name, png in episode_images.items():
-            images[f"try{attempt}_{name}"] = png
-        tries.append(TryOut(
-            attempt=attempt, code=code,
-            prompt_added=prompt[len(selected.prompt):] if attempt > 1 else None,
-            prompt_tokens=done.usage.prompt_tokens, completion_tokens=done.usage.completion_tokens,
-            cached=done.cached, finish_reason=done.finish_reason,
-            renders=[RenderRef(name=f"try{attempt}_{n}",
-                               url=f"/v1/jobs/{job_id}/images/try{attempt}_{n}" if job_id else None)
-                     for n in episode_images],
-            **outcome))
-        failure = tries[-1].failure
-        if not core.should_retry(failure, attempt, spec.retries):
-            break
-        failed.append((code, failure))
+    temperature = spec.sampling_temperature
+    sampled = {"temperature": temperature, "seed": None, "cache": None}
+    finals: list[TryOut] = []  # each sample's last try
+    for sample in range(1, spec.samples + 1):
+        if temperature > 0:
+            # a seeded sample is one fixed draw: cached under its seed, so a rerun is free
+            sampled = {"temperature": temperature, "seed": spec.seed + sample - 1, "cache": True}
+        failed: list[tuple[str, str]] = []
+        chain: list[TryOut] = []
+        while True:
+            attempt = len(chain) + 1
+            cancelled()
+            report({"stage": "generating", "attempt": attempt, "tries": spec.retries + 1,
+                    "sample": sample, "samples": spec.samples})
+            if llm is None:
+                llm = services.llm.get()
+            prompt = core.follow_up_prompt(selected.prompt, failed, selected.prompt_format)
+            t_gen = time.perf_counter()
+            done = llm.complete(prompt, role=template.role, stop=template.stop,
+                                max_tokens=spec.max_tokens or template.max_tokens,
+                                repeat_penalty=template.repeat_penalty, tag=tag,
+                                **{k: v for k, v in sampled.items() if v is not None},
+                                **({"grammar": template.grammar} if template.grammar else {}))
+            steps.append(StepOut(step="generation" if attempt == 1 else "retry", attempt=attempt,
+                                 sample=sample, llm_calls=0 if done.cached else 1,
+                                 cached_calls=int(done.cached),
+                                 prompt_tokens=done.usage.prompt_tokens,
+                                 completion_tokens=done.usage.completion_tokens,
+                                 seconds=round(time.perf_counter() - t_gen, 4)))
+            code = core.clean_program(prefill + done.text)
+            cancelled()
+            report({"stage": "executing", "attempt": attempt, "tries": spec.retries + 1,
+                    "sample": sample, "samples": spec.samples})
+            t_run = time.perf_counter()
+            outcome, usage, episode_images = run(code, attempt)
+            steps.append(StepOut(step="execution", attempt=attempt, sample=sample, **usage,
+                                 seconds=round(time.perf_counter() - t_run, 4)))
+            prefix = f"try{attempt}" if spec.samples == 1 else f"s{sample}_try{attempt}"
+            for name, png in episode_images.items():
+                images[f"{prefix}_{name}"] = png
+            chain.append(TryOut(
+                attempt=attempt, sample=sample, code=code,
+                prompt_added=prompt[len(selected.prompt):] if attempt > 1 else None,
+                prompt_tokens=done.usage.prompt_tokens,
+                completion_tokens=done.usage.completion_tokens,
+                cached=done.cached, finish_reason=done.finish_reason,
+                renders=[RenderRef(name=f"{prefix}_{n}",
+                                   url=f"/v1/jobs/{job_id}/images/{prefix}_{n}" if job_id else None)
+                         for n in episode_images],
+                **outcome))
+            failure = chain[-1].failure
+            if not core.should_retry(failure, attempt, spec.retries):
+                break
+            failed.append((code, failure))
+        tries.extend(chain)
+        finals.append(chain[-1])
 
-    last = tries[-1]
-    report({"stage": "done", "attempt": last.attempt, "tries": spec.retries + 1})
+    vote = None
+    last = finals[-1]
+    if spec.samples > 1:
+        winner, groups = core.majority_vote([t.ans if t.failure is None else None for t in finals])
+        if winner is not None:
+            last = finals[winner]
+        vote = VoteOut(samples=spec.samples, voted=sum(t.failure is None for t in finals),
+                       chosen_sample=None if winner is None else winner + 1,
+                       temperature=temperature,
+                       groups=[VoteGroup(ans=finals[first].ans, samples=[m + 1 for m in members])
+                               for first, members in groups])
+    report({"stage": "done", "attempt": last.attempt, "tries": spec.retries + 1,
+            "sample": last.sample, "samples": spec.samples})
     out = SolveOut(
-        pool=selected.pool, domain=domain, strategy=selected.strategy, model=str(llm.model),
+        pool=selected.pool, domain=domain, strategy=selected.strategy,
+        strategy_used=selected.strategy_used or selected.strategy, why=selected.why,
+        model=str(llm.model),
         question=problem.question, passage=problem.passage, ok=last.failure is None,
         ans=last.ans, correct=last.correct, success=last.success, error=last.error,
         code=last.code, renders=last.renders, tries=tries,
@@ -225,6 +259,7 @@ def solve(
                       prompt_tokens=sum(s.prompt_tokens for s in steps),
                       completion_tokens=sum(s.completion_tokens for s in steps),
                       seconds=round(time.perf_counter() - t0, 4)),
+        vote=vote,
         job_id=job_id,
     )
     return Solved(out, images)

@@ -40,38 +40,42 @@ def _only_dir(root: Path) -> Path:
 
 def test_bench_math_writes_a_report_and_a_rerun_costs_nothing(bench_env, capsys):
     reports = bench_env / "reports"
-    args = ["bench", "math", "--dataset", "svamp", "--limit", "2", "--strategy", "fixed,scheme1",
-            "--no-augment", "--calibration-questions", "2", "--reports", str(reports)]
+    args = ["bench", "math", "--dataset", "svamp", "--limit", "2", "--strategy", "fixed,auto,scheme1",
+            "--no-augment", "--calibration-questions", "2", "--reports", str(reports), "--allow-dirty"]
     assert main(args) == 0
-    out = _only_dir(reports)
+    found = sorted(p.parent for p in reports.rglob("report.md"))
+    calibration_dir = next(p for p in found if p.name.startswith("calibration-"))
+    out = next(p for p in found if p != calibration_dir)
     assert out.parts[-3:-1] == ("math", get_settings().llm_model or out.parts[-2])
     result = json.loads((out / "result.json").read_text())
-    assert set(result["summary"]) == {"fixed", "scheme1"}
-    fixed, scheme1 = result["summary"]["fixed"], result["summary"]["scheme1"]
-    assert fixed["questions"] == scheme1["questions"] == 2
+    assert set(result["summary"]) == {"fixed", "auto", "scheme1"}
+    fixed, auto = result["summary"]["fixed"], result["summary"]["auto"]
+    assert fixed["questions"] == auto["questions"] == 2
     assert fixed["examples"]["mean"] == 3.0 and fixed["feature_calls_per_question"] == 0
-    assert 1 <= scheme1["examples"]["mean"] <= 3
-    calibration = result["meta"]["calibration"]
-    assert set(calibration["candidates"]) == {"with_llm_metrics", "without_llm_metrics"}
-    assert calibration["candidates"]["with_llm_metrics"]["feature_seconds"] > 0
-    if calibration["chosen"] == "with_llm_metrics":
-        assert scheme1["llm_seconds"]["features"] > 0
-    else:  # the LLM metrics did not answer more train questions right: no feature calls
-        assert scheme1["feature_calls_per_question"] == 0
-    assert fixed["llm_seconds"]["features"] == 0
+    # 2 dev questions cannot show anything cheaper is not worse: auto keeps fixed, and says so
+    chosen = result["meta"]["auto"]
+    assert chosen["setting"] == "fixed" and "too few for a paired test" in chosen["why"]
+    assert auto["examples"]["mean"] == 3.0
+    calibration = json.loads((calibration_dir / "result.json").read_text())
+    assert calibration["choice"]["chosen"] == "fixed" and len(calibration["settings"]) == 14
+    assert len((calibration_dir / "results.jsonl").read_text().splitlines()) == 28
+    assert set(result["paired"]) == {"auto", "scheme1"}
+    assert result["paired"]["auto"]["difference_points"] == 0.0 and result["paired"]["auto"]["mcnemar_p"] == 1.0
+    report_md = (out / "report.md").read_text()
+    assert report_md.startswith("**Use `") and "McNemar" in report_md and "/work/" not in report_md
     lo, hi = fixed["accuracy_ci95"]
     assert 0 <= lo <= fixed["accuracy"] <= hi <= 1
     assert result["meta"]["commit"] and result["meta"]["llm"]["model"]
-    assert result["meta"]["calibration"]["epsilon"] is not None
-    for name in ("report.md", "accuracy_vs_cost.png", "seconds_by_step.png", "pool.jsonl"):
+    assert "base_url" not in result["meta"]["llm"]
+    for name in ("report.md", "accuracy_vs_tokens.png", "seconds_by_step.png", "pool.jsonl"):
         assert (out / name).stat().st_size > 0, name
     assert len((out / "pool.jsonl").read_text().splitlines()) == 3
     lines = (out / "results.jsonl").read_text().splitlines()
-    assert len(lines) == 4
+    assert len(lines) == 6
 
     misses = _llm_misses(bench_env / "bench.db")
     assert main(args + ["--order", "strategy"]) == 0  # resumes: every answer is in results.jsonl
-    assert len((out / "results.jsonl").read_text().splitlines()) == 4
+    assert len((out / "results.jsonl").read_text().splitlines()) == 6
     assert _llm_misses(bench_env / "bench.db") == misses
     assert "| scheme1 |" in capsys.readouterr().out
 
@@ -104,7 +108,7 @@ def _bench_script(name: str):
 def test_bench_math_names_a_missing_data_file(bench_env, monkeypatch, capsys):
     monkeypatch.setenv("EXEMPLAR_DATA_DIR", str(bench_env / "nothing-here"))
     get_settings.cache_clear()
-    assert main(["bench", "math", "--dataset", "gsm8k", "--limit", "1",
+    assert main(["bench", "math", "--dataset", "gsm8k", "--limit", "1", "--allow-dirty",
                  "--reports", str(bench_env / "reports")]) == 1
     err = capsys.readouterr().err
     assert "test_pot.json" in err and "Program-of-Thoughts" in err
@@ -113,7 +117,8 @@ def test_bench_math_names_a_missing_data_file(bench_env, monkeypatch, capsys):
 def test_bench_tabletop_runs_a_trial_as_a_solve_job(bench_env, capsys):
     reports = bench_env / "reports"
     assert main(["bench", "tabletop", "--split", "ua-ui", "--trials", "1", "--instructions", "UI6",
-                 "--strategy", "scheme1", "--no-augment", "--reports", str(reports)]) == 0
+                 "--strategy", "scheme1", "--no-augment", "--reports", str(reports),
+                 "--allow-dirty"]) == 0
     out = _only_dir(reports)
     trials = [json.loads(l) for l in (out / "trials.jsonl").read_text().splitlines()]
     done = [t for t in trials if t["kind"] == "trial"]
