@@ -196,6 +196,7 @@ def bench_math(
             pool_info = {"pool": pool_name, "counts": None, "augmentation": None}
         llm = services.llm.get()
         auto = None
+        auto_report = Path("-")
         if "auto" in strategies:
             cal_dir = calibration_out or (Path(reports) / "math" / report.slug(llm.model) /
                                           f"calibration-{report.slug(pool_name)}-n{calibration_questions}")
@@ -208,10 +209,13 @@ def bench_math(
 
                 with services.sessions() as session:
                     auto = calibrated_choice(services.selection.pool_info(session, pool_name).selection_params)
-            if auto is not None and (cal_dir / "report.md").exists():
-                auto = {**auto, "report": report.relative(cal_dir / "report.md")}
+            auto_report = cal_dir / "report.md"
         tag = f"{dataset}" + (f"-limit{limit}" if limit else "") + f"-{protocol['tag']}"
         path = out or report.report_dir(reports, "math", llm.model, tag=tag)
+        if auto is not None and auto_report.exists():  # a link from this report to the calibration's
+            import os
+
+            auto = {**auto, "report": os.path.relpath(auto_report.resolve(), Path(path).resolve())}
         exported = bench_pool.export_pool(services, pool_name, path / "pool.jsonl")
         say(f"bench math {dataset} ({protocol['name']}): {len(questions)} questions x "
             f"{len(strategies)} strategies, pool {pool_name} ({exported} examples), LLM {llm.model}; "

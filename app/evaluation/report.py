@@ -313,7 +313,7 @@ def math_markdown(result: Mapping[str, Any]) -> str:
                   f"- why: {auto.get('why')}",
                   f"- calibrated on: {auto.get('on')}"]
         if auto.get("report"):
-            lines.append(f"- the calibration's report: `{auto['report']}`")
+            lines.append(f"- the calibration's report: [{auto['report']}]({auto['report']})")
     varying = {name: row["by_examples"] for name, row in s.items() if len(row.get("by_examples") or {}) > 1}
     if varying:
         lines += ["", "## By examples in the prompt", "",
