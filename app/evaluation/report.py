@@ -179,7 +179,7 @@ def plot_pareto(path: Path, points: Mapping[str, Mapping[str, Any]], title: str,
     chosen point ringed; labels staggered so they do not overlap. `points`: name ->
     {x, accuracy, accuracy_ci95}."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig, ax = plt.subplots(figsize=(11, 5))
     xy = {n: (float(p["x"]), 100 * float(p["accuracy"])) for n, p in points.items()}
     front = pareto_front(xy)
     for name, p in points.items():
@@ -196,19 +196,36 @@ def plot_pareto(path: Path, points: Mapping[str, Mapping[str, Any]], title: str,
     if chosen in xy:
         ax.scatter([xy[chosen][0]], [xy[chosen][1]], s=260, facecolors="none", edgecolors="tab:red",
                    linewidths=2, label=f"chosen: {chosen}", zorder=5)
-    # staggered labels: neighbours by cost alternate above and below, further out each time
-    for i, name in enumerate(sorted(xy, key=lambda n: xy[n])):
-        x, y = xy[name]
-        dy = (10 + 9 * (i % 3)) * (1 if i % 2 == 0 else -1)
-        ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, dy), fontsize=7,
-                    arrowprops={"arrowstyle": "-", "lw": 0.5, "color": "0.5"})
+    # labels: points at the same place share one number; numbers sit beside their points,
+    # staggered, and a key on the right names them (long names never overlap)
+    groups: dict[tuple[float, float], list[str]] = {}
+    for name in sorted(xy, key=lambda n: xy[n]):
+        groups.setdefault((round(xy[name][0]), round(xy[name][1], 1)), []).append(name)
+    key_lines = []
+    for i, ((gx, gy), names) in enumerate(groups.items(), start=1):
+        x, y = xy[names[0]]
+        ax.annotate(str(i), (x, y), textcoords="offset points",
+                    xytext=(7, 9 if i % 2 else -14), fontsize=8, fontweight="bold")
+        mark = " (chosen)" if chosen in names else ""
+        key_lines.append(f"{i}: " + ", ".join(names) + mark)
+    fig.text(0.70, 0.5, "\n".join(_wrap(line, 44) for line in key_lines), fontsize=7, va="center",
+             family="monospace")
+    fig.subplots_adjust(right=0.68)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("accuracy, % (95 % interval)")
     ax.set_ylim(bottom=min(-2.0, ax.get_ylim()[0]))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title(title)
-    return _save(plt, fig, path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _wrap(line: str, width: int) -> str:
+    import textwrap
+
+    return "\n   ".join(textwrap.wrap(line, width)) or line
 
 
 def plot_seconds_by_step(path: Path, summary: Mapping[str, Mapping[str, Any]], title: str) -> Path:
