@@ -2581,17 +2581,21 @@ components:
           title: Passage
           description: Context of the question (SVAMP passage, CaP `objects = [...]`).
         strategy:
-          type: string
-          enum:
-          - scheme1
-          - top_k
-          - mmr
-          - fixed
-          - all
+          anyOf:
+          - type: string
+            enum:
+            - scheme1
+            - top_k
+            - mmr
+            - fixed
+            - all
+            - auto
+          - type: 'null'
           title: Strategy
           description: 'scheme1 (the paper), top_k, mmr, fixed (the pool''s seed examples in pool order:
-            PoT''s fixed prompt) or all (every example of the pool).'
-          default: scheme1
+            PoT''s fixed prompt), all (every example of the pool) or auto (the strategy and knobs the
+            pool''s accuracy calibration chose; fixed on a pool never calibrated). Default: auto on a
+            calibrated pool, else scheme1.'
       additionalProperties: false
       type: object
       required:
@@ -2688,6 +2692,20 @@ components:
         strategy:
           type: string
           title: Strategy
+          description: The strategy asked for (auto when the default was auto).
+        strategy_used:
+          type: string
+          title: Strategy Used
+          description: The strategy that selected the examples (auto's calibrated choice, else the one
+            asked for).
+          default: ''
+        why:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Why
+          description: 'auto: why this strategy (the calibration''s paired evidence, or that the pool
+            was never calibrated).'
         examples:
           items:
             $ref: '#/components/schemas/ChosenOut'
@@ -2861,17 +2879,21 @@ components:
           title: Scene
           description: 'Tabletop: an explicit scene {"objects": [...], "seed"?} (no check).'
         strategy:
-          type: string
-          enum:
-          - scheme1
-          - top_k
-          - mmr
-          - fixed
-          - all
+          anyOf:
+          - type: string
+            enum:
+            - scheme1
+            - top_k
+            - mmr
+            - fixed
+            - all
+            - auto
+          - type: 'null'
           title: Strategy
           description: 'scheme1 (the paper), top_k, mmr, fixed (the pool''s seed examples in pool order:
-            PoT''s fixed prompt) or all (every example of the pool).'
-          default: scheme1
+            PoT''s fixed prompt), all (every example of the pool) or auto (the strategy and knobs the
+            pool''s accuracy calibration chose; fixed on a pool never calibrated). Default: auto on a
+            calibrated pool, else scheme1.'
         select:
           anyOf:
           - $ref: '#/components/schemas/SelectKnobs'
@@ -2884,6 +2906,31 @@ components:
           title: Retries
           description: 'Tries after the first: a program that crashes, times out, sets no `ans` or (with
             a task) fails its check goes back to the LLM with its error.'
+          default: 0
+        samples:
+          type: integer
+          maximum: 10.0
+          minimum: 1.0
+          title: Samples
+          description: 'Self-consistency (PoT): programs sampled at `temperature`, each with its own `retries`;
+            the answer is the majority over the samples whose program ran (ties: the answer that came
+            first). 1: one greedy program.'
+          default: 1
+        temperature:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Temperature
+          description: Sampling temperature; default 0 for one sample, 0.4 (PoT's) for several.
+        seed:
+          type: integer
+          maximum: 2147483647.0
+          minimum: 0.0
+          title: Seed
+          description: 'Samples: sample i is drawn with seed + i (and cached under it), so the same request
+            gives the same samples; change it for fresh ones.'
           default: 0
         max_tokens:
           anyOf:
@@ -2931,6 +2978,18 @@ components:
         strategy:
           type: string
           title: Strategy
+          description: The strategy asked for (auto when the default was auto).
+        strategy_used:
+          type: string
+          title: Strategy Used
+          description: The strategy that selected the examples.
+          default: ''
+        why:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Why
+          description: 'auto: why this strategy.'
         model:
           type: string
           title: Model
@@ -3010,6 +3069,12 @@ components:
           description: features, then per try generation (or retry) and execution.
         totals:
           $ref: '#/components/schemas/Totals'
+        vote:
+          anyOf:
+          - $ref: '#/components/schemas/VoteOut'
+          - type: 'null'
+          description: 'With samples > 1: the vote; the top-level answer fields are then the winning sample''s
+            last try.'
         job_id:
           anyOf:
           - type: string
@@ -3047,6 +3112,11 @@ components:
           type: integer
           title: Attempt
           description: The try the step belongs to (0 for features).
+        sample:
+          type: integer
+          title: Sample
+          description: The sample the step belongs to (1-based).
+          default: 1
         llm_calls:
           type: integer
           title: Llm Calls
@@ -3205,7 +3275,12 @@ components:
         attempt:
           type: integer
           title: Attempt
-          description: 1 for the first try.
+          description: 1 for the first try (of its sample).
+        sample:
+          type: integer
+          title: Sample
+          description: The sample this try belongs to (1-based).
+          default: 1
         code:
           type: string
           title: Code
@@ -3285,6 +3360,57 @@ components:
       - cached
       - failure
       title: TryOut
+    VoteGroup:
+      properties:
+        ans:
+          title: Ans
+          description: The answer (as its first sample gave it).
+        samples:
+          items:
+            type: integer
+          type: array
+          title: Samples
+          description: The samples that gave it (1-based).
+      type: object
+      required:
+      - ans
+      - samples
+      title: VoteGroup
+    VoteOut:
+      properties:
+        samples:
+          type: integer
+          title: Samples
+          description: Samples drawn.
+        voted:
+          type: integer
+          title: Voted
+          description: Samples whose last try ran to an answer (the others have no vote).
+        chosen_sample:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Chosen Sample
+          description: 'The sample whose answer won (its first; null: no sample had an answer, the last
+            sample is reported).'
+        temperature:
+          type: number
+          title: Temperature
+        groups:
+          items:
+            $ref: '#/components/schemas/VoteGroup'
+          type: array
+          title: Groups
+          description: 'Answers by votes, most first; ties: first seen first.'
+      type: object
+      required:
+      - samples
+      - voted
+      - chosen_sample
+      - temperature
+      - groups
+      title: VoteOut
+      description: 'PoT''s self-consistency: the samples whose program ran vote with their answer.'
     Weights:
       properties:
         relevance:
