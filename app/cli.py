@@ -36,6 +36,8 @@ bench.command("math", short_help="Table 1: PoT accuracy by strategy (GSM8K, SVAM
     bench_commands.bench_math)
 bench.command("tabletop", short_help="Table 3: robot success by strategy")(
     bench_commands.bench_tabletop)
+bench.command("table", short_help="the README's results table from the reports")(
+    bench_commands.bench_table)
 cli.add_typer(bench, name="bench")
 
 keys_cli = typer.Typer(no_args_is_help=True, help="API keys: create (printed once), list, revoke.")

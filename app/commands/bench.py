@@ -461,3 +461,13 @@ def bench_tabletop(
         tt.write_tabletop_report(path, result)
     print(tt.tabletop_markdown(result).split("\n## Settings")[0])
     print(f"\nreport: {path / 'report.md'}")
+
+
+def bench_table(
+    reports: Annotated[Path, typer.Option(help="reports root")] = DEFAULT_REPORTS,
+    glob: Annotated[str, typer.Option(help="report directories to include")] = "accuracy-*",
+) -> None:
+    """The README's results table (markdown) from the committed math and tabletop reports."""
+    from app.evaluation.report import results_table
+
+    print(results_table(reports, glob=glob), end="")

@@ -367,3 +367,41 @@ def write_math_report(path: Path, result: Mapping[str, Any]) -> None:
     if stale.exists():
         stale.unlink()
     (path / "report.md").write_text(math_markdown(result), encoding="utf-8")
+
+
+def results_table(root: Path, *, glob: str = "accuracy-*") -> str:
+    """The README's results table from the committed reports under `root` (reports/): each
+    math and tabletop report matching `glob`, a row per strategy with its paired figure against
+    fixed, and each report's conclusion. Links are relative to the checkout."""
+    root = Path(root)
+    lines = ["| bench | protocol | strategy | accuracy / success (95 % CI) | against fixed (paired 95 % CI, McNemar p) "
+             "| tokens/question | LLM s/question | report |", "|---|---|---|---|---|---|---|---|"]
+    conclusions = []
+    for path in sorted(root.glob(f"math/*/{glob}/result.json")) + sorted(root.glob(f"tabletop/*/{glob}/result.json")):
+        result = json.loads(path.read_text(encoding="utf-8"))
+        meta = result["meta"]
+        link = f"[report]({relative(path.parent / 'report.md', root.parent)})"
+        partial = " (partial)" if result.get("partial") else ""
+        if result["bench"] == "math":
+            bench = f"math {meta['dataset']}, {result['questions']} questions{partial}"
+            protocol = (meta.get("protocol") or {}).get("name", "one shot")
+            rows = [(n, r["accuracy"], r["accuracy_ci95"], r.get("tokens_per_question"),
+                     r["llm_seconds"]["total"]) for n, r in result["summary"].items()]
+        else:
+            bench = f"tabletop {meta['split']}, {meta['trials_per_instruction']} trials x instruction{partial}"
+            retries = meta.get("retries", 0)
+            protocol = f"retries={retries}" if retries else "one shot"
+            rows = [(n, r["overall"]["success_rate"], r["overall"]["success_ci95"],
+                     r["overall"]["prompt_tokens"], None) for n, r in result["summary"].items()]
+        paired = result.get("paired") or {}
+        for i, (name, acc, (lo, hi), tokens, seconds) in enumerate(rows):
+            c = paired.get(name)
+            vs = "" if c is None else (f"{points_text(c['difference_points'])} ({c['ci95_points'][0]:+.1f} to "
+                                       f"{c['ci95_points'][1]:+.1f}, p {c['mcnemar_p']:.2f})")
+            lines.append(f"| {bench if i == 0 else ''} | {protocol if i == 0 else ''} | {name} | "
+                         f"{pct(acc)} ({pct(lo)} – {pct(hi)}) | {vs} | "
+                         f"{'' if tokens is None else f'{tokens:.0f}'} | "
+                         f"{'' if seconds is None else f'{seconds:.1f}'} | {link if i == 0 else ''} |")
+        if result.get("conclusion"):
+            conclusions.append(f"- {bench}, {protocol}: {result['conclusion']}")
+    return "\n".join(lines + [""] + conclusions) + "\n"
