@@ -275,7 +275,9 @@ def why_chosen(chosen: str, baseline: str, rows: Mapping[str, Mapping[str, Any]]
     base = f"{baseline} answers {b['correct']}/{n} dev (train) questions right ({100 * b['accuracy']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
     if not power:
         return (f"{baseline}: {base}, too few for a paired test to tell a setting that loses half "
-                "of them from noise, so nothing cheaper can be shown not to be worse")
+                "of them from noise, so nothing cheaper can be shown not to be worse"
+                + ("" if len(rows) > 1 else " (the other settings were not run: no answer of theirs "
+                   "could change that)"))
     if chosen == baseline:
         cheaper = [k for k, r in rows.items() if r["tokens"] < b["tokens"]]
         return (f"{baseline}: {base}; none of the {len(cheaper)} cheaper settings is not worse "
@@ -400,8 +402,17 @@ def run_accuracy_calibration(services: Any, llm: Any, pool: str, questions: Sequ
                   f"{len(complete)} of {len(questions)} dev questions so far; the pool keeps "
                   "its previous choice until the calibration ends")
 
-    results = run_math_bench(questions, [s.name for s in grid], solver, log=log, use_abs=False,
-                             progress=progress, on_result=on_result)
+    # fixed first: when it answers too few dev questions right for the paired test, no other
+    # setting's answers can change the choice, and the grid is not run
+    base = run_math_bench(questions, [BASELINE], solver, log=log, use_abs=False)
+    from app.core.stats import detectable
+
+    if not detectable(sum(r.correct for r in base[BASELINE]), ALPHA):
+        grid = [s for s in grid if s.name == BASELINE]
+        results = base
+    else:
+        results = run_math_bench(questions, [s.name for s in grid], solver, log=log,
+                                 use_abs=False, progress=progress, on_result=on_result)
     choice = write(results, None)
     store_auto_choice(services.sessions, pool, choice, source)
     return choice

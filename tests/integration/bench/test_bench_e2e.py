@@ -57,8 +57,10 @@ def test_bench_math_writes_a_report_and_a_rerun_costs_nothing(bench_env, capsys)
     assert chosen["setting"] == "fixed" and "too few for a paired test" in chosen["why"]
     assert auto["examples"]["mean"] == 3.0
     calibration = json.loads((calibration_dir / "result.json").read_text())
-    assert calibration["choice"]["chosen"] == "fixed" and len(calibration["settings"]) == 14
-    assert len((calibration_dir / "results.jsonl").read_text().splitlines()) == 28
+    # fixed answered first; with too few right, the rest of the grid could not change the choice
+    assert calibration["choice"]["chosen"] == "fixed" and list(calibration["settings"]) == ["fixed"]
+    assert "were not run" in chosen["why"]
+    assert len((calibration_dir / "results.jsonl").read_text().splitlines()) == 2
     assert set(result["paired"]) == {"auto", "scheme1"}
     assert result["paired"]["auto"]["difference_points"] == 0.0 and result["paired"]["auto"]["mcnemar_p"] == 1.0
     report_md = (out / "report.md").read_text()

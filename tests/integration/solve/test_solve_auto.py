@@ -109,3 +109,34 @@ def test_self_consistency_votes_over_the_samples_that_ran_with_retries(fake_llm,
     assert r.status_code == 422 and "temperature" in r.text
     r = http.post("/v1/solve", json={"pool": "m", "question": QUESTION, "samples": 11})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "samples"
+
+
+def test_a_calibration_run_through_the_solve_service_chooses_and_auto_uses_it(fake_llm, live_url,
+                                                                              services, tmp_path):
+    """The whole path: `run_accuracy_calibration` answers 10 dev questions with fixed and with
+    top_k k=1 (the scripted LLM answers every prompt right), finds top_k k=1 not worse and
+    cheaper, stores it; /v1/solve then uses it by default."""
+    from app.evaluation.calibrate import Setting, run_accuracy_calibration
+    from app.evaluation.data import MathQuestion
+    from app.evaluation.solvers import MeteredLLM
+
+    http = httpx.Client(base_url=live_url, timeout=120)
+    make_pool(http, "m", MORE)
+    dev = [MathQuestion(i, f"Ann has {i} bags and finds 13 marbles. How many marbles did she find?", 13.0)
+           for i in range(10)]
+    fake_llm.reply(*["ans = 13"] * 20)
+    grid = [Setting("fixed", "fixed", {}), Setting("top_k k=1", "top_k", {"max_examples": 1})]
+    choice = run_accuracy_calibration(services, MeteredLLM(services.llm.get()), "m", dev,
+                                      out=tmp_path / "cal", source="10 constructed questions",
+                                      commit="test", model="fake-model", weights={}, settings=grid)
+    assert choice["chosen"] == "top_k k=1" and choice["test_has_power"]
+    assert choice["settings"]["top_k k=1"]["correct"] == choice["settings"]["fixed"]["correct"] == 10
+    assert choice["settings"]["top_k k=1"]["tokens_ratio"] < 1
+    md = (tmp_path / "cal" / "report.md").read_text()
+    assert md.startswith("**auto for pool `m` with fake-model: `top_k k=1`.**") and "McNemar" in md
+    assert len((tmp_path / "cal" / "results.jsonl").read_text().splitlines()) == 20
+
+    fake_llm.reply(CORRECT)
+    body = http.post("/v1/solve", json={"pool": "m", "question": QUESTION, "expected": 13}).json()
+    assert body["strategy"] == "auto" and body["strategy_used"] == "top_k"
+    assert len(body["examples"]) == 1 and body["why"] == choice["why"] and body["correct"] is True
