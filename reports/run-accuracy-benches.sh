@@ -15,10 +15,11 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 venv=${VENV:-/work/main/.venv}
 sha=$(git -C "$root" rev-parse --short=12 HEAD)
 run="$root/var/run-$sha"
-if [ ! -d "$run" ]; then
-  mkdir -p "$run"
-  git -C "$root" archive HEAD | tar -x -C "$run"
-  echo "$sha" > "$run/.commit"
+if [ ! -d "$run" ]; then  # extracted aside, then renamed: a chain started at once never sees half of it
+  tmp=$(mktemp -d "$root/var/.run-XXXXXX")
+  git -C "$root" archive HEAD | tar -x -C "$tmp"
+  echo "$sha" > "$tmp/.commit"
+  mv -T "$tmp" "$run" 2>/dev/null || rm -rf "$tmp"
 fi
 export PYTHONPATH="$run"
 export EXEMPLAR_DATABASE_URL="sqlite:///$root/var/bench-$chain.db"
