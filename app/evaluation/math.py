@@ -274,19 +274,30 @@ def verdict(comp: dict[str, Any]) -> str:
 
 
 def conclusion(summary: dict[str, dict[str, Any]], paired: dict[str, dict[str, Any]], *,
-               baseline: str, pool: str, model: str) -> str:
+               baseline: str, pool: str, model: str, unit: str = "questions") -> str:
     """The report's first line: which strategy to use for this pool and model, and why, with
     the paired figure. A strategy significantly better than the baseline wins (the most
-    accurate of those); else the cheapest one not worse; else the baseline."""
+    accurate of those); else the cheapest one not worse; else the baseline. When the baseline
+    has too few right answers for the paired test to detect a loss (`stats.detectable`),
+    "not worse" means nothing, and the baseline is kept."""
+    from app.core.stats import detectable
+
     def figure(name: str) -> str:
         c = paired[name]
         lo, hi = c["ci95_points"]
         return (f"{name} against {baseline}: {c['difference_points']:+.1f} points (paired 95 % CI "
                 f"{lo:+.1f} to {hi:+.1f}, McNemar p {c['mcnemar_p']:.2f}, {c['questions']} "
-                f"questions), {c['tokens_ratio']:.2f}x its tokens" if c.get("tokens_ratio") is not None
+                f"{unit}), {c['tokens_ratio']:.2f}x its tokens" if c.get("tokens_ratio") is not None
                 else f"{name} against {baseline}: {c['difference_points']:+.1f} points")
 
+    base = summary.get(baseline, {})
+    right = base.get("correct")
     better = [n for n, c in paired.items() if c["verdict"] == "better"]
+    if not better and right is not None and not detectable(int(right), NOT_WORSE_ALPHA):
+        others = "; ".join(figure(n) for n in paired) or "nothing to compare"
+        return (f"**Use `{baseline}`** for pool `{pool}` with {model}: it gets only {right} of "
+                f"{base.get('questions', '?')} {unit} right, too few for a paired test to show that "
+                f"anything cheaper is not worse, and nothing is better ({others}).")
     if better:
         best = max(better, key=lambda n: (summary[n]["accuracy"], -summary[n]["tokens_per_question"]))
         return (f"**Use `{best}`** for pool `{pool}` with {model}: it answers more questions right "

@@ -177,9 +177,10 @@ def conclusion(summary: dict[str, Any], paired: dict[str, dict[str, Any]], *, po
     """The report's first line (the math bench's rule, on the trials' successes)."""
     from app.evaluation.math import conclusion as math_conclusion
 
-    flat = {name: {"accuracy": row["overall"]["success_rate"],
+    flat = {name: {"accuracy": row["overall"]["success_rate"], "correct": row["overall"]["successes"],
+                   "questions": row["overall"]["trials"],
                    "tokens_per_question": row["overall"]["prompt_tokens"]} for name, row in summary.items()}
-    return math_conclusion(flat, paired, baseline="fixed", pool=pool, model=model)
+    return math_conclusion(flat, paired, baseline="fixed", pool=pool, model=model, unit="trials")
 
 
 def tabletop_markdown(result: dict[str, Any]) -> str:

@@ -78,3 +78,14 @@ def test_the_conclusion_keeps_fixed_when_the_other_is_worse_and_says_by_how_much
     table = report.results_table(tmp_path / "reports")
     assert "| math svamp, 100 questions | retries=2 | fixed | 30.0 %" in table
     assert "+20.0 points" in table and "reports/math/m/accuracy-x/report.md" in table
+
+
+def test_too_few_right_answers_for_the_test_keeps_fixed_however_cheap_the_other():
+    results = {"fixed": _rows("fixed", [i < 4 for i in range(100)]),
+               "cheap": [QuestionResult("cheap", i, i < 4, False, 1.0, 1.0, 2, 100, 50, 0, 0.0, 1.0,
+                                        total_tokens=150) for i in range(100)]}
+    summary = {k: summarise(v) for k, v in results.items()}
+    paired = paired_against(results, "fixed")
+    assert paired["cheap"]["verdict"] == "not worse" and paired["cheap"]["tokens_ratio"] < 0.5
+    line = conclusion(summary, paired, baseline="fixed", pool="p", model="m")
+    assert line.startswith("**Use `fixed`**") and "only 4 of 100 questions right" in line
