@@ -18,17 +18,18 @@ from app.config import PROJECT_ROOT
 
 
 def git_state(root: Path = PROJECT_ROOT) -> tuple[str, bool]:
-    """(short commit, whether tracked files differ from it). Outside a git checkout (an
-    exported tree that runs a long bench) the commit comes from its `.commit` file."""
+    """(short commit, whether tracked files differ from it). An exported tree that runs a long
+    bench (`git archive`, no .git of its own) names its commit in a `.commit` file: that wins
+    over any checkout the export happens to sit in."""
+    marker = Path(root) / ".commit"
+    if marker.is_file():
+        return marker.read_text(encoding="utf-8").strip()[:12] or "unknown", False
     try:
         sha = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, text=True,
                              capture_output=True, timeout=10, check=True).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
                                text=True, capture_output=True, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
-        marker = Path(root) / ".commit"
-        if marker.is_file():
-            return marker.read_text(encoding="utf-8").strip()[:12] or "unknown", False
         return "unknown", False
     return sha, bool(dirty)
 

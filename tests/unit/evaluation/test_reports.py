@@ -31,8 +31,8 @@ def test_a_dirty_tree_is_refused_unless_allowed_and_an_export_names_its_commit(t
     with pytest.raises(report.DirtyTree, match="--allow-dirty"):
         report.report_commit(False, repo)
     assert report.report_commit(True, repo) == sha + "+dirty"
-    export = tmp_path / "export"
-    export.mkdir()
+    export = repo / "var" / "run-x"  # inside a dirty checkout, as the bench script puts it
+    export.mkdir(parents=True)
     (export / ".commit").write_text(sha + "\n")
     assert report.report_commit(False, export) == sha
 
