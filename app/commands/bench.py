@@ -285,6 +285,10 @@ def _write_math(path: Path, questions, strategies, log, meta: dict, started: flo
     paired = paired_against(results, "fixed") if "fixed" in strategies else {}
     line = (conclusion(summary, paired, baseline="fixed", pool=meta["pool"], model=meta["llm"]["model"])
             if paired and complete else "")
+    if complete and not paired:
+        only = ", ".join(f"`{s}` {100 * summary[s]['accuracy']:.1f} %" for s in strategies)
+        line = (f"**No comparison here**: only {only} ran on these {len(complete)} questions; "
+                "a run with fixed and another strategy compares them question by question.")
     recommended = line.split("`")[1] if line.startswith("**Use `") else None
     result = {
         "bench": "math", "questions": len(complete), "summary": summary, "baseline": "fixed",

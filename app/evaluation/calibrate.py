@@ -404,7 +404,8 @@ def run_accuracy_calibration(services: Any, llm: Any, pool: str, questions: Sequ
 
     # fixed first: when it answers too few dev questions right for the paired test, no other
     # setting's answers can change the choice, and the grid is not run
-    base = run_math_bench(questions, [BASELINE], solver, log=log, use_abs=False)
+    base = run_math_bench(questions, [BASELINE], solver, log=log, use_abs=False,
+                          progress=progress)
     from app.core.stats import detectable
 
     if not detectable(sum(r.correct for r in base[BASELINE]), ALPHA):
