@@ -71,7 +71,7 @@ def tune(
             return None if result.error else result.ans
 
         for item in tqdm(dev_set, desc="question features", unit="q"):
-            service.select(pool, item.question, passage=item.passage)
+            service.select(pool, item.question, passage=item.passage, strategy="scheme1")
         print(f"study {study_name} in {redact_url(storage_url)}; {len(dev_set)} dev questions, "
               f"LLM {llm.model}")
         report = tuning.tune(

@@ -157,7 +157,8 @@ def pot_accuracy(
     examples = 0
     calls = 0
     for item in dev:
-        result = service.select(pool, item.question, passage=item.passage, overrides=overrides)
+        result = service.select(pool, item.question, passage=item.passage, overrides=overrides,
+                                strategy="scheme1")
         examples += len(result.examples)
         calls += result.llm_calls
         program = solve(result.prompt)

@@ -24,7 +24,8 @@ class FakeService:
     def __init__(self):
         self.calls = []
 
-    def select(self, pool, question, *, passage=None, overrides=None):
+    def select(self, pool, question, *, passage=None, overrides=None, strategy=None):
+        assert strategy == "scheme1"  # tuning scores Scheme 1, never a calibrated pool's auto
         self.calls.append(overrides)
         good = overrides["weights"]["relevance"] > 0.5
         return FakeResult(prompt=f"{'GOOD' if good else 'BAD'}|{question}", examples=[1, 2, 3])
