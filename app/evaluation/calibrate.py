@@ -1,18 +1,22 @@
-"""Calibrate Scheme 1 per pool on held-out train questions: epsilon and delta, and whether the
-LLM-derived metrics are worth their calls.
+"""Calibrate a pool on held-out train questions (never test questions).
 
-With the default epsilon a small pool's weighted scores rarely differ by less than epsilon,
-so Scheme 1 keeps nearly every example (6.3 of PoT's 7 on SVAMP, where the paper keeps 3.26).
-Calibration picks, on train questions (never test questions), the (epsilon, delta) whose mean
-number of examples is nearest a target, by default the paper's fraction of the fixed prompt
-(SVAMP 3.26 / 7, GSM8K 3.98 / 9: about 45 %), among the points whose prompts stay within a
-share of the fixed prompt's tokens (a budget: a few long examples must not cost what the fixed
-prompt costs). Selection is pure once a question's features are known, so each question's LLM
-features are computed once and the grid costs nothing more.
+For accuracy (what `strategy: "auto"` uses; `exemplar calibrate`, `bench math` with auto):
+`run_accuracy_calibration` answers the dev questions with a small grid of settings (fixed, all,
+top_k and mmr at a few k, Scheme 1 at a few epsilon and delta, with and without the LLM
+metrics) through the solve service, and `choose_setting` keeps the cheapest setting whose dev
+accuracy is not worse than fixed's by the paired test (one-sided exact McNemar, and at most a
+margin of points lost); fixed when nothing cheaper qualifies or the dev set is too weak for the
+test. The choice and its evidence go into the pool's selection_params["auto"].
 
-The concept and rough-answer metrics cost two LLM calls a question (with a small model, as much
-as the generation itself). `calibrate_metrics` calibrates Scheme 1 with them and without them,
-answers the train questions with both, and keeps them only when they answer more of them right.
+For a number of examples (the older calibration, kept for bench/solve_cost.py): with the
+default epsilon a small pool's weighted scores rarely differ by less than epsilon, so Scheme 1
+keeps nearly every example (6.3 of PoT's 7 on SVAMP, where the paper keeps 3.26). `calibrate`
+picks the (epsilon, delta) whose mean number of examples is nearest a target, by default the
+paper's fraction of the fixed prompt (SVAMP 3.26 / 7, GSM8K 3.98 / 9: about 45 %), among the
+points whose prompts stay within a share of the fixed prompt's tokens. With a small model that
+costs accuracy (two examples on SVAMP: 4 % against fixed's 10 %), which is why `auto` is
+calibrated for accuracy instead. `calibrate_metrics` calibrates Scheme 1 with and without the
+LLM metrics and keeps them only when they answer more questions right.
 
 >>> pick_nearest({(0.005, 0.3): 6.2, (0.05, 0.3): 3.4, (0.1, 0.3): 1.0}, target=3.3)
 ((0.05, 0.3), 3.4)
