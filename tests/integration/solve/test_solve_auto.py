@@ -109,6 +109,11 @@ def test_self_consistency_votes_over_the_samples_that_ran_with_retries(fake_llm,
     assert r.status_code == 422 and "temperature" in r.text
     r = http.post("/v1/solve", json={"pool": "m", "question": QUESTION, "samples": 11})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "samples"
+    make_pool(http, "robot", [{"question": "objects = ['red block', 'blue bowl']\n# put the red block "
+                               "in the blue bowl.", "answer": "put_first_on_second('red block', 'blue bowl')"}],
+              domain="tabletop")
+    r = http.post("/v1/solve", json={"pool": "robot", "task": {"template": "pick_place"}, "samples": 3})
+    assert r.status_code == 422 and r.json()["field"] == "samples" and "retries" in r.json()["detail"]
 
 
 def test_a_calibration_run_through_the_solve_service_chooses_and_auto_uses_it(fake_llm, live_url,
