@@ -29,7 +29,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from app.evaluation.data import MathQuestion
+    from app.evaluation.math import QuestionResult
+    from app.evaluation.solvers import MeteredLLM
+    from app.services import Services
 
 EPSILONS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.2)
 DELTAS = (0.05, 0.1, 0.2, 0.3, 0.5)
@@ -310,8 +318,8 @@ def calibrate_accuracy(settings: Sequence[Setting], questions: Sequence[Any],
     return choose_from_results(settings, results)
 
 
-def choose_from_results(settings: Sequence[Setting], results: Mapping[str, Sequence[Any]]
-                        ) -> dict[str, Any]:
+def choose_from_results(settings: Sequence[Setting],
+                        results: Mapping[str, Sequence[QuestionResult]]) -> dict[str, Any]:
     """`choose_setting` over each setting's QuestionResults, with the choice as auto stores it."""
     def per_q(rows, f):
         return sum(f(r) for r in rows) / len(rows) if rows else 0.0
@@ -362,8 +370,9 @@ def store_auto_choice(sessions: Any, pool: str, choice: Mapping[str, Any], sourc
         session.commit()
 
 
-def run_accuracy_calibration(services: Any, llm: Any, pool: str, questions: Sequence[Any], *,
-                             out: Any, source: str, commit: str, model: str,
+def run_accuracy_calibration(services: Services, llm: MeteredLLM, pool: str,
+                             questions: Sequence[MathQuestion], *,
+                             out: Path, source: str, commit: str, model: str,
                              weights: Mapping[str, float],
                              progress: Callable[[int, int], None] | None = None,
                              settings: Sequence[Setting] | None = None) -> dict[str, Any]:
@@ -423,7 +432,7 @@ def run_accuracy_calibration(services: Any, llm: Any, pool: str, questions: Sequ
     return choice
 
 
-def write_calibration_report(out: Any, choice: Mapping[str, Any], summary: Mapping[str, Any],
+def write_calibration_report(out: Path, choice: Mapping[str, Any], summary: Mapping[str, Any],
                              paired: Mapping[str, Any], *, pool: str, model: str, source: str,
                              commit: str, questions: int, llm: Mapping[str, Any],
                              partial: str | None = None) -> None:
