@@ -285,6 +285,10 @@ def _write_math(path: Path, questions, strategies, log, meta: dict, started: flo
     paired = paired_against(results, "fixed") if "fixed" in strategies else {}
     line = (conclusion(summary, paired, baseline="fixed", pool=meta["pool"], model=meta["llm"]["model"])
             if paired and complete else "")
+    auto = meta.get("auto")
+    if line and auto and "auto" in strategies:
+        line += (f" `auto` ran `{auto.get('setting')}`, the pool's calibrated choice"
+                 + (f" ([calibration]({auto['report']}))" if auto.get("report") else "") + ".")
     if complete and not paired:
         only = ", ".join(f"`{s}` {100 * summary[s]['accuracy']:.1f} %" for s in strategies)
         line = (f"**No comparison here**: only {only} ran on these {len(complete)} questions; "
