@@ -405,4 +405,11 @@ def results_table(root: Path, *, glob: str = "accuracy-*") -> str:
                          f"{'' if seconds is None else f'{seconds:.1f}'} | {link if i == 0 else ''} |")
         if result.get("conclusion"):
             conclusions.append(f"- {bench}, {protocol}: {result['conclusion']}")
-    return "\n".join(lines + [""] + conclusions) + "\n"
+    calibrations = []
+    for path in sorted(root.glob("math/*/calibration-*/result.json")):
+        cal = json.loads(path.read_text(encoding="utf-8"))
+        link = relative(path.parent / "report.md", root.parent)
+        state = " (partial)" if cal.get("partial") else ""
+        calibrations.append(f"- `auto` for pool `{cal['pool']}`{state}: `{cal['choice']['chosen']}`; "
+                            f"{cal['choice']['why']} ([calibration]({link}))")
+    return "\n".join(lines + [""] + conclusions + [""] + calibrations) + "\n"
