@@ -189,7 +189,7 @@ def plot_pareto(path: Path, points: Mapping[str, Mapping[str, Any]], title: str,
         on = name in front
         ax.errorbar([x], [y], yerr=[[y - lo], [hi - y]], fmt="o", capsize=3,
                     color="tab:blue" if on else "tab:gray", alpha=1.0 if on else 0.6)
-    if front:
+    if len({xy[n] for n in front}) > 1:  # one point draws no line: no legend entry for it
         fx = [xy[n][0] for n in front]
         fy = [xy[n][1] for n in front]
         ax.step(fx, fy, where="post", color="tab:blue", lw=1, label="Pareto front (fewer tokens, "
