@@ -87,14 +87,6 @@ def calibrate_pool_for_accuracy(services, llm, pool: str, dataset: str, folder: 
     return choice
 
 
-def select_count_seeds(pool_id: int):
-    from sqlalchemy import func, select
-
-    from app.store.models import Example
-
-    return select(func.count()).where(Example.pool_id == pool_id, Example.origin == "seed")
-
-
 def protocol_of(retries: int, samples: int, temperature: float | None) -> dict:
     """How each question is answered, as the report names it.
 
