@@ -101,6 +101,21 @@ def clean_program(text: str) -> str:
     return text.rstrip() + "\n" if text.strip() else ""
 
 
+ERROR_STOP = "\n# Error:"
+
+
+def retry_stops(stops: Sequence[str] | None) -> list[str]:
+    """A retry's stop sequences: the format's, and the error comment the follow-up prompt puts
+    after a failed program, so that the model does not go on to write errors and fixes of its
+    own (a small model copies that pattern instead of ending its program).
+
+    >>> retry_stops(["\\n\\n"])
+    ['\\n\\n', '\\n# Error:']
+    """
+    out = list(stops or [])
+    return out if ERROR_STOP in out else out + [ERROR_STOP]
+
+
 def follow_up_prompt(prompt: str, failed: Sequence[tuple[str, str]], prompt_format: str) -> str:
     """The prompt for the next try: `prompt`, then each failed (program, error) so far with
     the error as a comment and a fresh start of the answer (the model writes after the last)."""

@@ -188,7 +188,8 @@ def solve(
                 llm = services.llm.get()
             prompt = core.follow_up_prompt(selected.prompt, failed, selected.prompt_format)
             t_gen = time.perf_counter()
-            done = llm.complete(prompt, role=template.role, stop=template.stop,
+            done = llm.complete(prompt, role=template.role,
+                                stop=template.stop if attempt == 1 else core.retry_stops(template.stop),
                                 max_tokens=spec.max_tokens or template.max_tokens,
                                 repeat_penalty=template.repeat_penalty, tag=tag,
                                 **{k: v for k, v in sampled.items() if v is not None},

@@ -63,7 +63,9 @@ def test_a_crashing_program_goes_back_with_its_error_and_the_second_try_answers(
     assert second_sent == body["prompt"] + second["prompt_added"]
     assert second["prompt_added"].startswith(CRASHING + "\n# Error: ZeroDivisionError")
     assert second["prompt_added"].endswith("# Fixed Python code, return ans\n")
-    assert fake_llm.bodies[-1]["stop"] == ["\n\n", "\nQuestion:"]
+    assert fake_llm.bodies[-2]["stop"] == ["\n\n", "\nQuestion:"]
+    # a retry also stops at the error comment: the model must not write errors of its own
+    assert fake_llm.bodies[-1]["stop"] == ["\n\n", "\nQuestion:", "\n# Error:"]
     assert {e["question"] for e in body["examples"]} <= {e["question"] for e in EXAMPLES}
     assert all(f"Question: {e['question']}" in body["prompt"] for e in body["examples"])
 
