@@ -25,6 +25,7 @@ cli.command("llm-server", short_help="serve the embedded LLM for the host")(serv
 cli.command(short_help="claim and run jobs until SIGTERM")(worker.worker)
 cli.command(short_help="augment a pool's examples with the LLM")(augment.augment)
 cli.command(short_help="tune a pool's selection weights")(tune.tune)
+cli.command(short_help="choose a pool's auto strategy by accuracy")(tune.calibrate)
 cli.command(short_help="rebuild a pool's vectors with the current encoder")(reembed.reembed)
 
 bench = typer.Typer(no_args_is_help=True, help="The paper's tables as benchmarks.",
@@ -35,6 +36,8 @@ bench.command("math", short_help="Table 1: PoT accuracy by strategy (GSM8K, SVAM
     bench_commands.bench_math)
 bench.command("tabletop", short_help="Table 3: robot success by strategy")(
     bench_commands.bench_tabletop)
+bench.command("table", short_help="the README's results table from the reports")(
+    bench_commands.bench_table)
 cli.add_typer(bench, name="bench")
 
 keys_cli = typer.Typer(no_args_is_help=True, help="API keys: create (printed once), list, revoke.")

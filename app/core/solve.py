@@ -101,6 +101,21 @@ def clean_program(text: str) -> str:
     return text.rstrip() + "\n" if text.strip() else ""
 
 
+ERROR_STOP = "\n# Error:"
+
+
+def retry_stops(stops: Sequence[str] | None) -> list[str]:
+    """A retry's stop sequences: the format's, and the error comment the follow-up prompt puts
+    after a failed program, so that the model does not go on to write errors and fixes of its
+    own (a small model copies that pattern instead of ending its program).
+
+    >>> retry_stops(["\\n\\n"])
+    ['\\n\\n', '\\n# Error:']
+    """
+    out = list(stops or [])
+    return out if ERROR_STOP in out else out + [ERROR_STOP]
+
+
 def follow_up_prompt(prompt: str, failed: Sequence[tuple[str, str]], prompt_format: str) -> str:
     """The prompt for the next try: `prompt`, then each failed (program, error) so far with
     the error as a comment and a fresh start of the answer (the model writes after the last)."""
@@ -110,3 +125,47 @@ def follow_up_prompt(prompt: str, failed: Sequence[tuple[str, str]], prompt_form
         body = program.rstrip("\n")
         out += (body + "\n" if body else "") + f"# Error: {error_line(error)}\n" + fresh
     return out
+
+
+# --- self-consistency (PoT's majority vote over sampled programs) ------------------------------
+
+MAX_SAMPLES = 10
+SAMPLE_TEMPERATURE = 0.4  # PoT's self-consistency decoding
+
+
+def same_answer(a: Any, b: Any) -> bool:
+    """Whether two programs' answers count as one in the vote: PoT's comparison rule.
+
+    >>> same_answer(18.0, 18.000000001), same_answer(3.0, 4.0), same_answer("x", "x")
+    (True, False, True)
+    """
+    from app.core.answers import answers_match
+
+    return answers_match(a, b)
+
+
+def majority_vote(answers: Sequence[Any]) -> tuple[int | None, list[tuple[int, list[int]]]]:
+    """PoT's self-consistency vote over the samples' answers (None: the sample's programs never
+    ran to an answer, so it has no vote). Answers that `same_answer` joins form one group; the
+    largest group wins, a tie goes to the group whose first sample came first.
+
+    Returns (the index of the winning group's first sample, or None when no sample has an
+    answer; the groups as (first sample, all samples), largest first).
+
+    >>> majority_vote([None, 3.0, 4.0, 4.0, 3.0])
+    (1, [(1, [1, 4]), (2, [2, 3])])
+    >>> majority_vote([None, None])
+    (None, [])
+    """
+    groups: list[tuple[int, list[int]]] = []
+    for i, ans in enumerate(answers):
+        if ans is None:
+            continue
+        for first, members in groups:
+            if same_answer(answers[first], ans):
+                members.append(i)
+                break
+        else:
+            groups.append((i, [i]))
+    groups.sort(key=lambda g: (-len(g[1]), g[0]))
+    return (groups[0][0] if groups else None), groups

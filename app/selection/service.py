@@ -54,6 +54,7 @@ from app.selection.features import (
     compute_query_features,
     feature_key,
 )
+from app.selection.auto import AUTO, resolve_strategy
 from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
 from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
 from app.store import pgvector
@@ -229,7 +230,7 @@ class SelectionService:
         *,
         passage: str | None = None,
         overrides: dict | None = None,
-        strategy: str = "scheme1",
+        strategy: str | None = None,
         order: PromptOrder | None = None,
         session: Session | None = None,
     ) -> SelectOut:
@@ -243,7 +244,7 @@ class SelectionService:
         *,
         passage: str | None = None,
         overrides: dict | None = None,
-        strategy: str = "scheme1",
+        strategy: str | None = None,
         order: PromptOrder | None = None,
         session: Session | None = None,
         variants: Sequence[dict] = ({},),
@@ -251,9 +252,12 @@ class SelectionService:
         """`select` once per variant (knobs over `overrides` that leave the candidates and the
         weights alone, such as epsilon and delta): the pool, the question's features and the
         candidates' metrics are computed once (calibration's grid). With tracing on, a
-        `selection` span holds one span per step (pool, features, candidates, select, render)."""
+        `selection` span holds one span per step (pool, features, candidates, select, render).
+
+        `strategy` None is the default ("auto" on a calibrated pool, else Scheme 1); "auto" is
+        the pool's calibrated choice (app/selection/auto.py)."""
         with telemetry.span("selection", {"exemplar.pool": pool,
-                                          "exemplar.selection.strategy": strategy}) as span:
+                                          "exemplar.selection.strategy": strategy or "default"}) as span:
             outs = self._select_variants(pool, question, passage=passage, overrides=overrides,
                                          strategy=strategy, order=order, session=session,
                                          variants=variants)
@@ -266,11 +270,12 @@ class SelectionService:
         return outs
 
     def _select_variants(self, pool: str, question: str, *, passage: str | None,
-                         overrides: dict | None, strategy: str, order: PromptOrder | None,
+                         overrides: dict | None, strategy: str | None, order: PromptOrder | None,
                          session: Session | None, variants: Sequence[dict]) -> list[SelectOut]:
         t0 = time.perf_counter()
-        if strategy not in STRATEGIES:
-            raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES)}", field="strategy")
+        requested = strategy
+        if strategy is not None and strategy != AUTO and strategy not in STRATEGIES:
+            raise InvalidInput(f"strategy must be one of {sorted(STRATEGIES) + [AUTO]}", field="strategy")
         if not question or not question.strip():
             raise InvalidInput("question must be a non-empty string", field="question")
         own = session is None
@@ -279,6 +284,8 @@ class SelectionService:
             with telemetry.span("selection.pool"):
                 info = self.pool_info(session, pool)
                 check_selectable(info.name, info.embedding_model, info.embedding_dim, self.embedder)
+                strategy, overrides, why = resolve_strategy(requested, info.selection_params,
+                                                            overrides)
                 params = resolve_params(self.defaults, info.selection_params, overrides)
                 vector_search = self.uses_vector_search(session, info, strategy)
                 matrix = None if vector_search else self.pool_matrix(session, info)
@@ -319,7 +326,8 @@ class SelectionService:
                 prompt = render_prompt(info, examples, question, passage)
             t_render = time.perf_counter()
             outs.append(SelectOut(
-                pool=info.name, strategy=strategy, examples=examples, prompt=prompt,
+                pool=info.name, strategy=requested or (AUTO if why else strategy),
+                strategy_used=strategy, why=why, examples=examples, prompt=prompt,
                 prompt_tokens=approx_tokens(prompt), params=ParamsOut(**chosen.as_dict()),
                 trace=trace_out(selection, matrix.example_ids[rows]),
                 stop_reason=selection.stop_reason, candidates=len(selection.candidates),
