@@ -1,10 +1,11 @@
-# exemplar: `make run` starts the service with embedded defaults, `make test` runs the suite.
+# exemplar: `make run` starts the service with embedded defaults, `make test` runs the fast tier of
+# the suite, `make test-all` the rest, `make lint` ruff and mypy.
 PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test venv migrate seed openapi bench clean image smoke
+.PHONY: run test test-all lint venv migrate seed openapi bench clean image smoke
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -31,13 +32,29 @@ run: $(STAMP)
 	$(BIN)/exemplar seed
 	BIN=$(BIN) scripts/run-local.sh
 
-# The docstrings' examples in app/ first (a run of their own: collecting tests/ as doctest
-# modules would import tests/data/hostile/*.py; Alembic's env.py runs only under Alembic), then
-# the whole suite; integration tests run against SQLite and PostgreSQL (127.0.0.1:5432), the pgvector ones against PostgreSQL 16 +
-# pgvector started by pgserver.
+# The tiers (docs/DEVELOPING.md, "Tests"). `make test`, the fast tier: the docstrings' examples in
+# app/ (a run of their own: collecting tests/ as doctest modules would import
+# tests/data/hostile/*.py; Alembic's env.py runs only under Alembic), then every test marked none
+# of SLOW_TIERS: unit tests, and integration tests on SQLite with the real sandbox and the fakes
+# in tests/. `make test-all`, the rest: PostgreSQL (127.0.0.1:5432), pgvector (PostgreSQL 16
+# started by pgserver), the embedded LLM, Chromium, the fuzzer, the wheel and the containers.
+# pytest's exit 5 ("no tests collected", a tier with nothing in it) is not a failure.
+SLOW_TIERS := postgres or pgvector or llm or browser or slow
+PYTEST := $(BIN)/python -m pytest -q -p no:cacheprovider
+ok_if_empty = status=$$?; [ $$status -eq 0 ] || [ $$status -eq 5 ] || exit $$status
+
 test: $(STAMP)
-	$(BIN)/pytest -q -p no:cacheprovider --doctest-modules app --ignore=app/store/migrations
-	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} EXEMPLAR_REQUIRE_PGVECTOR=$${EXEMPLAR_REQUIRE_PGVECTOR:-1} $(BIN)/pytest -q -p no:cacheprovider tests
+	$(PYTEST) --doctest-modules app --ignore=app/store/migrations; $(ok_if_empty)
+	$(PYTEST) -m "not ($(SLOW_TIERS))" $(PYTEST_ARGS) tests; $(ok_if_empty)
+
+test-all: $(STAMP)
+	EXEMPLAR_REQUIRE_POSTGRES=$${EXEMPLAR_REQUIRE_POSTGRES:-1} EXEMPLAR_REQUIRE_PGVECTOR=$${EXEMPLAR_REQUIRE_PGVECTOR:-1} \
+	  $(PYTEST) -m "$(SLOW_TIERS)" $(PYTEST_ARGS) tests; $(ok_if_empty)
+
+# ruff (pyflakes, pycodestyle, bugbear, import order) on the code, mypy on app/ (pyproject.toml).
+lint: $(STAMP)
+	$(BIN)/ruff check app tests bench
+	$(BIN)/mypy
 
 # The container image (docker/Dockerfile). On machines without PyTorch's CPU index:
 #   make image IMAGE_BASE=localhost/debian-base:bookworm TORCH_INDEX_URL=

@@ -15,12 +15,17 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from sqlalchemy import Engine, text
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings, get_settings
+from app.protocols import Encoder, LLMSource, ProgramRunner
+
+if TYPE_CHECKING:
+    from app.jobs.queue import JobQueue
+    from app.selection.service import SelectionService
 
 T = TypeVar("T")
 
@@ -28,7 +33,12 @@ T = TypeVar("T")
 class Services:
     """One per process. Thread-safe: each lazy part is built once, under its own lock."""
 
-    def __init__(self, settings: Settings, *, embedder: Any = None, llm: Any = None) -> None:
+    def __init__(self, settings: Settings, *, embedder: Encoder | None = None,
+                 llm: LLMSource | None = None, math_pool: ProgramRunner | None = None,
+                 tabletop_pool: ProgramRunner | None = None) -> None:
+        """`embedder`, `llm` and the pools, when given, replace the ones the settings describe
+        (tests, benchmarks with a fixed endpoint). The caller keeps the pools: `close()` leaves
+        a pool it was given running, for its owner to close."""
         from app.jobs.queue import JobQueue
         from app.llm import LLMProvider
         from app.store.db import make_engine, make_sessionmaker
@@ -36,12 +46,14 @@ class Services:
         self.settings = settings
         self.engine: Engine = make_engine(settings.database_url, echo=settings.database_echo)
         self.sessions: sessionmaker[Session] = make_sessionmaker(self.engine)
-        self.queue = JobQueue(self.engine, max_active_per_key=settings.max_active_jobs_per_key)
-        # `llm` replaces the configured provider (tests, benchmarks with a fixed endpoint).
-        self.llm = llm if llm is not None else LLMProvider(settings, session_factory=self.sessions)
+        self.queue: JobQueue = JobQueue(self.engine, max_active_per_key=settings.max_active_jobs_per_key)
+        self.llm: LLMSource = llm if llm is not None else LLMProvider(settings, session_factory=self.sessions)
         self._parts: dict[str, Any] = {}
-        if embedder is not None:
-            self._parts["embedder"] = embedder
+        self._borrowed: set[str] = set()
+        for name, part in (("embedder", embedder), ("math_pool", math_pool), ("tabletop_pool", tabletop_pool)):
+            if part is not None:
+                self._parts[name] = part
+                self._borrowed.add(name)
         self._locks: dict[str, threading.Lock] = {}
         self._locks_lock = threading.Lock()
         self._closed = False
@@ -49,7 +61,7 @@ class Services:
     # --- lazy parts ------------------------------------------------------------------------
 
     def _part(self, name: str, make: Callable[[], T]) -> T:
-        part = self._parts.get(name)
+        part: T | None = self._parts.get(name)
         if part is not None:
             return part
         with self._locks_lock:
@@ -61,7 +73,8 @@ class Services:
                 if self._closed:
                     raise RuntimeError("these services are closed")
                 self._parts[name] = make()
-            return self._parts[name]
+            built: T = self._parts[name]
+            return built
 
     def use(self, name: str, part: Any) -> None:
         """Put `part` in place of a lazy one before its first use (benchmarks that select with
@@ -73,7 +86,7 @@ class Services:
         return self._parts.get(name)
 
     @property
-    def embedder(self) -> Any:
+    def embedder(self) -> Encoder:
         """The encoder the settings name (local: ~1 s and 90 MB to load; see
         `app.embeddings.embedder_from_settings`)."""
         from app.embeddings import embedder_from_settings
@@ -81,21 +94,21 @@ class Services:
         return self._part("embedder", lambda: embedder_from_settings(self.settings))
 
     @property
-    def math_pool(self) -> Any:
+    def math_pool(self) -> ProgramRunner:
         """The math sandbox (routed lite / numpy / sympy pools), started on first run."""
         from app.sandbox.service import make_pool
 
         return self._part("math_pool", lambda: make_pool(self.settings))
 
     @property
-    def tabletop_pool(self) -> Any:
+    def tabletop_pool(self) -> ProgramRunner:
         """Warm sandboxes holding a PyBullet scene, for robot programs."""
         from app.tabletop.execution import make_tabletop_pool
 
         return self._part("tabletop_pool", lambda: make_tabletop_pool(self.settings))
 
     @property
-    def selection(self) -> Any:
+    def selection(self) -> SelectionService:
         """The selection service: pool-matrix and question-feature caches for this process."""
         from app.selection import build_service
 
@@ -126,7 +139,7 @@ class Services:
         self._closed = True
         for name in ("math_pool", "tabletop_pool"):
             pool = self._parts.pop(name, None)
-            if pool is not None:
+            if pool is not None and name not in self._borrowed:
                 _quietly(pool.close)
         self._parts.pop("selection", None)
         _quietly(self.llm.close)
@@ -139,9 +152,13 @@ class Services:
         self.close()
 
 
-def build_services(settings: Settings | None = None, **parts: Any) -> Services:
-    """The services the settings describe (`get_settings()` when none are given)."""
-    return Services(settings or get_settings(), **parts)
+def build_services(settings: Settings | None = None, *, embedder: Encoder | None = None,
+                   llm: LLMSource | None = None, math_pool: ProgramRunner | None = None,
+                   tabletop_pool: ProgramRunner | None = None) -> Services:
+    """The services the settings describe (`get_settings()` when none are given); the parts
+    given replace the configured ones, as in `Services`."""
+    return Services(settings or get_settings(), embedder=embedder, llm=llm, math_pool=math_pool,
+                    tabletop_pool=tabletop_pool)
 
 
 def _probe(probe: Callable[[], dict[str, Any]]) -> dict[str, Any]:

@@ -3,21 +3,23 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import Depends, Request
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session
 
 from app.config import Settings
-from app.embeddings import Embedder
 from app.errors import Unavailable
 from app.jobs.queue import JobQueue
+from app.protocols import Encoder, LanguageModel
+from app.selection.service import SelectionService
 from app.services import Services
 
 
 def get_services(request: Request) -> Services:
-    return request.app.state.services
+    services: Services = request.app.state.services
+    return services
 
 
 ServicesDep = Annotated[Services, Depends(get_services)]
@@ -39,8 +41,8 @@ def get_session(services: ServicesDep) -> Iterator[Session]:
             session.invalidate()
 
 
-def get_embedder(services: ServicesDep) -> Embedder:
-    embedder = services.loaded("embedder")
+def get_embedder(services: ServicesDep) -> Encoder:
+    embedder: Encoder | None = services.loaded("embedder")
     if embedder is None:
         raise Unavailable("the embedding model is still loading; retry in a few seconds")
     return embedder
@@ -54,18 +56,19 @@ def get_queue(services: ServicesDep) -> JobQueue:
     return services.queue
 
 
-def get_llm(services: ServicesDep) -> Any:
+def get_llm(services: ServicesDep) -> LanguageModel:
     """The process's LLM (started on first use; LLMError -> its HTTP status)."""
     return services.llm.get()
 
 
-def get_selection(services: ServicesDep, embedder: Annotated[Embedder, Depends(get_embedder)]) -> Any:
+def get_selection(services: ServicesDep, embedder: Annotated[Encoder, Depends(get_embedder)]) -> SelectionService:
+    """The selection service, once the encoder it needs has loaded (503 before)."""
     return services.selection
 
 
 SessionDep = Annotated[Session, Depends(get_session)]
-EmbedderDep = Annotated[Embedder, Depends(get_embedder)]
+EmbedderDep = Annotated[Encoder, Depends(get_embedder)]
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 QueueDep = Annotated[JobQueue, Depends(get_queue)]
-LLMDep = Annotated[Any, Depends(get_llm)]
-SelectionDep = Annotated[Any, Depends(get_selection)]
+LLMDep = Annotated[LanguageModel, Depends(get_llm)]
+SelectionDep = Annotated[SelectionService, Depends(get_selection)]
