@@ -118,16 +118,18 @@ def require_marker(marker: str, what: str) -> None:
 
 @pytest.fixture(autouse=True)
 def _embedded_model_needs_the_llm_marker(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Starting the embedded model in this process is for tests marked `llm` only."""
+    """Starting the embedded model (the packaged Gemma) in this process is for tests marked
+    `llm` only; a server given a model file of the test's own (a broken one, say) is not."""
     if request.node.get_closest_marker("llm") is not None:
         return
     from app.llm.embedded import EmbeddedServer
 
     start = EmbeddedServer.start
 
-    def guarded(self: EmbeddedServer, *args: object, **kwargs: object) -> str:
-        require_marker("llm", "the embedded model")
-        return start(self, *args, **kwargs)
+    def guarded(self: EmbeddedServer) -> str:
+        if not self.model_path:
+            require_marker("llm", "the embedded model")
+        return start(self)
 
     monkeypatch.setattr(EmbeddedServer, "start", guarded)
 

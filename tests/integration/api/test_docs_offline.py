@@ -14,6 +14,8 @@ import pytest
 
 from tests.integration.api.serving import serve
 
+pytestmark = pytest.mark.browser
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 

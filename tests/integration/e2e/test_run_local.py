@@ -24,7 +24,8 @@ ROBOT = ("objects = ['red block', 'blue bowl']\n"
          "block_name = parse_obj_name('the red block', f'objects = {objects}')\n"
          "put_first_on_second(block_name, 'blue bowl')")
 
-pytestmark = pytest.mark.e2e
+# the whole stack with the real embedded LLM, per backend
+pytestmark = [pytest.mark.e2e, pytest.mark.llm, pytest.mark.slow]
 
 
 def _llama_servers(root: psutil.Process) -> list[list[str]]:

@@ -10,6 +10,8 @@ import pytest
 from app.llm import LLM, MemoryLLMStore, OpenAICompatClient, build_llm
 from app.llm.sql_store import SqlLLMStore
 
+pytestmark = pytest.mark.llm  # the real embedded model, every test
+
 SHARED_DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data"
 
 

@@ -19,6 +19,9 @@ import pytest
 from app.store.migrate import upgrade
 from tests.integration.ops.serving import free_port, serve
 
+# a private PostgreSQL cluster: initdb, restarts
+pytestmark = [pytest.mark.postgres, pytest.mark.slow]
+
 PG_BIN = Path("/usr/lib/postgresql/15/bin")
 
 

@@ -18,6 +18,8 @@ from tests.integration.api.serving import serve
 from tests.integration.ui.browser import require_browser, start_browser, wait_for
 from tests.integration.ui.ui_servers import offline_env
 
+pytestmark = pytest.mark.browser
+
 
 @pytest.fixture(scope="module")
 def keyed(db_url):

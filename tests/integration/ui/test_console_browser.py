@@ -35,6 +35,8 @@ from tests.integration.ui.browser import (
 )
 from tests.integration.ui.ui_servers import Worker, offline_env
 
+pytestmark = pytest.mark.browser
+
 DATA = Path(__file__).resolve().parents[2] / "data"
 GSM8K_PROMPTS = DATA / "pot" / "gsm8k_prompts.jsonl"
 QUESTION = "A shop sells 12 pens a day for 5 days. How many pens does it sell?"
