@@ -21,10 +21,11 @@ from sqlalchemy import Engine, text
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings, get_settings
-from app.protocols import Encoder, LLMSource, ProgramRunner
+from app.protocols import Encoder, LLMSource
 
 if TYPE_CHECKING:
     from app.jobs.queue import JobQueue
+    from app.sandbox.pool import RoutedPool, SandboxPool
     from app.selection.service import SelectionService
 
 T = TypeVar("T")
@@ -34,8 +35,8 @@ class Services:
     """One per process. Thread-safe: each lazy part is built once, under its own lock."""
 
     def __init__(self, settings: Settings, *, embedder: Encoder | None = None,
-                 llm: LLMSource | None = None, math_pool: ProgramRunner | None = None,
-                 tabletop_pool: ProgramRunner | None = None) -> None:
+                 llm: LLMSource | None = None, math_pool: RoutedPool | None = None,
+                 tabletop_pool: SandboxPool | None = None) -> None:
         """`embedder`, `llm` and the pools, when given, replace the ones the settings describe
         (tests, benchmarks with a fixed endpoint). The caller keeps the pools: `close()` leaves
         a pool it was given running, for its owner to close."""
@@ -91,21 +92,29 @@ class Services:
         `app.embeddings.embedder_from_settings`)."""
         from app.embeddings import embedder_from_settings
 
-        return self._part("embedder", lambda: embedder_from_settings(self.settings))
+        def load() -> Encoder:
+            encoder: Encoder = embedder_from_settings(self.settings)
+            return encoder
+
+        return self._part("embedder", load)
 
     @property
-    def math_pool(self) -> ProgramRunner:
+    def math_pool(self) -> RoutedPool:
         """The math sandbox (routed lite / numpy / sympy pools), started on first run."""
         from app.sandbox.service import make_pool
 
         return self._part("math_pool", lambda: make_pool(self.settings))
 
     @property
-    def tabletop_pool(self) -> ProgramRunner:
+    def tabletop_pool(self) -> SandboxPool:
         """Warm sandboxes holding a PyBullet scene, for robot programs."""
         from app.tabletop.execution import make_tabletop_pool
 
-        return self._part("tabletop_pool", lambda: make_tabletop_pool(self.settings))
+        def make() -> SandboxPool:
+            pool: SandboxPool = make_tabletop_pool(self.settings)
+            return pool
+
+        return self._part("tabletop_pool", make)
 
     @property
     def selection(self) -> SelectionService:
@@ -153,8 +162,8 @@ class Services:
 
 
 def build_services(settings: Settings | None = None, *, embedder: Encoder | None = None,
-                   llm: LLMSource | None = None, math_pool: ProgramRunner | None = None,
-                   tabletop_pool: ProgramRunner | None = None) -> Services:
+                   llm: LLMSource | None = None, math_pool: RoutedPool | None = None,
+                   tabletop_pool: SandboxPool | None = None) -> Services:
     """The services the settings describe (`get_settings()` when none are given); the parts
     given replace the configured ones, as in `Services`."""
     return Services(settings or get_settings(), embedder=embedder, llm=llm, math_pool=math_pool,

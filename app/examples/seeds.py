@@ -9,9 +9,9 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.embeddings import Embedder
 from app.examples import service
 from app.examples.schemas import PoolIn
+from app.protocols import Encoder
 from app.store.models import Pool
 
 SEED_DIR = Path(__file__).resolve().parent.parent / "seeds"
@@ -37,7 +37,7 @@ BUILTIN_POOLS = (
 )
 
 
-def load_builtin_seeds(session: Session, embedder: Embedder) -> dict[str, dict[str, int]]:
+def load_builtin_seeds(session: Session, embedder: Encoder) -> dict[str, dict[str, int]]:
     """Create the built-in pools if missing and add their seeds; re-running adds nothing."""
     report: dict[str, dict[str, int]] = {}
     for seed in BUILTIN_POOLS:

@@ -16,7 +16,6 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.core.texts import embedded_text
-from app.embeddings import Embedder
 from app.errors import Conflict, InvalidInput, NotFound, TooLarge
 from app.examples import importers
 from app.examples.pool_embedding import claim_for_write
@@ -28,6 +27,7 @@ from app.examples.schemas import (
     PoolIn,
     PoolOut,
 )
+from app.protocols import Encoder
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
 from app.store.vectors import from_blob, to_blob
@@ -121,7 +121,7 @@ class AddResult:
 
 
 def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
-                 embedder: Embedder) -> AddResult:
+                 embedder: Encoder) -> AddResult:
     """Insert a batch atomically. Same question+answer(+passage) already in the pool, or twice
     in the batch, is reported as a duplicate and not written again."""
     hashes = [content_hash(i.question, i.answer, i.passage) for i in items]
@@ -351,7 +351,7 @@ def decode_import(raw: bytes, max_bytes: int) -> str:
 
 
 def import_text(session: Session, pool: Pool, text: str, fmt: str,
-                embedder: Embedder, batch_limit: int) -> ImportResult:
+                embedder: Encoder, batch_limit: int) -> ImportResult:
     try:
         parsed = importers.parse(text, fmt)
     except importers.ImportFormatError as exc:
