@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
+from app.config import get_settings
 from app.llm import LLM, MemoryLLMStore, OpenAICompatClient, build_llm
 from app.llm.sql_store import SqlLLMStore
 
 pytestmark = pytest.mark.llm  # the real embedded model, every test
 
-SHARED_DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data"
+SHARED_DATA = get_settings().data_dir
 
 
 def pot_examples(n: int) -> list[dict]:

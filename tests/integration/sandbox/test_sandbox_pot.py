@@ -1,13 +1,13 @@
 """PoT's nine GSM8K prompt programs against the gold answers (../shared/data/README.md)."""
 
 import json
-from pathlib import Path
 
 import pytest
 
+from app.config import get_settings
 from app.core.answers import answers_match
 
-DATA = Path(__file__).resolve().parents[4] / "shared" / "data"
+DATA = get_settings().data_dir
 PROMPT_INDICES = (0, 1, 2, 4, 5, 12, 19, 97, 1001)
 
 

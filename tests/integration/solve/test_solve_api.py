@@ -5,14 +5,13 @@ embedded Gemma 3 270M; the programs run in the real sandbox."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import httpx
 import pytest
 
-from app.config import PROJECT_ROOT
+from app.config import get_settings
 
-POT_PROMPTS = Path(PROJECT_ROOT).parent / "shared" / "data" / "pot" / "gsm8k_prompts.jsonl"
+POT_PROMPTS = get_settings().data_dir / "pot" / "gsm8k_prompts.jsonl"
 EXAMPLES = [
     {"question": "Tom has 3 boxes of 4 pens. How many pens does he have?",
      "answer": "boxes = 3\npens_per_box = 4\nans = boxes * pens_per_box"},

@@ -7,14 +7,13 @@ never happen is an error raised by the simulator or the API for a well-formed ca
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
+from app.config import get_settings
 from app.tabletop.cap_format import parse_prompt_programs
 from app.tabletop.runner import run_episode
 
-SHARED_CAP = Path(__file__).resolve().parents[4] / "shared" / "data" / "cap"
+SHARED_CAP = get_settings().data_dir / "cap"
 # errors that come from what the LLM wrote, not from our API
 LLM_FAULTS = {"ChildProgramError", "NameError", "ValueError", "TypeError", "IndexError", "KeyError",
               "AttributeError", "SyntaxError", "ZeroDivisionError", "ProgramTimeout",

@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from app.config import get_settings
+
 REPO = Path(__file__).resolve().parents[3]
 PROGRAMS = REPO / "tests" / "data" / "tabletop_programs"
-SHARED_CAP = REPO.parent / "shared" / "data" / "cap"
+SHARED_CAP = get_settings().data_dir / "cap"
 
 
 @pytest.fixture(scope="session")

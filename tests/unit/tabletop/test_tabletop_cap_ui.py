@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import pytest
 
-from pathlib import Path
-
+from app.config import get_settings
 from app.tabletop.cap_format import parse_prompt_programs
 from app.tabletop.runner import run_episode
 
-SHARED_CAP = Path(__file__).resolve().parents[4] / "shared" / "data" / "cap"
+SHARED_CAP = get_settings().data_dir / "cap"
 
 
 def cap_ui_programs() -> list[dict]:
