@@ -142,7 +142,10 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
 def pytest_unconfigure(config: pytest.Config) -> None:
     """Leave with the session's status once pytest is done, without tearing the interpreter down.
 
-    See docs/DEVELOPING.md ("The exit hook"). EXEMPLAR_TEST_FULL_EXIT=1 keeps Python's own exit."""
+    A daemon thread still inside OpenVINO's or torch's native code when the interpreter
+    finalizes is ended by CPython 3.11 with pthread_exit, whose forced unwind through pybind11's
+    noexcept `gil_scoped_release` destructor aborts the process (python/cpython#87135, fixed in
+    3.14; docs/DEVELOPING.md, "The exit hook"). EXEMPLAR_TEST_FULL_EXIT=1 keeps Python's own exit."""
     status = config.stash.get(EXIT_STATUS, None)
     if status is None or os.environ.get("EXEMPLAR_TEST_FULL_EXIT") == "1":
         return
