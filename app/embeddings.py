@@ -15,9 +15,13 @@ from __future__ import annotations
 import logging
 import os
 import threading
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from app.config import Settings
+    from app.protocols import Encoder
 
 # Never reach a model hub: the model is on disk (a package or a directory the user names).
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -75,7 +79,7 @@ def load_embedder(model: str = "", *, batch_size: int = 64, device: str = "cpu")
     return Embedder.load(model, batch_size=batch_size, device=device)
 
 
-def embedder_from_settings(settings: Any) -> Any:
+def embedder_from_settings(settings: Settings) -> Encoder:
     """The encoder the settings describe: a remote endpoint when `embedding_base_url` is set,
     else the local model on `embedding_backend` (auto: OpenVINO when installed, else torch),
     wrapped in a `MicroBatcher` when `embedding_microbatch` is on."""
@@ -103,7 +107,7 @@ def embedder_from_settings(settings: Any) -> Any:
     return embedder
 
 
-def _local(s: Any) -> Any:
+def _local(s: Settings) -> Encoder:
     backend = s.embedding_backend
     if backend in ("auto", "openvino") and s.embedding_device == "cpu":
         try:

@@ -7,10 +7,13 @@ from __future__ import annotations
 import ast
 import re
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.core.augmentation import Item
 from app.core.consistency import RunOutcome
+
+if TYPE_CHECKING:
+    from app.protocols import LanguageModel
 
 # Templates with built-in demos of each step: a small model (the embedded Gemma 3 270M) follows
 # a shown rewording far better than an instruction (see app/llm/prompts/augment_*.toml).
@@ -48,7 +51,7 @@ class LLMGenerator:
     demos is shown its demos rather than the caller's examples, unless those examples are some
     of its demos (the stages pick the demos closest to the query)."""
 
-    def __init__(self, llm: Any, *, temperature: float, seed: int, tag: str | None = None):
+    def __init__(self, llm: LanguageModel, *, temperature: float, seed: int, tag: str | None = None):
         self.llm = llm
         self.temperature = temperature
         self.seed = seed

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
@@ -35,6 +35,11 @@ from app.errors import InvalidInput
 from app.examples.schemas import ExampleIn
 from app.examples.service import add_examples, get_pool
 from app.store.models import Example
+
+if TYPE_CHECKING:
+    from app.config import Settings
+    from app.protocols import Encoder, LanguageModel
+    from app.services import Services
 
 MAX_TEXT_IN_RESULT = 600
 
@@ -68,7 +73,7 @@ def _item(row: Example) -> Item:
     return Item(row.question, row.answer, row.passage, row.expected_output)
 
 
-def check_limits(request: AugmentIn, settings: Any) -> None:
+def check_limits(request: AugmentIn, settings: Settings) -> None:
     """The request's iterations and retries within the service's limits (InvalidInput)."""
     if request.iterations > settings.augment_max_iterations:
         raise InvalidInput(f"iterations: at most {settings.augment_max_iterations} "
@@ -78,13 +83,13 @@ def check_limits(request: AugmentIn, settings: Any) -> None:
                            "(EXEMPLAR_AUGMENT_MAX_RETRIES)", field="retries")
 
 
-def llm_generator(llm: Any, settings: Any, tag: str | None) -> LLMGenerator:
+def llm_generator(llm: LanguageModel, settings: Settings, tag: str | None) -> LLMGenerator:
     """The LLM as the stages' generator, sampling retries as the settings say."""
     return LLMGenerator(llm, temperature=settings.augment_temperature, seed=settings.augment_seed,
                         tag=tag)
 
 
-def build_executor(domain: str, services: Any, tag: str | None = None) -> Any:
+def build_executor(domain: str, services: Services, tag: str | None = None) -> Any:
     """The executor that checks a candidate's program: the math sandbox, or the tabletop."""
     if domain == "math":
         return SandboxExecutor(services.math_pool)
@@ -95,7 +100,7 @@ def build_executor(domain: str, services: Any, tag: str | None = None) -> Any:
 
 
 def run_augment(
-    services: Any,
+    services: Services,
     request: AugmentIn,
     *,
     tag: str,
@@ -120,7 +125,7 @@ def augment_pool(
     *,
     generator: Any,
     executor: Any,
-    embedder: Any,
+    embedder: Encoder,
     threshold: float,
     seed: int,
     progress: Callable[[Mapping[str, Any]], None] = lambda p: None,
@@ -178,7 +183,7 @@ def rejected_out(seed_id: int, rejection: Rejection) -> RejectedOut:
 
 
 def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
-                   accepted: Sequence[Candidate], embedder: Any) -> list[AcceptedOut]:
+                   accepted: Sequence[Candidate], embedder: Encoder) -> list[AcceptedOut]:
     """Write one seed's accepted examples in order (a parent before its children), each with
     origin ``augmented``, parent, stage and iteration; one transaction per seed."""
     from app.store.models import Pool

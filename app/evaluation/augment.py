@@ -19,10 +19,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.core.answers import answers_match
 from app.core.augmentation import DEFAULT_TEMPLATES, AugmentEnv, Item, SeedReport, augment_seed
+
+if TYPE_CHECKING:
+    from app.protocols import LanguageModel
 
 ROWS = ["baseline", "stage1", "stage2"] + [f"stage3_t{t}" for t in range(1, 6)]
 ROW_LABELS = {
@@ -89,7 +92,7 @@ def _shot(item: Item) -> dict[str, str]:
     return {"context": item.passage or "", "question": item.question, "answer": item.answer}
 
 
-def two_shot_accuracy(pair: Sequence[Item], questions: Sequence[Question], *, llm: Any,
+def two_shot_accuracy(pair: Sequence[Item], questions: Sequence[Question], *, llm: LanguageModel,
                       pool: Any, header: str, tag: str | None = None) -> float:
     """PoT on SVAMP with two examples: greedy, 256 tokens, stop at a blank line, 5 s per run."""
     correct = 0
@@ -104,7 +107,7 @@ def two_shot_accuracy(pair: Sequence[Item], questions: Sequence[Question], *, ll
 
 
 def run_augment_bench(
-    *, data_dir: Path, llm: Any, generator: Any, executor: Any, pool: Any, embed: Any,
+    *, data_dir: Path, llm: LanguageModel, generator: Any, executor: Any, pool: Any, embed: Any,
     threshold: float, seed: int, limit: int | None = None, iterations: int = 5,
     retries: int = 2, log: Callable[[str], None] = print, templates: dict | None = None,
     demos: dict | None = None,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import func, select
 
@@ -18,6 +18,9 @@ from app.evaluation.data import load_pot_prompts
 from app.examples import service as examples
 from app.examples.schemas import PoolIn
 from app.store.models import Example, Pool
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 PROMPT_FORMATS = {"gsm8k": "pot", "svamp": "pot_passage"}
 TABLETOP_SEEDS = Path(__file__).resolve().parent.parent / "seeds" / "tabletop.jsonl"
@@ -57,7 +60,7 @@ def _ensure_pool(session, name: str, domain: str, prompt_format: str, header: st
     return pool
 
 
-def ensure_math_pool(services: Any, dataset: str, name: str, data_dir: Path, *,
+def ensure_math_pool(services: Services, dataset: str, name: str, data_dir: Path, *,
                      augment: bool = True, stages: Sequence[int] = (1, 2, 3), iterations: int = 1,
                      retries: int = 1, pool_file: Path | None = None,
                      log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -84,7 +87,7 @@ def ensure_math_pool(services: Any, dataset: str, name: str, data_dir: Path, *,
     return {"pool": name, "counts": counts, "augmentation": _brief(report)}
 
 
-def ensure_tabletop_pool(services: Any, name: str, *, augment: bool = True,
+def ensure_tabletop_pool(services: Services, name: str, *, augment: bool = True,
                          stages: Sequence[int] = (1, 2), retries: int = 1,
                          pool_file: Path | None = None,
                          log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -111,7 +114,7 @@ def ensure_tabletop_pool(services: Any, name: str, *, augment: bool = True,
     return {"pool": name, "counts": counts, "augmentation": _brief(report)}
 
 
-def _augment(services: Any, pool: str, domain: str, stages: Sequence[int], iterations: int,
+def _augment(services: Services, pool: str, domain: str, stages: Sequence[int], iterations: int,
              retries: int, log: Callable[[str], None]) -> dict[str, Any]:
     """One augmentation run over the pool's seeds, as `exemplar augment` and the job run it."""
     from app.augmentation.schemas import AugmentIn
@@ -140,7 +143,7 @@ def _brief(report: dict[str, Any] | None) -> dict[str, Any] | None:
             "accepted_by_stage": by_stage}
 
 
-def export_pool(services: Any, name: str, path: Path) -> int:
+def export_pool(services: Services, name: str, path: Path) -> int:
     """Write the pool as JSONL (what `POST /v1/pools/{name}/import` reads back); lines written."""
     n = 0
     Path(path).parent.mkdir(parents=True, exist_ok=True)

@@ -10,10 +10,14 @@ keep the server from reusing the previous prompt's prefix (the paper's setting).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.evaluation.data import MathQuestion
 from app.evaluation.math import QuestionResult, strategy_spec
+
+if TYPE_CHECKING:
+    from app.protocols import LanguageModel
+    from app.services import Services
 
 POT_TIMEOUT_S = 5.0
 
@@ -45,7 +49,7 @@ class MeteredLLM:
 
     FLUSH_PROMPT = "~"
 
-    def __init__(self, llm: Any, *, sessions: Any = None, reuse_prefix: bool = True) -> None:
+    def __init__(self, llm: LanguageModel, *, sessions: Any = None, reuse_prefix: bool = True) -> None:
         self._llm = llm
         self._sessions = sessions
         self.reuse_prefix = reuse_prefix
@@ -121,7 +125,7 @@ class BenchServices:
     """The process's `Services` seen through a bench: its LLM metered, its selection service
     one of the bench's own (a feature cache per strategy, so each is charged its own calls)."""
 
-    def __init__(self, services: Any, llm: Any, selection: Any) -> None:
+    def __init__(self, services: Services, llm: LanguageModel, selection: Any) -> None:
         from app.llm.factory import LLMProvider
 
         self._services = services
@@ -132,7 +136,7 @@ class BenchServices:
         return getattr(self._services, name)
 
 
-def math_solver(services: Any, pool: str, llm: MeteredLLM, *, use_abs: bool, tag: str = "bench:math"):
+def math_solver(services: Services, pool: str, llm: MeteredLLM, *, use_abs: bool, tag: str = "bench:math"):
     """A `Solver` for `run_math_bench`: one `app.solve.solve` (select, prompt, generate, run in
     the sandbox; no retries, as PoT) per question and strategy, its LLM calls metered."""
     from app.selection.llm_features import LlmFeatureSource

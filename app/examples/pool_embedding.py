@@ -5,7 +5,7 @@ mixed pool would select silently wrong examples."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from sqlalchemy import update
 from sqlalchemy.orm import Session
@@ -13,12 +13,15 @@ from sqlalchemy.orm import Session
 from app.errors import Conflict
 from app.store.models import Pool
 
+if TYPE_CHECKING:
+    from app.protocols import Encoder
+
 
 def describe(model: str | None, dim: int | None) -> str:
     return f"{model!r} (dim {dim})"
 
 
-def mismatch(pool_name: str, pool_model: str | None, pool_dim: int | None, embedder: Any,
+def mismatch(pool_name: str, pool_model: str | None, pool_dim: int | None, embedder: Encoder,
              action: str) -> Conflict:
     return Conflict(
         f"pool {pool_name!r} holds vectors of {describe(pool_model, pool_dim)} but this service "
@@ -28,7 +31,7 @@ def mismatch(pool_name: str, pool_model: str | None, pool_dim: int | None, embed
         "EXEMPLAR_EMBEDDING_BASE_URL)", field="pool")
 
 
-def matches(pool_model: str | None, pool_dim: int | None, embedder: Any) -> bool:
+def matches(pool_model: str | None, pool_dim: int | None, embedder: Encoder) -> bool:
     """True when the pool has no vectors yet or they are the embedder's."""
     if pool_model is None:
         return True
@@ -36,12 +39,12 @@ def matches(pool_model: str | None, pool_dim: int | None, embedder: Any) -> bool
 
 
 def check_selectable(pool_name: str, pool_model: str | None, pool_dim: int | None,
-                     embedder: Any) -> None:
+                     embedder: Encoder) -> None:
     if not matches(pool_model, pool_dim, embedder):
         raise mismatch(pool_name, pool_model, pool_dim, embedder, "select from it")
 
 
-def claim_for_write(session: Session, pool: Pool, embedder: Any) -> None:
+def claim_for_write(session: Session, pool: Pool, embedder: Encoder) -> None:
     """Before vectors are written to `pool`: refuse another encoder's; a pool without a model
     yet takes this one (a conditional UPDATE, so two first writers with different encoders
     cannot both win)."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from sqlalchemy import bindparam, select, update
@@ -27,11 +27,14 @@ from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
 from app.store.vectors import to_blob
 
+if TYPE_CHECKING:
+    from app.protocols import Encoder
+
 REEMBED_KIND = "reembed"
 CHUNK = 256  # examples per encoder call (question, answer and concepts texts together)
 
 
-def _encode_rows(embedder: Any, rows: list[Any]) -> tuple[np.ndarray, np.ndarray, list]:
+def _encode_rows(embedder: Encoder, rows: list[Any]) -> tuple[np.ndarray, np.ndarray, list]:
     """(question vectors, answer vectors, concept vectors or None per row), one encode call."""
     texts = [embedded_text(r.question, r.passage) for r in rows] + [r.answer for r in rows]
     with_concepts = [i for i, r in enumerate(rows) if r.concepts]
@@ -47,7 +50,7 @@ def _encode_rows(embedder: Any, rows: list[Any]) -> tuple[np.ndarray, np.ndarray
 _COLUMNS = (Example.id, Example.question, Example.passage, Example.answer, Example.concepts)
 
 
-def reembed_pool(sessions: Any, pool_name: str, embedder: Any, *, progress=None,
+def reembed_pool(sessions: Any, pool_name: str, embedder: Encoder, *, progress=None,
                  checkpoint=None) -> dict[str, Any]:
     """Recompute every example's vectors of `pool_name` with `embedder`, then switch at once."""
     with sessions() as session:
@@ -87,7 +90,7 @@ def reembed_pool(sessions: Any, pool_name: str, embedder: Any, *, progress=None,
             "previous_model": previous[0], "previous_dim": previous[1]}
 
 
-def _switch(session: Session, pool_id: int, embedder: Any, ids: list[int], q, a, c, has_c) -> None:
+def _switch(session: Session, pool_id: int, embedder: Encoder, ids: list[int], q, a, c, has_c) -> None:
     """The one transaction: every vector, the examples added since, the pool's model."""
     session.execute(select(Pool.id).where(Pool.id == pool_id).with_for_update())
     stmt = (update(Example.__table__).where(Example.__table__.c.id == bindparam("eid"))

@@ -24,7 +24,7 @@ import traceback
 import uuid
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.context import bound
 from app.jobs.queue import JobQueue, Lease, LeaseState
@@ -37,6 +37,9 @@ from app.jobs.registry import (
     import_handler_modules,
     registered_kinds,
 )
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 log = logging.getLogger("exemplar.worker")
 
@@ -283,7 +286,7 @@ class Worker:
         log.info("worker %s: stopped", self.worker_id)
 
 
-def run_worker(services: Any, *, concurrency: int | None = None) -> None:
+def run_worker(services: Services, *, concurrency: int | None = None) -> None:
     """Entry point of `exemplar worker`: a worker on the services' database until SIGTERM;
     handlers get `services` (one LLM, one set of sandbox pools for every job kind)."""
     settings = services.settings

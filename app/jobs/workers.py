@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import socket
 from datetime import timedelta
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import delete, select
 from sqlalchemy.engine import Engine
@@ -14,6 +14,9 @@ from sqlalchemy.orm import Session
 
 from app.jobs.queue import as_utc, utcnow
 from app.store.models import WorkerRow
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 # A worker not seen for this long is left out of /readyz (it heartbeats every lease/3).
 STALE_AFTER_S = 120.0
@@ -41,7 +44,7 @@ def unregister(engine: Engine, worker_id: str) -> None:
         session.execute(delete(WorkerRow).where(WorkerRow.id == worker_id))
 
 
-def recent_workers(services: Any, within_s: float = STALE_AFTER_S) -> list[dict[str, Any]]:
+def recent_workers(services: Services, within_s: float = STALE_AFTER_S) -> list[dict[str, Any]]:
     """The workers seen within `within_s`, newest first; [] when the table cannot be read."""
     try:
         with services.sessions() as session:

@@ -7,15 +7,19 @@ import logging
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.llm.client import OpenAICompatClient
 from app.llm.embedded import EmbeddedServer
 from app.llm.store import LLMStore, MemoryLLMStore
 
+if TYPE_CHECKING:
+    from app.config import Settings
+    from app.protocols import LanguageModel
+
 log = logging.getLogger(__name__)
 
-def setting(settings: Any, name: str) -> Any:
+def setting(settings: Settings, name: str) -> Any:
     """A setting's value, secrets unwrapped (every LLM knob is a field of `app.config.Settings`)."""
     value = getattr(settings, name)
     if hasattr(value, "get_secret_value"):
@@ -23,7 +27,7 @@ def setting(settings: Any, name: str) -> Any:
     return value
 
 
-def build_llm(settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None):
+def build_llm(settings: Settings | None = None, *, store: LLMStore | None = None, session_factory: Any = None):
     """The `LLM` the settings describe. With no `llm_base_url`, starts the embedded model
     (blocking until it answers) and stops it again on `llm.close()`."""
     if settings is None:
@@ -99,7 +103,7 @@ def _assemble(settings, store, base_url, model, dialect, concurrency, on_close):
 
 
 @contextmanager
-def open_llm(settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None) -> Iterator[Any]:
+def open_llm(settings: Settings | None = None, *, store: LLMStore | None = None, session_factory: Any = None) -> Iterator[Any]:
     """`with open_llm() as llm:` for workers, the CLI and benchmarks."""
     llm = build_llm(settings, store=store, session_factory=session_factory)
     try:
@@ -118,7 +122,7 @@ class LLMProvider:
         provider.get().complete("1 + 1 =", role="probe", max_tokens=2).text
     """
 
-    def __init__(self, settings: Any = None, *, store: LLMStore | None = None, session_factory: Any = None):
+    def __init__(self, settings: Settings | None = None, *, store: LLMStore | None = None, session_factory: Any = None):
         self._settings = settings
         self._store = store
         self._session_factory = session_factory
@@ -128,7 +132,7 @@ class LLMProvider:
         self.last_error: str | None = None
 
     @classmethod
-    def of(cls, llm: Any) -> LLMProvider:
+    def of(cls, llm: LanguageModel) -> LLMProvider:
         provider = cls()
         provider._llm, provider._owned = llm, False
         return provider

@@ -4,13 +4,16 @@ cached, the strategies of `app.core.selection`, prompt rendering; the result is 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from app.selection.features import FeatureSource, NoLlmFeatures, StaticFeatures
 from app.selection.service import SelectionService, params_from_settings
 
+if TYPE_CHECKING:
+    from app.services import Services
 
-def build_service(services: Any) -> SelectionService:
+
+def build_service(services: Services) -> SelectionService:
     """The selection service over a process's `Services`: its sessions, embedder, LLM and
     settings."""
     from app.selection.features import QueryFeatureCache

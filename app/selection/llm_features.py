@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import logging
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.core.texts import embedded_text
 from app.selection.features import LlmText
+
+if TYPE_CHECKING:
+    from app.protocols import LanguageModel
 
 log = logging.getLogger(__name__)
 
@@ -37,7 +40,7 @@ def clean_concepts(text: str) -> str:
 class LlmFeatureSource:
     """Concepts and rough answers from an `app.llm.LLM` (or anything with its `run`)."""
 
-    def __init__(self, llm: Any, *, tag: str | None = None) -> None:
+    def __init__(self, llm: LanguageModel, *, tag: str | None = None) -> None:
         self.llm = llm
         self.tag = tag
         self.name = f"llm:{getattr(llm, 'model', 'unknown')}"

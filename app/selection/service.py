@@ -25,7 +25,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from sqlalchemy import select
@@ -58,6 +58,10 @@ from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, T
 from app.store import pgvector
 from app.store.models import Pool
 
+if TYPE_CHECKING:
+    from app.config import Settings
+    from app.protocols import Encoder
+
 # pools.prompt_format -> the code-generation template in app/llm/prompts/
 FORMAT_TEMPLATES: dict[str, str] = {"pot": "code_pot", "pot_passage": "code_pot_passage", "cap": "code_cap"}
 # Request/pool keys that override SelectionParams fields
@@ -87,7 +91,7 @@ class PoolInfo:
     embedding_dim: int | None = None
 
 
-def params_from_settings(settings: Any) -> SelectionParams:
+def params_from_settings(settings: Settings) -> SelectionParams:
     """The service-wide defaults: the `selection_*` settings."""
     return SelectionParams().merged({
         "weights": [float(w) for w in settings.selection_weights.split(",")],
@@ -122,7 +126,7 @@ class SelectionService:
     def __init__(
         self,
         sessions: sessionmaker[Session] | Callable[[], Session],
-        embedder: Any,
+        embedder: Encoder,
         features: FeatureSource | None = None,
         *,
         defaults: SelectionParams | None = None,

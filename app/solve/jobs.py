@@ -10,7 +10,7 @@ cannot start is worth another attempt.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from starlette.concurrency import run_in_threadpool
 
@@ -21,6 +21,9 @@ from app.jobs.schemas import JobOut
 from app.jobs.service import get_job, wait_for_job
 from app.solve.schemas import SolveIn
 from app.solve.service import solve
+
+if TYPE_CHECKING:
+    from app.config import Settings
 
 SOLVE_KIND = "solve"
 
@@ -35,13 +38,13 @@ def run_solve_job(ctx: JobContext) -> JobOutput:
     return JobOutput(result=solved.out.model_dump(mode="json"), images=solved.images)
 
 
-def enqueue_solve(queue: JobQueue, spec: SolveIn, settings: Any) -> str:
+def enqueue_solve(queue: JobQueue, spec: SolveIn, settings: Settings) -> str:
     """Queue a solve as a `solve` job (check the request first: `check_request`); its id."""
     return queue.enqueue(SOLVE_KIND, spec.model_dump(mode="json", exclude_none=True),
                          max_attempts=settings.job_max_attempts)
 
 
-async def submit_solve(queue: JobQueue, spec: SolveIn, settings: Any, *, wait: bool = False,
+async def submit_solve(queue: JobQueue, spec: SolveIn, settings: Settings, *, wait: bool = False,
                        wait_s: float | None = None) -> JobOut:
     """Queue the solve; with `wait`, wait for it up to the limit. The job as it then is."""
     job_id = await run_in_threadpool(enqueue_solve, queue, spec, settings)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.core import solve as core
 from app.errors import InvalidInput, Unavailable
@@ -44,6 +44,9 @@ from app.solve.schemas import (
     Totals,
     TryOut,
 )
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 TABLETOP_DOMAIN = "tabletop"
 
@@ -66,7 +69,7 @@ class Solved:
     images: dict[str, bytes] = field(default_factory=dict)
 
 
-def pool_domain(services: Any, pool: str) -> tuple[str, str]:
+def pool_domain(services: Services, pool: str) -> tuple[str, str]:
     """(domain, prompt_format) of a pool; NotFound (404) when there is none."""
     with services.sessions() as session:
         info = services.selection.pool_info(session, pool)
@@ -115,7 +118,7 @@ def problem_for(domain: str, spec: SolveIn) -> Problem:
     return Problem(question, None, scene=spec.scene)
 
 
-def check_request(services: Any, spec: SolveIn) -> tuple[str, Problem]:
+def check_request(services: Services, spec: SolveIn) -> tuple[str, Problem]:
     """The pool's domain and the problem, or the 404 / 422 the request deserves (the API calls
     this before it queues a tabletop solve, so a bad request never becomes a job)."""
     domain, _ = pool_domain(services, spec.pool)
@@ -123,7 +126,7 @@ def check_request(services: Any, spec: SolveIn) -> tuple[str, Problem]:
 
 
 def solve(
-    services: Any,
+    services: Services,
     spec: SolveIn,
     *,
     tag: str | None = None,
@@ -238,7 +241,7 @@ EMPTY_PROGRAM = {"type": "EmptyProgram", "message": "the LLM wrote no program", 
 Runner = Callable[[str, int], tuple[dict[str, Any], dict[str, int], dict[str, bytes]]]
 
 
-def _math_runner(services: Any, spec: SolveIn) -> Runner:
+def _math_runner(services: Services, spec: SolveIn) -> Runner:
     """PoT programs in the math sandbox: (try fields, LLM usage, images) per program."""
     from app.sandbox import SandboxUnavailable
     from app.sandbox.service import execute_python
@@ -286,7 +289,7 @@ class _CountingLLM:
                 "completion_tokens": sum(c.usage.completion_tokens for c in self.completions)}
 
 
-def _episode_runner(services: Any, spec: SolveIn, problem: Problem, tag: str | None) -> Runner:
+def _episode_runner(services: Services, spec: SolveIn, problem: Problem, tag: str | None) -> Runner:
     """Robot programs in the tabletop sandbox (a worker's); child programs answered by the LLM."""
     from app.sandbox import SandboxUnavailable
     from app.tabletop.execution import host_calls, run_program

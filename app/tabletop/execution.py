@@ -12,9 +12,12 @@ from __future__ import annotations
 import base64
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.tabletop.sandbox_profile import ACTION_CALL, IMAGES_KEY, PROGRAM, SPEC
+
+if TYPE_CHECKING:
+    from app.config import Settings
 
 # The episode's own clock (run_episode's timeout) excludes LLM time, as does the sandbox's;
 # the margin covers scene setup, rendering and the result's trip over the pipe.
@@ -24,7 +27,7 @@ CHILD_STOPS = ["\n#", "\nobjects = ["]
 CHILD_MAX_TOKENS = 384
 
 
-def make_tabletop_pool(settings: Any) -> Any:
+def make_tabletop_pool(settings: Settings) -> Any:
     """Warm tabletop sandboxes (one per job a worker runs at once), started on first use."""
     from app.sandbox import SandboxPool
 

@@ -20,7 +20,7 @@ program that computes for long without acting runs on until its timeout.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from starlette.concurrency import run_in_threadpool
 
@@ -31,6 +31,9 @@ from app.jobs.schemas import JobOut
 from app.jobs.service import get_job, wait_for_job
 from app.tabletop.execution import host_calls, run_program
 from app.tabletop.schemas import TabletopExecuteIn
+
+if TYPE_CHECKING:
+    from app.config import Settings
 
 TABLETOP_KIND = "tabletop"
 
@@ -88,7 +91,7 @@ def check_scene_or_task(spec: TabletopExecuteIn) -> None:
         raise InvalidInput(f"{field}: {exc}", field=field) from None
 
 
-def enqueue_tabletop(queue: JobQueue, spec: TabletopExecuteIn, settings: Any) -> str:
+def enqueue_tabletop(queue: JobQueue, spec: TabletopExecuteIn, settings: Settings) -> str:
     """Check the scene or task and enqueue the robot program as a `tabletop` job; its id."""
     check_scene_or_task(spec)
     payload = spec.model_copy(update={
@@ -101,7 +104,7 @@ def enqueue_tabletop(queue: JobQueue, spec: TabletopExecuteIn, settings: Any) ->
 async def submit_tabletop(
     queue: JobQueue,
     spec: TabletopExecuteIn,
-    settings: Any,
+    settings: Settings,
     *,
     wait: bool = False,
     wait_s: float | None = None,
