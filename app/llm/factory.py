@@ -126,7 +126,7 @@ class LLMProvider:
         self._settings = settings
         self._store = store
         self._session_factory = session_factory
-        self._llm = None
+        self._llm: Any = None  # an `LLM`, or the `LanguageModel` given to `of()` (duck-typed: readiness reads its `client`)
         self._owned = True
         self._lock = threading.Lock()
         self.last_error: str | None = None
