@@ -11,7 +11,7 @@ from app.tabletop.runner import run_episode
 from app.tabletop.tasks import TEMPLATES, fill_program, make_task
 
 # 140 simulated episodes: minutes on 2 cores (the fast tier runs the seed programs in
-# tests/unit/tabletop/test_tabletop_seeds.py and the templates through a worker in tests/integration/jobs)
+# tests/unit/tabletop/test_tabletop_seeds.py, and robot jobs through a worker in tests/integration/jobs)
 pytestmark = pytest.mark.slow
 
 PROGRAMS = Path(__file__).resolve().parents[2] / "data" / "tabletop_programs"
