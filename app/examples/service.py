@@ -19,7 +19,6 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.core.texts import embedded_text
-from app.embeddings import Embedder
 from app.config import get_settings
 from app.domains.checks import AnswerChecker
 from app.errors import Conflict, ExemplarError, InvalidInput, NotFound, TooLarge
@@ -33,6 +32,7 @@ from app.examples.schemas import (
     PoolIn,
     PoolOut,
 )
+from app.protocols import Encoder
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
 from app.store.vectors import from_blob, to_blob
@@ -134,7 +134,7 @@ class AddResult:
 
 
 def add_examples(session: Session, pool: Pool, items: Sequence[ExampleIn],
-                 embedder: Embedder, *, actor: str | None = None) -> AddResult:
+                 embedder: Encoder, *, actor: str | None = None) -> AddResult:
     """Insert a batch atomically. Same question+answer(+passage) already in the pool, or twice
     in the batch, is reported as a duplicate and not written again. Seeds are stored as review
     state ``seed``, anything else ``pending``; each creation is recorded (`review.record`)
@@ -408,7 +408,7 @@ class ImportStopped(ExemplarError):
 
 
 def import_text(session: Session, pool: Pool, text: str, fmt: str,
-                embedder: Embedder, batch_limit: int, *, checker: AnswerChecker | None = None,
+                embedder: Encoder, batch_limit: int, *, checker: AnswerChecker | None = None,
                 dry_run: bool = False, max_records: int | None = None,
                 timeout_s: float | None = None, batch_examples: int | None = None,
                 stopped: Callable[[], bool] | None = None) -> ImportResult:

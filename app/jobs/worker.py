@@ -30,7 +30,7 @@ import traceback
 import uuid
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app import telemetry
 from app.context import bound
@@ -44,6 +44,9 @@ from app.jobs.registry import (
     import_handler_modules,
     registered_kinds,
 )
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 log = logging.getLogger("exemplar.worker")
 
@@ -330,7 +333,7 @@ class Worker:
         log.info("worker %s: stopped", self.worker_id)
 
 
-def run_worker(services: Any, *, concurrency: int | None = None) -> None:
+def run_worker(services: Services, *, concurrency: int | None = None) -> None:
     """Entry point of `exemplar worker`: a worker on the services' database until SIGTERM;
     handlers get `services` (one LLM, one set of sandbox pools for every job kind)."""
     settings = services.settings

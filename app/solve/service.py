@@ -30,7 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app import telemetry
 from app.core import solve as core
@@ -47,6 +47,9 @@ from app.solve.schemas import (
     VoteGroup,
     VoteOut,
 )
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 TABLETOP_DOMAIN = "tabletop"
 
@@ -69,7 +72,7 @@ class Solved:
     images: dict[str, bytes] = field(default_factory=dict)
 
 
-def pool_domain(services: Any, pool: str) -> tuple[str, str]:
+def pool_domain(services: Services, pool: str) -> tuple[str, str]:
     """(domain, prompt_format) of a pool; NotFound (404) when there is none."""
     with services.sessions() as session:
         info = services.selection.pool_info(session, pool)
@@ -121,7 +124,7 @@ def problem_for(domain: str, spec: SolveIn) -> Problem:
     return Problem(question, None, scene=spec.scene)
 
 
-def check_request(services: Any, spec: SolveIn) -> tuple[str, Problem]:
+def check_request(services: Services, spec: SolveIn) -> tuple[str, Problem]:
     """The pool's domain and the problem, or the 404 / 422 the request deserves (the API calls
     this before it queues a tabletop solve, so a bad request never becomes a job)."""
     domain, _ = pool_domain(services, spec.pool)
@@ -129,7 +132,7 @@ def check_request(services: Any, spec: SolveIn) -> tuple[str, Problem]:
 
 
 def solve(
-    services: Any,
+    services: Services,
     spec: SolveIn,
     *,
     tag: str | None = None,
@@ -275,7 +278,7 @@ EMPTY_PROGRAM = {"type": "EmptyProgram", "message": "the LLM wrote no program", 
 Runner = Callable[[str, int], tuple[dict[str, Any], dict[str, int], dict[str, bytes]]]
 
 
-def _math_runner(services: Any, spec: SolveIn, domain: str = "math") -> Runner:
+def _math_runner(services: Services, spec: SolveIn, domain: str = "math") -> Runner:
     """PoT programs in the math sandbox (python-domain programs in theirs, app/domains):
     (try fields, LLM usage, images) per program."""
     from app.domains import PYTHON_DOMAIN
@@ -333,7 +336,7 @@ class _CountingLLM:
                 "completion_tokens": sum(c.usage.completion_tokens for c in self.completions)}
 
 
-def _episode_runner(services: Any, spec: SolveIn, problem: Problem, tag: str | None) -> Runner:
+def _episode_runner(services: Services, spec: SolveIn, problem: Problem, tag: str | None) -> Runner:
     """Robot programs in the tabletop sandbox (a worker's); child programs answered by the LLM."""
     from app.sandbox import SandboxUnavailable
     from app.tabletop.execution import host_calls, run_program
