@@ -16,6 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "clients" / "python
 
 from exemplar_client import (  # noqa: E402
     AsyncExemplarClient,
+    ConflictError,
     ExemplarClient,
     JobFailedError,
     JobTimeoutError,
@@ -181,3 +182,84 @@ def test_the_async_client_retries_and_raises_alike(monkeypatch):
 
     err = asyncio.run(run())
     assert slept == [1.0] and err.status_code == 409 and err.field == "name"
+
+
+def test_the_review_operations_send_only_the_fields_given_and_parse_their_answers():
+    event = {"id": 1, "example_id": 3, "actor": "key k1", "action": "approved",
+             "changes": {"review_state": {"from": "pending", "to": "approved"}}, "reason": "checked",
+             "created_at": "2026-01-01T00:00:00Z"}
+    script = Script(httpx.Response(200, json={**POOL, "require_approval": True}),
+                    httpx.Response(200, json={**example(3), "review_state": "approved"}),
+                    httpx.Response(200, json={"changed": [{"id": 4, "previous": "pending", "state": "rejected"}],
+                                              "unchanged": [3]}),
+                    httpx.Response(200, json={"items": [event]}))
+    c = make(script)
+    assert c.update_pool("p", require_approval=True).require_approval is True
+    edited = c.update_example("p", 3, models.ExamplePatch(review_state="approved", reason="checked"))
+    assert edited.review_state == "approved"
+    review = c.review_examples("p", {"ids": [3, 4], "state": "rejected"})
+    assert review.changed[0].previous == "pending" and review.unchanged == [3]
+    events = c.example_events("p", 3)
+    assert events.items[0].changes["review_state"]["to"] == "approved"
+    sent = [(r.method, r.url.path, json.loads(r.content) if r.content else None) for r in script.requests]
+    assert sent == [("PATCH", "/v1/pools/p", {"require_approval": True}),
+                    ("PATCH", "/v1/pools/p/examples/3", {"review_state": "approved", "reason": "checked"}),
+                    ("POST", "/v1/pools/p/review", {"ids": [3, 4], "state": "rejected"}),
+                    ("GET", "/v1/pools/p/examples/3/events", None)]
+
+
+def test_a_patch_or_review_body_is_checked_before_sending():
+    script = Script()
+    with pytest.raises(Exception, match="domain"):
+        make(script).update_pool("p", domain="tabletop")  # not a field a pool may change
+    with pytest.raises(Exception, match="state"):
+        make(script).review_examples("p", ids=[1], state="seed")
+    assert script.requests == []
+
+
+def test_import_dry_run_and_list_by_review_state_are_query_parameters():
+    report = {"format": "jsonl", "records": 2, "created": 1, "duplicates": 0, "header_set": False,
+              "rejected": [{"where": "line 2", "question": "q", "reason": "ans is not set"}],
+              "dry_run": True}
+    script = Script(httpx.Response(200, json=report),
+                    httpx.Response(200, json={"items": [example(1)], "next_cursor": None}),
+                    httpx.Response(200, json={**report, "dry_run": False}))
+    c = make(script)
+    out = c.import_examples("p", '{"question": "q", "answer": "x = 1"}\n', dry_run=True)
+    assert out.dry_run is True and out.rejected[0].where == "line 2"
+    assert [e.id for e in c.iter_examples("p", review_state="pending")] == [1]
+    c.import_examples("p", "")
+    assert script.requests[0].url.params["dry_run"] == "true"
+    assert script.requests[1].url.params["review_state"] == "pending"
+    assert "dry_run" not in script.requests[2].url.params
+
+
+def test_retry_job_posts_and_a_conflict_raises():
+    retried = job("queued", max_attempts=2, history=[
+        {"attempt": 1, "worker_id": "w1", "outcome": "failed", "error": {"type": "X", "message": "boom"},
+         "started_at": "2026-01-01T00:00:00Z", "finished_at": "2026-01-01T00:00:01Z"}])
+    script = Script(httpx.Response(200, json=retried),
+                    httpx.Response(409, json={"detail": "job j1 is queued; only a failed job can be retried",
+                                              "field": None}))
+    c = make(script)
+    out = c.retry_job("j1")
+    assert out.max_attempts == 2 and out.history[0].outcome == "failed"
+    with pytest.raises(ConflictError, match="only a failed job"):
+        c.retry_job("j1")
+    assert [(r.method, r.url.path) for r in script.requests] == [("POST", "/v1/jobs/j1/retry")] * 2
+
+
+def test_the_async_client_has_the_review_and_retry_operations():
+    script = Script(httpx.Response(200, json={"changed": [], "unchanged": [1]}),
+                    httpx.Response(200, json=job("queued")),
+                    httpx.Response(200, json={"items": []}))
+
+    async def run():
+        async with AsyncExemplarClient("http://svc", transport=httpx.MockTransport(script)) as c:
+            assert (await c.review_examples("p", ids=[1], state="approved")).unchanged == [1]
+            assert (await c.retry_job("j1")).status == "queued"
+            assert (await c.example_events("p", 1)).items == []
+
+    asyncio.run(run())
+    assert [r.url.path for r in script.requests] == ["/v1/pools/p/review", "/v1/jobs/j1/retry",
+                                                     "/v1/pools/p/examples/1/events"]

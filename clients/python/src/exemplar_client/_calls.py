@@ -137,10 +137,16 @@ def delete_pool(name: str) -> Call[None]:
     return Call("DELETE", f"/v1/pools/{seg(name)}", nothing, ok=frozenset({204}))
 
 
-def import_examples(name: str, data: str | bytes, format: str, content_type: str) -> Call[m.ImportOut]:
+def update_pool(name: str, body: Any, fields: Mapping[str, Any]) -> Call[m.PoolOut]:
+    return Call("PATCH", f"/v1/pools/{seg(name)}", model(m.PoolOut),
+                json=body_of(m.PoolPatch, body, fields))
+
+
+def import_examples(name: str, data: str | bytes, format: str, content_type: str,
+                    dry_run: bool) -> Call[m.ImportOut]:
     content = data.encode("utf-8") if isinstance(data, str) else data
     return Call("POST", f"/v1/pools/{seg(name)}/import", model(m.ImportOut),
-                params=query(format=format), content=content,
+                params=query(format=format, dry_run=dry_run or None), content=content,
                 headers={"content-type": content_type})
 
 
@@ -173,6 +179,22 @@ def delete_example(name: str, example_id: int) -> Call[None]:
                 ok=frozenset({204}))
 
 
+def update_example(name: str, example_id: int, body: Any,
+                   fields: Mapping[str, Any]) -> Call[m.ExampleOut]:
+    return Call("PATCH", f"/v1/pools/{seg(name)}/examples/{int(example_id)}", model(m.ExampleOut),
+                json=body_of(m.ExamplePatch, body, fields))
+
+
+def review_examples(name: str, body: Any, fields: Mapping[str, Any]) -> Call[m.ReviewOut]:
+    return Call("POST", f"/v1/pools/{seg(name)}/review", model(m.ReviewOut),
+                json=body_of(m.ReviewIn, body, fields))
+
+
+def example_events(name: str, example_id: int) -> Call[m.EventPage]:
+    return Call("GET", f"/v1/pools/{seg(name)}/examples/{int(example_id)}/events",
+                model(m.EventPage))
+
+
 def execute_program(body: Any, wait: bool, wait_s: float | None) -> Call[m.ExecuteOut | m.JobOut]:
     if isinstance(body, BaseModel):
         payload = body.model_dump(mode="json", by_alias=True, exclude_unset=True)
@@ -201,6 +223,10 @@ def get_job_image(job_id: str, name: str) -> Call[bytes]:
 
 def cancel_job(job_id: str) -> Call[m.JobOut]:
     return Call("POST", f"/v1/jobs/{seg(job_id)}/cancel", model(m.JobOut))
+
+
+def retry_job(job_id: str) -> Call[m.JobOut]:
+    return Call("POST", f"/v1/jobs/{seg(job_id)}/retry", model(m.JobOut))
 
 
 def augment_pool(body: Any, fields: Mapping[str, Any]) -> Call[m.JobOut]:

@@ -114,9 +114,15 @@ class ExemplarClient:
     def delete_pool(self, name: str) -> None:
         return self._send(c.delete_pool(name))
 
+    def update_pool(self, name: str, body: m.PoolPatch | Body = None, /, **fields: Any) -> m.PoolOut:
+        """Change `require_approval` or `description`; the fields left out stay."""
+        return self._send(c.update_pool(name, body, fields))
+
     def import_examples(self, name: str, data: str | bytes, *, format: str = "auto",
-                        content_type: str = "application/x-ndjson") -> m.ImportOut:
-        return self._send(c.import_examples(name, data, format, content_type))
+                        content_type: str = "application/x-ndjson",
+                        dry_run: bool = False) -> m.ImportOut:
+        """With `dry_run`, the same report (created, duplicates, rejected) and nothing stored."""
+        return self._send(c.import_examples(name, data, format, content_type, dry_run))
 
     def export_pool(self, name: str) -> list[dict[str, Any]]:
         """The pool as JSONL records (what `import_examples` reads back)."""
@@ -131,19 +137,23 @@ class ExemplarClient:
 
     def list_examples(self, name: str, *, origin: str | None = None, q: str | None = None,
                       metadata: list[str] | None = None, cursor: str | None = None,
-                      limit: int | None = None, include_embeddings: bool = False) -> m.ExamplePage:
+                      limit: int | None = None, include_embeddings: bool = False,
+                      review_state: str | None = None) -> m.ExamplePage:
         return self._send(c.list_examples(name, origin=origin, q=q, metadata=metadata or None,
                                           cursor=cursor, limit=limit,
-                                          include_embeddings=include_embeddings or None))
+                                          include_embeddings=include_embeddings or None,
+                                          review_state=review_state))
 
     def iter_examples(self, name: str, *, origin: str | None = None, q: str | None = None,
                       metadata: list[str] | None = None, limit: int | None = None,
-                      include_embeddings: bool = False) -> Iterator[m.ExampleOut]:
+                      include_embeddings: bool = False,
+                      review_state: str | None = None) -> Iterator[m.ExampleOut]:
         """Every matching example, page after page (`limit` is the page size)."""
         cursor = None
         while True:
             page = self.list_examples(name, origin=origin, q=q, metadata=metadata, cursor=cursor,
-                                      limit=limit, include_embeddings=include_embeddings)
+                                      limit=limit, include_embeddings=include_embeddings,
+                                      review_state=review_state)
             yield from page.items
             if not page.next_cursor:
                 return
@@ -154,6 +164,20 @@ class ExemplarClient:
 
     def delete_example(self, name: str, example_id: int) -> None:
         return self._send(c.delete_example(name, example_id))
+
+    def update_example(self, name: str, example_id: int, body: m.ExamplePatch | Body = None, /,
+                       **fields: Any) -> m.ExampleOut:
+        """Edit fields or set `review_state` (with a `reason`); the fields left out stay."""
+        return self._send(c.update_example(name, example_id, body, fields))
+
+    def review_examples(self, name: str, body: m.ReviewIn | Body = None, /,
+                        **fields: Any) -> m.ReviewOut:
+        """Approve, reject (or send back to pending) many examples at once: `ids`, `state`."""
+        return self._send(c.review_examples(name, body, fields))
+
+    def example_events(self, name: str, example_id: int) -> m.EventPage:
+        """The example's history, oldest first: who changed what, and why."""
+        return self._send(c.example_events(name, example_id))
 
     # --- execution ------------------------------------------------------------------------
     def execute_program(self, body: m.ExecuteIn | m.TabletopExecuteIn | Mapping[str, Any], *,
@@ -186,6 +210,10 @@ class ExemplarClient:
 
     def cancel_job(self, job_id: str) -> m.JobOut:
         return self._send(c.cancel_job(job_id))
+
+    def retry_job(self, job_id: str) -> m.JobOut:
+        """Queue a failed job once more (a 409 `ConflictError` for any other state)."""
+        return self._send(c.retry_job(job_id))
 
     def max_wait_s(self) -> float:
         """The longest `wait_s` this server takes (its schema's maximum), read once."""
@@ -317,9 +345,14 @@ class AsyncExemplarClient:
     async def delete_pool(self, name: str) -> None:
         return await self._send(c.delete_pool(name))
 
+    async def update_pool(self, name: str, body: m.PoolPatch | Body = None, /,
+                          **fields: Any) -> m.PoolOut:
+        return await self._send(c.update_pool(name, body, fields))
+
     async def import_examples(self, name: str, data: str | bytes, *, format: str = "auto",
-                              content_type: str = "application/x-ndjson") -> m.ImportOut:
-        return await self._send(c.import_examples(name, data, format, content_type))
+                              content_type: str = "application/x-ndjson",
+                              dry_run: bool = False) -> m.ImportOut:
+        return await self._send(c.import_examples(name, data, format, content_type, dry_run))
 
     async def export_pool(self, name: str) -> list[dict[str, Any]]:
         return await self._send(c.export_pool(name))
@@ -332,20 +365,23 @@ class AsyncExemplarClient:
 
     async def list_examples(self, name: str, *, origin: str | None = None, q: str | None = None,
                             metadata: list[str] | None = None, cursor: str | None = None,
-                            limit: int | None = None,
-                            include_embeddings: bool = False) -> m.ExamplePage:
+                            limit: int | None = None, include_embeddings: bool = False,
+                            review_state: str | None = None) -> m.ExamplePage:
         return await self._send(c.list_examples(name, origin=origin, q=q, metadata=metadata or None,
                                                 cursor=cursor, limit=limit,
-                                                include_embeddings=include_embeddings or None))
+                                                include_embeddings=include_embeddings or None,
+                                                review_state=review_state))
 
     async def iter_examples(self, name: str, *, origin: str | None = None, q: str | None = None,
                             metadata: list[str] | None = None, limit: int | None = None,
-                            include_embeddings: bool = False) -> AsyncIterator[m.ExampleOut]:
+                            include_embeddings: bool = False,
+                            review_state: str | None = None) -> AsyncIterator[m.ExampleOut]:
         cursor = None
         while True:
             page = await self.list_examples(name, origin=origin, q=q, metadata=metadata,
                                             cursor=cursor, limit=limit,
-                                            include_embeddings=include_embeddings)
+                                            include_embeddings=include_embeddings,
+                                            review_state=review_state)
             for item in page.items:
                 yield item
             if not page.next_cursor:
@@ -358,6 +394,17 @@ class AsyncExemplarClient:
 
     async def delete_example(self, name: str, example_id: int) -> None:
         return await self._send(c.delete_example(name, example_id))
+
+    async def update_example(self, name: str, example_id: int,
+                             body: m.ExamplePatch | Body = None, /, **fields: Any) -> m.ExampleOut:
+        return await self._send(c.update_example(name, example_id, body, fields))
+
+    async def review_examples(self, name: str, body: m.ReviewIn | Body = None, /,
+                              **fields: Any) -> m.ReviewOut:
+        return await self._send(c.review_examples(name, body, fields))
+
+    async def example_events(self, name: str, example_id: int) -> m.EventPage:
+        return await self._send(c.example_events(name, example_id))
 
     async def execute_program(self, body: m.ExecuteIn | m.TabletopExecuteIn | Mapping[str, Any], *,
                               wait: bool = False, wait_s: float | None = None) -> m.ExecuteOut | m.JobOut:
@@ -387,6 +434,9 @@ class AsyncExemplarClient:
 
     async def cancel_job(self, job_id: str) -> m.JobOut:
         return await self._send(c.cancel_job(job_id))
+
+    async def retry_job(self, job_id: str) -> m.JobOut:
+        return await self._send(c.retry_job(job_id))
 
     async def max_wait_s(self) -> float:
         if self._s.max_wait_s is None:

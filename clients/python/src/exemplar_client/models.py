@@ -100,6 +100,34 @@ class EmbeddingInfo(BaseModel):
     answer: Annotated[list[float] | None, Field(title="Answer")] = None
 
 
+class EventOut(BaseModel):
+    id: Annotated[int, Field(title="Id")]
+    example_id: Annotated[int | None, Field(title="Example Id")]
+    actor: Annotated[
+        str,
+        Field(
+            description="Who: 'key <id>', 'anonymous (<address>)', 'job <id>', ...",
+            title="Actor",
+        ),
+    ]
+    action: Annotated[
+        Literal[
+            "created", "edited", "approved", "rejected", "pending", "seed", "deleted"
+        ],
+        Field(title="Action"),
+    ]
+    changes: Annotated[
+        dict[str, Any],
+        Field(description='{field: {"from": old, "to": new}}', title="Changes"),
+    ]
+    reason: Annotated[str | None, Field(title="Reason")]
+    created_at: Annotated[AwareDatetime, Field(title="Created At")]
+
+
+class EventPage(BaseModel):
+    items: Annotated[list[EventOut], Field(title="Items")]
+
+
 class ExampleIn(BaseModel):
     model_config = ConfigDict(
         extra="forbid",
@@ -148,11 +176,52 @@ class ExampleOut(BaseModel):
     expected_output: Annotated[Any, Field(title="Expected Output")]
     embedding: EmbeddingInfo
     created_at: Annotated[AwareDatetime, Field(title="Created At")]
+    review_state: Annotated[
+        Literal["seed", "pending", "approved", "rejected"] | None,
+        Field(
+            description="seed (imported or added as a seed), pending (augmented, not reviewed), approved or rejected; a pool with require_approval selects seed and approved examples only, any pool leaves rejected ones out",
+            title="Review State",
+        ),
+    ] = "seed"
 
 
 class ExamplePage(BaseModel):
     items: Annotated[list[ExampleOut], Field(title="Items")]
     next_cursor: Annotated[str | None, Field(title="Next Cursor")]
+
+
+class ExamplePatch(BaseModel):
+    """
+    Fields to change; those left out stay. A changed question, passage or answer is
+    embedded again; a changed answer, expected_output or metadata is checked again against the
+    pool's domain (a failing check is a 422 and nothing changes).
+    """
+
+    model_config = ConfigDict(
+        extra="forbid",
+    )
+    question: Annotated[str | None, Field(title="Question")] = None
+    answer: Annotated[str | None, Field(title="Answer")] = None
+    passage: Annotated[
+        str | None,
+        Field(description="An empty string removes the passage.", title="Passage"),
+    ] = None
+    metadata: Annotated[
+        dict[str, Any] | None,
+        Field(description="Replaces the metadata.", title="Metadata"),
+    ] = None
+    expected_output: Annotated[Any | None, Field(title="Expected Output")] = None
+    review_state: Annotated[
+        Literal["seed", "pending", "approved", "rejected"] | None,
+        Field(
+            description="approved or rejected; pending for an augmented example, seed for a seed example",
+            title="Review State",
+        ),
+    ] = None
+    reason: Annotated[
+        str | None,
+        Field(description="Why (kept in the example's history).", title="Reason"),
+    ] = None
 
 
 class ExampleUsed(BaseModel):
@@ -252,12 +321,46 @@ class FieldErrorOut(BaseModel):
     ]
 
 
-class ImportOut(BaseModel):
-    format: Annotated[str, Field(title="Format")]
-    records: Annotated[int, Field(title="Records")]
-    created: Annotated[int, Field(title="Created")]
-    duplicates: Annotated[int, Field(title="Duplicates")]
-    header_set: Annotated[bool, Field(title="Header Set")]
+class ImportRejectOut(BaseModel):
+    where: Annotated[
+        str,
+        Field(
+            description="The record's place in the file: 'line 3', 'item 0', ...",
+            title="Where",
+        ),
+    ]
+    question: Annotated[str, Field(title="Question")]
+    reason: Annotated[
+        str,
+        Field(
+            description="Why the answer failed the pool's domain check.", title="Reason"
+        ),
+    ]
+
+
+class JobAttemptOut(BaseModel):
+    """
+    One attempt at the job: retry (a retryable failure, queued again), released (handed back
+    at a worker's shutdown, not counted), lease_expired (its worker stopped heartbeating).
+    """
+
+    attempt: Annotated[int, Field(title="Attempt")]
+    worker_id: Annotated[str | None, Field(title="Worker Id")] = None
+    outcome: Annotated[
+        Literal[
+            "running",
+            "succeeded",
+            "failed",
+            "retry",
+            "cancelled",
+            "released",
+            "lease_expired",
+        ],
+        Field(title="Outcome"),
+    ]
+    error: Annotated[dict[str, Any] | None, Field(title="Error")] = None
+    started_at: Annotated[AwareDatetime | None, Field(title="Started At")] = None
+    finished_at: Annotated[AwareDatetime | None, Field(title="Finished At")] = None
 
 
 class JobImageRef(BaseModel):
@@ -294,6 +397,20 @@ class JobOut(BaseModel):
     created_at: Annotated[AwareDatetime | None, Field(title="Created At")] = None
     started_at: Annotated[AwareDatetime | None, Field(title="Started At")] = None
     finished_at: Annotated[AwareDatetime | None, Field(title="Finished At")] = None
+    not_before: Annotated[
+        AwareDatetime | None,
+        Field(
+            description="Queued after a retryable failure: not run before this time (EXEMPLAR_JOB_RETRY_BACKOFF_S)",
+            title="Not Before",
+        ),
+    ] = None
+    history: Annotated[
+        list[JobAttemptOut] | None,
+        Field(
+            description="Every attempt so far, oldest first (a retried job keeps the attempts before its retry)",
+            title="History",
+        ),
+    ] = None
 
 
 class JobSummary(BaseModel):
@@ -390,7 +507,7 @@ class PoolIn(BaseModel):
     name: Annotated[
         str, Field(description="Letters, digits, _ . - (max 100).", title="Name")
     ]
-    domain: Annotated[Literal["math", "tabletop"], Field(title="Domain")]
+    domain: Annotated[Literal["math", "tabletop", "python"], Field(title="Domain")]
     prompt_format: Annotated[
         Literal["pot", "pot_passage", "cap"] | None,
         Field(
@@ -402,6 +519,20 @@ class PoolIn(BaseModel):
     prompt_header: Annotated[str | None, Field(title="Prompt Header")] = None
     selection_params: Annotated[
         dict[str, Any] | None, Field(title="Selection Params")
+    ] = None
+    require_approval: Annotated[
+        bool | None,
+        Field(
+            description="Augmented examples are selected only once approved (PATCH the example or POST /v1/pools/{name}/review).",
+            title="Require Approval",
+        ),
+    ] = False
+    answer_check: Annotated[
+        Literal["ans", "tests"] | None,
+        Field(
+            description="python pools: what checks an answer, its expected `ans` (expected_output, the default) or its tests (metadata.tests, run after the program). Only for the python domain.",
+            title="Answer Check",
+        ),
     ] = None
 
 
@@ -422,6 +553,31 @@ class PoolOut(BaseModel):
     ] = None
     embedding_dim: Annotated[int | None, Field(title="Embedding Dim")] = None
     created_at: Annotated[AwareDatetime, Field(title="Created At")]
+    require_approval: Annotated[bool | None, Field(title="Require Approval")] = False
+    answer_check: Annotated[
+        Literal["ans", "tests"] | None, Field(title="Answer Check")
+    ] = None
+    review_counts: Annotated[
+        dict[str, int] | None,
+        Field(
+            description="Examples by review state (seed, pending, approved, rejected); states with none are left out.",
+            title="Review Counts",
+        ),
+    ] = None
+
+
+class PoolPatch(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid",
+    )
+    require_approval: Annotated[
+        bool | None,
+        Field(
+            description="Whether selection waits for augmented examples' approval.",
+            title="Require Approval",
+        ),
+    ] = None
+    description: Annotated[str | None, Field(title="Description")] = None
 
 
 class ReadyOut(BaseModel):
@@ -451,6 +607,45 @@ class RenderRef(BaseModel):
             title="Url",
         ),
     ] = None
+
+
+class ReviewChangeOut(BaseModel):
+    id: Annotated[int, Field(title="Id")]
+    previous: Annotated[
+        Literal["seed", "pending", "approved", "rejected"], Field(title="Previous")
+    ]
+    state: Annotated[
+        Literal["seed", "pending", "approved", "rejected"], Field(title="State")
+    ]
+
+
+class ReviewIn(BaseModel):
+    """
+    Approve or reject many examples at once (all or none: an id not in the pool is a 404).
+    """
+
+    model_config = ConfigDict(
+        extra="forbid",
+    )
+    ids: Annotated[
+        list[int], Field(description="Example ids of the pool.", title="Ids")
+    ]
+    state: Annotated[Literal["approved", "rejected", "pending"], Field(title="State")]
+    reason: Annotated[str | None, Field(title="Reason")] = None
+
+
+class ReviewOut(BaseModel):
+    changed: Annotated[
+        list[ReviewChangeOut],
+        Field(description="Examples whose state changed.", title="Changed"),
+    ]
+    unchanged: Annotated[
+        list[int],
+        Field(
+            description="Ids already in that state (or seeds, which keep theirs when asked for pending).",
+            title="Unchanged",
+        ),
+    ]
 
 
 class RoleUsageOut(BaseModel):
@@ -689,6 +884,28 @@ class ExampleBatchIn(BaseModel):
         extra="forbid",
     )
     examples: Annotated[list[ExampleIn], Field(title="Examples")]
+
+
+class ImportOut(BaseModel):
+    format: Annotated[str, Field(title="Format")]
+    records: Annotated[int, Field(title="Records")]
+    created: Annotated[
+        int,
+        Field(
+            description="Examples stored (with dry_run: that would be stored).",
+            title="Created",
+        ),
+    ]
+    duplicates: Annotated[int, Field(title="Duplicates")]
+    header_set: Annotated[bool, Field(title="Header Set")]
+    rejected: Annotated[
+        list[ImportRejectOut] | None,
+        Field(
+            description="Records whose answer failed the domain check (math: runs and sets ans; tabletop: parses; python: the pool's answer_check); not stored.",
+            title="Rejected",
+        ),
+    ] = None
+    dry_run: Annotated[bool | None, Field(title="Dry Run")] = False
 
 
 class JobList(BaseModel):
@@ -1046,9 +1263,9 @@ class SolveIn(BaseModel):
         ),
     ] = None
     expected: Annotated[
-        float | bool | str | None,
+        float | bool | str | list[Any] | dict[str, Any] | None,
         Field(
-            description="Math: the gold answer; the response then has `correct` (never retried on).",
+            description="Math: the gold answer; the response then has `correct` (never retried on). Python pools: the expected `ans`, any JSON value (compared as a whole).",
             title="Expected",
         ),
     ] = None
