@@ -696,6 +696,10 @@ class StepOut(BaseModel):
             description="The try the step belongs to (0 for features).", title="Attempt"
         ),
     ]
+    sample: Annotated[
+        int | None,
+        Field(description="The sample the step belongs to (1-based).", title="Sample"),
+    ] = 1
     llm_calls: Annotated[
         int,
         Field(
@@ -773,7 +777,13 @@ class TraceStepOut(BaseModel):
 
 
 class TryOut(BaseModel):
-    attempt: Annotated[int, Field(description="1 for the first try.", title="Attempt")]
+    attempt: Annotated[
+        int, Field(description="1 for the first try (of its sample).", title="Attempt")
+    ]
+    sample: Annotated[
+        int | None,
+        Field(description="The sample this try belongs to (1-based).", title="Sample"),
+    ] = 1
     code: Annotated[str, Field(description="The program the LLM wrote.", title="Code")]
     prompt_added: Annotated[
         str | None,
@@ -821,6 +831,46 @@ class TryOut(BaseModel):
         ),
     ] = None
     renders: Annotated[list[RenderRef] | None, Field(title="Renders")] = None
+
+
+class VoteGroup(BaseModel):
+    ans: Annotated[
+        Any, Field(description="The answer (as its first sample gave it).", title="Ans")
+    ]
+    samples: Annotated[
+        list[int],
+        Field(description="The samples that gave it (1-based).", title="Samples"),
+    ]
+
+
+class VoteOut(BaseModel):
+    """
+    PoT's self-consistency: the samples whose program ran vote with their answer.
+    """
+
+    samples: Annotated[int, Field(description="Samples drawn.", title="Samples")]
+    voted: Annotated[
+        int,
+        Field(
+            description="Samples whose last try ran to an answer (the others have no vote).",
+            title="Voted",
+        ),
+    ]
+    chosen_sample: Annotated[
+        int | None,
+        Field(
+            description="The sample whose answer won (its first; null: no sample had an answer, the last sample is reported).",
+            title="Chosen Sample",
+        ),
+    ]
+    temperature: Annotated[float, Field(title="Temperature")]
+    groups: Annotated[
+        list[VoteGroup],
+        Field(
+            description="Answers by votes, most first; ties: first seen first.",
+            title="Groups",
+        ),
+    ]
 
 
 class Weights(BaseModel):
@@ -1003,7 +1053,7 @@ class SelectBatchIn(BaseModel):
         ),
     ]
     strategy: Annotated[
-        Literal["scheme1", "top_k", "mmr", "fixed", "all"] | None,
+        Literal["scheme1", "top_k", "mmr", "fixed", "all", "auto"] | None,
         Field(description="As in /v1/select, for every question.", title="Strategy"),
     ] = "scheme1"
 
@@ -1067,12 +1117,12 @@ class SelectIn(BaseModel):
         ),
     ] = None
     strategy: Annotated[
-        Literal["scheme1", "top_k", "mmr", "fixed", "all"] | None,
+        Literal["scheme1", "top_k", "mmr", "fixed", "all", "auto"] | None,
         Field(
-            description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples in pool order: PoT's fixed prompt) or all (every example of the pool).",
+            description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples in pool order: PoT's fixed prompt), all (every example of the pool) or auto (the strategy and knobs the pool's accuracy calibration chose; fixed on a pool never calibrated). Default: auto on a calibrated pool, else scheme1.",
             title="Strategy",
         ),
-    ] = "scheme1"
+    ] = None
 
 
 class SelectKnobs(BaseModel):
@@ -1131,7 +1181,27 @@ class SelectKnobs(BaseModel):
 
 class SelectOut(BaseModel):
     pool: Annotated[str, Field(title="Pool")]
-    strategy: Annotated[str, Field(title="Strategy")]
+    strategy: Annotated[
+        str,
+        Field(
+            description="The strategy asked for (auto when the default was auto).",
+            title="Strategy",
+        ),
+    ]
+    strategy_used: Annotated[
+        str | None,
+        Field(
+            description="The strategy that selected the examples (auto's calibrated choice, else the one asked for).",
+            title="Strategy Used",
+        ),
+    ] = ""
+    why: Annotated[
+        str | None,
+        Field(
+            description="auto: why this strategy (the calibration's paired evidence, or that the pool was never calibrated).",
+            title="Why",
+        ),
+    ] = None
     examples: Annotated[
         list[ChosenOut],
         Field(description="Chosen examples in prompt order.", title="Examples"),
@@ -1238,12 +1308,12 @@ class SolveIn(BaseModel):
         ),
     ] = None
     strategy: Annotated[
-        Literal["scheme1", "top_k", "mmr", "fixed", "all"] | None,
+        Literal["scheme1", "top_k", "mmr", "fixed", "all", "auto"] | None,
         Field(
-            description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples in pool order: PoT's fixed prompt) or all (every example of the pool).",
+            description="scheme1 (the paper), top_k, mmr, fixed (the pool's seed examples in pool order: PoT's fixed prompt), all (every example of the pool) or auto (the strategy and knobs the pool's accuracy calibration chose; fixed on a pool never calibrated). Default: auto on a calibrated pool, else scheme1.",
             title="Strategy",
         ),
-    ] = "scheme1"
+    ] = None
     select: Annotated[
         SelectKnobs | None,
         Field(description="The /v1/select knobs (weights, epsilon, ...)."),
@@ -1253,6 +1323,27 @@ class SolveIn(BaseModel):
         Field(
             description="Tries after the first: a program that crashes, times out, sets no `ans` or (with a task) fails its check goes back to the LLM with its error.",
             title="Retries",
+        ),
+    ] = 0
+    samples: Annotated[
+        int | None,
+        Field(
+            description="Self-consistency (PoT): programs sampled at `temperature`, each with its own `retries`; the answer is the majority over the samples whose program ran (ties: the answer that came first). 1: one greedy program.",
+            title="Samples",
+        ),
+    ] = 1
+    temperature: Annotated[
+        float | None,
+        Field(
+            description="Sampling temperature; default 0 for one sample, 0.4 (PoT's) for several.",
+            title="Temperature",
+        ),
+    ] = None
+    seed: Annotated[
+        int | None,
+        Field(
+            description="Samples: sample i is drawn with seed + i (and cached under it), so the same request gives the same samples; change it for fresh ones.",
+            title="Seed",
         ),
     ] = 0
     max_tokens: Annotated[
@@ -1288,7 +1379,23 @@ class SolveIn(BaseModel):
 class SolveOut(BaseModel):
     pool: Annotated[str, Field(title="Pool")]
     domain: Annotated[str, Field(title="Domain")]
-    strategy: Annotated[str, Field(title="Strategy")]
+    strategy: Annotated[
+        str,
+        Field(
+            description="The strategy asked for (auto when the default was auto).",
+            title="Strategy",
+        ),
+    ]
+    strategy_used: Annotated[
+        str | None,
+        Field(
+            description="The strategy that selected the examples.",
+            title="Strategy Used",
+        ),
+    ] = ""
+    why: Annotated[
+        str | None, Field(description="auto: why this strategy.", title="Why")
+    ] = None
     model: Annotated[
         str, Field(description="The LLM that wrote the code.", title="Model")
     ]
@@ -1358,6 +1465,12 @@ class SolveOut(BaseModel):
         ),
     ]
     totals: Totals
+    vote: Annotated[
+        VoteOut | None,
+        Field(
+            description="With samples > 1: the vote; the top-level answer fields are then the winning sample's last try."
+        ),
+    ] = None
     job_id: Annotated[
         str | None,
         Field(description="Set when the solve ran as a job.", title="Job Id"),
