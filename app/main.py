@@ -12,15 +12,15 @@ from fastapi.routing import APIRoute
 from fastapi_offline import FastAPIOffline
 
 from app import __version__, telemetry
+from app.api import augment as augment_api
 from app.api import examples, health, pools
 from app.api import execute as execute_api
 from app.api import jobs as jobs_api
-from app.api import augment as augment_api
 from app.api import keys as keys_api
 from app.api import llm as llm_api
 from app.api import metrics as metrics_api
-from app.api import select as select_api
 from app.api import review as review_api
+from app.api import select as select_api
 from app.api import solve as solve_api
 from app.api.auth import ADMIN, AUTH, AUTH_RESPONSES
 from app.api.body_limit import BodyLimitMiddleware, BodyLimits

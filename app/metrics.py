@@ -21,7 +21,7 @@ worker's series (its --metrics-port), not the API's; the jobs' own states are in
 from __future__ import annotations
 
 import logging
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 from prometheus_client import REGISTRY, CollectorRegistry, Counter, Histogram, generate_latest
@@ -114,8 +114,8 @@ class JobsCollector:
             for status in STATUSES:
                 jobs.add_metric([kind, status], seen.get((kind, status), 0))
         if oldest is not None and oldest.tzinfo is None:
-            oldest = oldest.replace(tzinfo=timezone.utc)
-        age.add_metric([], (datetime.now(timezone.utc) - oldest).total_seconds() if oldest else 0.0)
+            oldest = oldest.replace(tzinfo=UTC)
+        age.add_metric([], (datetime.now(UTC) - oldest).total_seconds() if oldest else 0.0)
         up.add_metric([], 1)
         yield from (jobs, age, up)
 

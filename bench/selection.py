@@ -48,15 +48,13 @@ straight into the store (blobs, then the pgvector column), not through the encod
 
 from __future__ import annotations
 
-import os
-import sys
-
-
 import argparse  # noqa: E402
 import hashlib  # noqa: E402
 import json  # noqa: E402
+import os
 import shutil  # noqa: E402
 import socket  # noqa: E402
+import sys
 import tempfile  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
@@ -200,7 +198,6 @@ def child_main(url: str, port: int, base: int) -> int:
     from app.config import Settings
     from app.main import create_app
     from app.selection import SelectionService, StaticFeatures, params_from_settings
-
     from app.services import build_services
 
     settings = Settings(database_url=url, llm_start="lazy", sandbox_prestart=False)

@@ -8,10 +8,10 @@ from fastapi import APIRouter, Query, Request, Response, status
 
 from app.api.bodies import BoundedJSONRoute
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep, commit_answer
-from app.domains.checks import AnswerChecker, check_python_batch
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
 from app.api.review import actor_of
+from app.domains.checks import AnswerChecker, check_python_batch
 from app.examples import service
 from app.examples.schemas import (
     AddExamplesOut,
@@ -52,7 +52,7 @@ def list_examples(
     origin: Origin | None = None,
     q: Annotated[str | None, Query(max_length=1000, description="Only examples whose question "
                                    "contains this text (case-insensitive)")] = None,
-    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],
+    metadata: Annotated[list[str], Query(description="key:value, repeatable (all must match)")] = [],  # noqa: B006 - FastAPI copies a Query default
     cursor: str | None = None,
     limit: Annotated[int | None, Query(ge=1, le=500)] = None,
     include_embeddings: bool = False,

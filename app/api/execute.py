@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Union
+from typing import Annotated
 
 from fastapi import APIRouter, Query
 from fastapi.encoders import jsonable_encoder
@@ -32,7 +32,7 @@ def _kind(body) -> str:
 
 # "python" (the default) runs now in the sandbox; "tabletop" becomes a job (app.jobs).
 ExecuteBody = Annotated[
-    Union[Annotated[ExecuteIn, Tag("python")], Annotated[TabletopExecuteIn, Tag("tabletop")]],
+    Annotated[ExecuteIn, Tag("python")] | Annotated[TabletopExecuteIn, Tag("tabletop")],
     Discriminator(_kind, custom_error_type="invalid_kind",
                   custom_error_message='kind must be "python" or "tabletop"'),
 ]

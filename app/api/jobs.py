@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Response
 
 from app.api.bodies import BoundedJSONRoute
-from app.api.deps import QueueDep, SettingsDep
+from app.api.deps import QueueDep
 from app.api.errors import error_responses
 from app.api.params import PollWaitS
 from app.job_kinds import JOB_KINDS

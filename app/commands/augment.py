@@ -7,7 +7,7 @@ import json
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
@@ -24,15 +24,15 @@ def _ints(text: str | None, option: str) -> list[int] | None:
 
 def augment(
     pool: Annotated[str, typer.Option(help="the pool to augment")],
-    example_ids: Annotated[Optional[str], typer.Option(
+    example_ids: Annotated[str | None, typer.Option(
         help="comma-separated example ids (default: every seed example)")] = None,
-    stages: Annotated[Optional[str], typer.Option(
+    stages: Annotated[str | None, typer.Option(
         help="comma-separated stages (default: all three)")] = None,
-    iterations: Annotated[Optional[int], typer.Option(
+    iterations: Annotated[int | None, typer.Option(
         help="stage 3 iterations T (default: as POST /v1/augment)")] = None,
-    retries: Annotated[Optional[int], typer.Option(
+    retries: Annotated[int | None, typer.Option(
         help="retries per stage (default: as POST /v1/augment)")] = None,
-    output: Annotated[Optional[Path], typer.Option("--output", "-o",
+    output: Annotated[Path | None, typer.Option("--output", "-o",
                                                    help="write the full report (JSON) here")] = None,
 ) -> None:
     """Augment a pool's examples with the LLM (three stages, consistency-checked).
@@ -97,14 +97,14 @@ def _option(field: str | None) -> str | None:
 
 def bench_augment(
     dataset: Annotated[str, typer.Option(help="the data set (svamp)")] = "svamp",
-    limit: Annotated[Optional[int], typer.Option(help="first N SVAMP questions (default all)")] = None,
+    limit: Annotated[int | None, typer.Option(help="first N SVAMP questions (default all)")] = None,
     iterations: Annotated[int, typer.Option(help="stage 3 iterations")] = 5,
     retries: Annotated[int, typer.Option(help="retries per stage")] = 2,
-    data_dir: Annotated[Optional[Path], typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
-    output: Annotated[Optional[Path], typer.Option("--output", "-o",
+    data_dir: Annotated[Path | None, typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
+    output: Annotated[Path | None, typer.Option("--output", "-o",
                                                    help="also write the results (JSON) here")] = None,
-    reports: Annotated[Optional[Path], typer.Option(help="reports root (default ./reports)")] = None,
-    out: Annotated[Optional[Path], typer.Option(help="report directory")] = None,
+    reports: Annotated[Path | None, typer.Option(help="reports root (default ./reports)")] = None,
+    out: Annotated[Path | None, typer.Option(help="report directory")] = None,
 ) -> None:
     """Table 2: two-shot PoT accuracy with each stage's augmentations."""
     import datetime as dt
@@ -114,8 +114,7 @@ def bench_augment(
     from app.augmentation.service import llm_generator
     from app.config import PROJECT_ROOT
     from app.evaluation import report as reporting
-    from app.evaluation.augment import write_augment_report
-    from app.evaluation.augment import format_table, run_augment_bench
+    from app.evaluation.augment import format_table, run_augment_bench, write_augment_report
     from app.services import build_services
     from app.store.migrate import upgrade
 

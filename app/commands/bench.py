@@ -10,7 +10,7 @@ import datetime as dt
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -109,7 +109,7 @@ def protocol_of(retries: int, samples: int, temperature: float | None) -> dict:
 
 def bench_math(
     dataset: Annotated[str, typer.Option(help="gsm8k or svamp")] = "svamp",
-    limit: Annotated[Optional[int], typer.Option(help="first N test questions (default all)")] = None,
+    limit: Annotated[int | None, typer.Option(help="first N test questions (default all)")] = None,
     strategy: Annotated[str, typer.Option(
         help="comma-separated: fixed, auto (the pool's calibrated choice), all, top_k, mmr, "
         "scheme1 and the ablations scheme1-nollm, scheme1-noconcept, scheme1-nosimilarity")] = "fixed,auto",
@@ -117,15 +117,15 @@ def bench_math(
                                          "one shot)", min=0, max=3)] = 0,
     samples: Annotated[int, typer.Option(help="self-consistency: programs sampled per question, "
                                          "majority vote (1: one greedy program)", min=1, max=10)] = 1,
-    temperature: Annotated[Optional[float], typer.Option(
+    temperature: Annotated[float | None, typer.Option(
         help="sampling temperature with --samples > 1 (default 0.4, PoT's)")] = None,
-    pool: Annotated[Optional[str], typer.Option(
+    pool: Annotated[str | None, typer.Option(
         help="pool to select from (default bench-<dataset>: PoT's prompts + their augmentations, "
         "made on first use)")] = None,
     augment: Annotated[bool, typer.Option(help="augment the bench pool once if it has no "
                                           "augmented examples")] = True,
     augment_stages: Annotated[str, typer.Option(help="stages of that augmentation")] = "1,2,3",
-    pool_file: Annotated[Optional[Path], typer.Option(
+    pool_file: Annotated[Path | None, typer.Option(
         help="build the bench pool from an earlier run's pool.jsonl instead (no augmentation), "
         "to repeat that run")] = None,
     prefix_cache: Annotated[str, typer.Option(
@@ -140,13 +140,13 @@ def bench_math(
         "(stored on the pool; reused afterwards)")] = True,
     recalibrate: Annotated[bool, typer.Option(help="calibrate again even if the pool has a choice")] = False,
     calibration_questions: Annotated[int, typer.Option(help="train questions to calibrate on")] = 100,
-    calibration_out: Annotated[Optional[Path], typer.Option(
+    calibration_out: Annotated[Path | None, typer.Option(
         help="the calibration's report directory (default reports/math/<llm>/calibration-<pool>-n<N>)")] = None,
     allow_dirty: Annotated[bool, typer.Option(
         help="write the report from a checkout with uncommitted changes (recorded as +dirty)")] = False,
-    data_dir: Annotated[Optional[Path], typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
+    data_dir: Annotated[Path | None, typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
     reports: Annotated[Path, typer.Option(help="reports root")] = DEFAULT_REPORTS,
-    out: Annotated[Optional[Path], typer.Option(help="report directory (default "
+    out: Annotated[Path | None, typer.Option(help="report directory (default "
                                                 "reports/math/<llm>/<date>-<dataset>...)")] = None,
 ) -> None:
     """Table 1: PoT accuracy per selection strategy on GSM8K or SVAMP, with costs and paired
@@ -328,14 +328,14 @@ def bench_tabletop(
         help="comma-separated strategies: fixed is the 13 seed programs (the paper's 'all 13 "
         "prompts'), all the whole pool (seeds and augmentations), scheme1 selects from the "
         "pool")] = "fixed,all,scheme1",
-    pool: Annotated[Optional[str], typer.Option(
+    pool: Annotated[str | None, typer.Option(
         help="pool (default bench-tabletop: our 13 seeds + their stage-1 and stage-2 "
         "augmentations, made on first use)")] = None,
     augment: Annotated[bool, typer.Option(help="augment the bench pool once (stages 1, 2)")] = True,
-    pool_file: Annotated[Optional[Path], typer.Option(
+    pool_file: Annotated[Path | None, typer.Option(
         help="build the bench pool from an earlier run's pool.jsonl instead (no augmentation), "
         "to repeat that run")] = None,
-    instructions: Annotated[Optional[str], typer.Option(
+    instructions: Annotated[str | None, typer.Option(
         help="comma-separated templates of the split to run (ids or aliases UI1..UI6, SI1..SI8; "
         "default all)")] = None,
     workers: Annotated[int, typer.Option(
@@ -346,7 +346,7 @@ def bench_tabletop(
     allow_dirty: Annotated[bool, typer.Option(
         help="write the report from a checkout with uncommitted changes (recorded as +dirty)")] = False,
     reports: Annotated[Path, typer.Option(help="reports root")] = DEFAULT_REPORTS,
-    out: Annotated[Optional[Path], typer.Option(help="report directory")] = None,
+    out: Annotated[Path | None, typer.Option(help="report directory")] = None,
 ) -> None:
     """Table 3: CaP-style robot code per strategy, judged by each task's check in the simulator."""
     import threading

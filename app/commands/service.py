@@ -6,7 +6,7 @@ import json
 import logging
 import os
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -15,8 +15,8 @@ from app.store.db import redact_url
 
 
 def serve(
-    host: Annotated[Optional[str], typer.Option(help="default EXEMPLAR_HOST")] = None,
-    port: Annotated[Optional[int], typer.Option(help="default EXEMPLAR_PORT")] = None,
+    host: Annotated[str | None, typer.Option(help="default EXEMPLAR_HOST")] = None,
+    port: Annotated[int | None, typer.Option(help="default EXEMPLAR_PORT")] = None,
     migrate_first: Annotated[bool, typer.Option("--migrate", help="apply migrations first")] = False,
     seed_first: Annotated[bool, typer.Option("--seed", help="load the built-in seed pools first")] = False,
 ) -> None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -12,15 +12,15 @@ from app.store.db import redact_url
 
 def tune(
     pool: Annotated[str, typer.Option(help="pool to tune (its examples are the candidates)")],
-    dev: Annotated[Optional[Path], typer.Option(
+    dev: Annotated[Path | None, typer.Option(
         help="dev set: GSM8K JSONL (gold after ####), PoT JSON list or SVAMP JSON; default: "
         "GSM8K train from the shared data")] = None,
     n: Annotated[int, typer.Option("--n", help="dev questions drawn from the file")] = 200,
     trials: Annotated[int, typer.Option(help="trials to run now (a resumed study adds these)")] = 30,
     seed: Annotated[int, typer.Option(help="seed of the dev sample and of the TPE sampler")] = 0,
-    study: Annotated[Optional[str], typer.Option(
+    study: Annotated[str | None, typer.Option(
         help="study name (default select-<pool>); same name resumes")] = None,
-    storage: Annotated[Optional[str], typer.Option(
+    storage: Annotated[str | None, typer.Option(
         help="Optuna storage URL (default: beside the app database, see tune.py)")] = None,
     no_save: Annotated[bool, typer.Option("--no-save", help="do not store the best parameters "
                                           "on the pool")] = False,
@@ -36,8 +36,7 @@ def tune(
     from app.llm import prompts
     from app.selection.concepts import fill_example_concepts
     from app.selection.llm_features import LlmFeatureSource
-    from app.selection.service import (FORMAT_TEMPLATES, SelectionService, params_from_settings,
-                                       resolve_params)
+    from app.selection.service import FORMAT_TEMPLATES, SelectionService, params_from_settings, resolve_params
     from app.services import build_services
 
     with build_services() as services:
@@ -120,8 +119,8 @@ def calibrate(
     pool: Annotated[str, typer.Option(help="pool whose `auto` strategy to calibrate")],
     questions: Annotated[int, typer.Option(help="held-out GSM8K train questions to answer with "
                                            "every setting (the paired test needs enough)")] = 100,
-    data_dir: Annotated[Optional[Path], typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
-    out: Annotated[Optional[Path], typer.Option(
+    data_dir: Annotated[Path | None, typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
+    out: Annotated[Path | None, typer.Option(
         help="report directory (default reports/math/<llm>/calibration-<pool>-n<N>); rerunning "
         "resumes it")] = None,
     prefix_cache: Annotated[str, typer.Option(help="on (as a user has it) or off")] = "on",

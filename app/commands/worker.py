@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING, Annotated, Optional
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -13,12 +13,12 @@ if TYPE_CHECKING:
 
 
 def worker(
-    concurrency: Annotated[Optional[int], typer.Option(
+    concurrency: Annotated[int | None, typer.Option(
         min=1, help="jobs run at once (default EXEMPLAR_WORKER_CONCURRENCY)")] = None,
     migrate_first: Annotated[bool, typer.Option("--migrate", help="apply migrations first")] = False,
-    log_level: Annotated[Optional[str], typer.Option(
+    log_level: Annotated[str | None, typer.Option(
         help="DEBUG, INFO, WARNING, ... (default EXEMPLAR_LOG_LEVEL)")] = None,
-    metrics_port: Annotated[Optional[int], typer.Option(
+    metrics_port: Annotated[int | None, typer.Option(
         min=0, max=65535, help="serve this worker's Prometheus metrics on this port of "
         "EXEMPLAR_HOST (default EXEMPLAR_WORKER_METRICS_PORT; 0: none)")] = None,
 ) -> None:

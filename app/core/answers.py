@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import re
+
 TYPE_CHECKING = False  # typing stays out of the sandbox's warm parent
 if TYPE_CHECKING:
     from typing import Any

@@ -43,8 +43,9 @@ runs out). `token_budget` skips any candidate whose token cost no longer fits.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
-from typing import Callable, Literal
+from typing import Literal
 
 import numpy as np
 

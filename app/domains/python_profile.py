@@ -13,6 +13,9 @@ TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.pr
 if TYPE_CHECKING:
     from typing import Any
 
+    from app.config import Settings
+    from app.sandbox.pool import SandboxPool
+
 PYTHON_MODULES = (
     "math", "itertools", "functools", "collections", "operator", "heapq", "bisect", "string",
     "re", "json", "copy", "statistics", "fractions", "decimal", "datetime", "textwrap",
@@ -58,7 +61,7 @@ PYTHON = Profile(
 )
 
 
-def make_python_pool(settings: Any) -> Any:
+def make_python_pool(settings: Settings) -> SandboxPool:
     """The python domain's sandbox as the settings describe the math one (not started)."""
     from app.sandbox import SandboxPool
 

@@ -363,7 +363,7 @@ def store_auto_choice(sessions: Any, pool: str, choice: Mapping[str, Any], sourc
         params[AUTO_KEY] = {
             "strategy": choice["strategy"], "overrides": dict(choice["overrides"]),
             "setting": choice["chosen"], "why": choice["why"], "on": source,
-            "at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "evidence": {k: choice[k] for k in ("baseline", "questions", "alpha", "margin_points",
                                                 "test_has_power", "settings")}}
         row.selection_params = params

@@ -203,7 +203,7 @@ def plot_pareto(path: Path, points: Mapping[str, Mapping[str, Any]], title: str,
     for name in sorted(xy, key=lambda n: xy[n]):
         groups.setdefault((round(xy[name][0]), round(xy[name][1], 1)), []).append(name)
     key_lines = []
-    for i, ((gx, gy), names) in enumerate(groups.items(), start=1):
+    for i, (_, names) in enumerate(groups.items(), start=1):
         x, y = xy[names[0]]
         ax.annotate(str(i), (x, y), textcoords="offset points",
                     xytext=(7, 9 if i % 2 else -14), fontsize=8, fontweight="bold")

@@ -6,12 +6,11 @@ import json
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, StrictBool, field_validator,
-                      model_validator)
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from app.config import get_settings
 from app.domains import DEFAULT_FORMAT  # noqa: F401 - re-exported
-from app.schema_types import INT32_MAX, DbId, NoNulText, UTCDateTime, no_nul
+from app.schema_types import INT32_MAX, DbId, UTCDateTime, no_nul
 
 Origin = Literal["seed", "augmented"]
 Domain = Literal["math", "tabletop", "python"]

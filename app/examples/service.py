@@ -18,8 +18,8 @@ from sqlalchemy import delete, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.core.texts import embedded_text
 from app.config import get_settings
+from app.core.texts import embedded_text
 from app.domains.checks import AnswerChecker
 from app.errors import Conflict, ExemplarError, InvalidInput, NotFound, TooLarge
 from app.examples import importers, review
@@ -36,7 +36,6 @@ from app.protocols import Encoder
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
 from app.store.vectors import from_blob, to_blob
-
 
 _SURROGATE = re.compile("[\ud800-\udfff]")
 

@@ -25,6 +25,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+
 class JobCancelled(Exception):
     """Raised inside a handler to stop because the job's cancellation was requested."""
 

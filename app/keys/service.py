@@ -22,7 +22,7 @@ import secrets
 import threading
 import time
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Literal
 
 from sqlalchemy import select, update
@@ -87,7 +87,7 @@ def _info(row: ApiKey) -> ApiKeyInfo:
 
 
 def _utc(value: datetime | None) -> datetime | None:
-    return value.replace(tzinfo=timezone.utc) if value is not None and value.tzinfo is None else value
+    return value.replace(tzinfo=UTC) if value is not None and value.tzinfo is None else value
 
 
 def create_key(session: Session, *, scope: str, name: str = "") -> tuple[str, ApiKeyInfo]:
@@ -97,7 +97,7 @@ def create_key(session: Session, *, scope: str, name: str = "") -> tuple[str, Ap
     key_id = secrets.token_hex(6)
     key = f"{PREFIX}{key_id}_{secrets.token_urlsafe(32)}"
     row = ApiKey(id=key_id, name=name, scope=scope, key_hash=_hash(key),
-                 created_at=datetime.now(timezone.utc))
+                 created_at=datetime.now(UTC))
     session.add(row)
     session.commit()
     return key, _info(row)
@@ -119,7 +119,7 @@ def revoke_key(session: Session, key_id: str) -> ApiKeyInfo:
         raise NotFound(f"no API key {key_id!r}; `exemplar keys list` shows the ids", field="key_id")
     if row.revoked_at is None:
         session.execute(update(ApiKey).where(ApiKey.id == key_id)
-                        .values(revoked_at=datetime.now(timezone.utc)))
+                        .values(revoked_at=datetime.now(UTC)))
         session.commit()
         session.refresh(row)
     return _info(row)

@@ -44,7 +44,6 @@ from app.llm.prompts import Prompt, PromptTemplate, render
 from app.llm.service import LLM, Completion, Usage
 from app.llm.store import CallRecord, LLMStore, MemoryLLMStore, UsageSummary
 
-
 __all__ = [
     "LLM",
     "CallRecord",

@@ -264,7 +264,8 @@ def _span_of(path: str, body: dict[str, Any] | None,
 
 
 def _usage_attributes(data: dict[str, Any]) -> dict[str, str | int | bool | list[str] | None]:
-    usage = data.get("usage") if isinstance(data.get("usage"), dict) else {}
+    raw_usage = data.get("usage")
+    usage: dict[str, Any] = raw_usage if isinstance(raw_usage, dict) else {}
     choices = data.get("choices") if isinstance(data.get("choices"), list) else []
     first = choices[0] if choices and isinstance(choices[0], dict) else {}
 

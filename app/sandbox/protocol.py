@@ -11,6 +11,7 @@ import os
 import select
 import struct
 import time
+
 TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
 if TYPE_CHECKING:
     from typing import Any

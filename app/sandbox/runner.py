@@ -22,7 +22,8 @@ from collections import namedtuple
 TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.profiles)
 if TYPE_CHECKING:
     import ast
-    from typing import Any, Callable
+    from collections.abc import Callable
+    from typing import Any
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import Profile

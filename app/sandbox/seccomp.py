@@ -14,8 +14,8 @@ to rlimits, audit hooks and (where present) namespaces.
 from __future__ import annotations
 
 import ctypes
-import functools
 import errno
+import functools
 import os
 import platform
 import struct

@@ -43,8 +43,7 @@ if TYPE_CHECKING:
 
 from app.sandbox import protocol, seccomp
 from app.sandbox.profiles import load_profile
-from app.sandbox.runner import (ChildLimits, _Lockdown, child_main, inherited_limits,
-                                make_builtins, rehearse)
+from app.sandbox.runner import ChildLimits, _Lockdown, child_main, inherited_limits, make_builtins, rehearse
 
 _CLONE_NEWIPC = 0x08000000
 _CLONE_NEWUSER = 0x10000000

@@ -33,7 +33,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app import telemetry
 from app.core import metrics as m
-from app.core.texts import embedded_text
 from app.core.selection import (
     STRATEGIES,
     USES_LLM_FEATURES,
@@ -44,8 +43,10 @@ from app.core.selection import (
     get_strategy,
     top_k_rows,
 )
+from app.core.texts import embedded_text
 from app.errors import InvalidInput, NotFound
 from app.examples.pool_embedding import check_selectable
+from app.selection.auto import AUTO, resolve_strategy
 from app.selection.features import (
     FeatureSource,
     NoLlmFeatures,
@@ -54,7 +55,6 @@ from app.selection.features import (
     compute_query_features,
     feature_key,
 )
-from app.selection.auto import AUTO, resolve_strategy
 from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
 from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
 from app.store import pgvector

@@ -26,6 +26,7 @@ from sqlalchemy.engine import make_url
 
 from app.store.db import make_engine
 
+
 def _migrations_dir() -> Path:
     """The Alembic scripts: migrations/ at the top of a checkout, or app/store/migrations in an
     installed wheel (setup.py maps the one to the other)."""

@@ -30,8 +30,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from app.tabletop.pybullet_quiet import pybullet as p
 import pybullet_data
+
+from app.tabletop.pybullet_quiet import pybullet as p
 
 # ---- the world, in metres, seconds, kilograms -------------------------------------------------
 TIME_STEP_S = 1.0 / 480.0

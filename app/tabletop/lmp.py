@@ -30,9 +30,9 @@ import builtins
 import sys
 import time
 import types
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import shapely.affinity

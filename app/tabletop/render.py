@@ -8,8 +8,9 @@ from __future__ import annotations
 import io
 
 import numpy as np
-from app.tabletop.pybullet_quiet import pybullet as p
 from PIL import Image
+
+from app.tabletop.pybullet_quiet import pybullet as p
 
 IMAGE_WIDTH_PX = 320
 IMAGE_HEIGHT_PX = 240

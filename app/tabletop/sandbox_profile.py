@@ -22,7 +22,6 @@ ACTION_CALL = "robot_action"  # host call made before each action when context["
 
 def _setup() -> dict[str, Any]:
     from app.tabletop import runner
-
     from app.tabletop.primitives import TabletopAPI
 
     runner.preload()  # builds the scene, reads the prompts, renders once: children inherit it

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.tabletop.env import NAMED_PLACES, WORKSPACE_X_M, WORKSPACE_Y_M
+from app.tabletop.env import NAMED_PLACES, WORKSPACE_X_M
 from app.tabletop.scene import SceneError, sample_positions
 
 # Attribute splits (TABLETOP.md): seen (SA) and unseen (UA).

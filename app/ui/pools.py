@@ -11,8 +11,8 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api import pools as pools_api
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
-from app.errors import InvalidInput
 from app.domains.checks import AnswerChecker
+from app.errors import InvalidInput
 from app.examples import service
 from app.examples.importers import FORMATS
 from app.examples.schemas import PoolIn

@@ -30,7 +30,8 @@ def _tables(text: str) -> list[tuple[list[str], list[list[str]]]]:
     while i + 1 < len(lines):
         head, rule = lines[i].strip(), lines[i + 1].strip()
         if head.startswith("|") and re.fullmatch(r"\|?\s*:?-{3,}.*", rule):
-            cells = lambda line: [c.strip() for c in line.strip().strip("|").split("|")]
+            def cells(line):
+                return [c.strip() for c in line.strip().strip("|").split("|")]
             body, j = [], i + 2
             while j < len(lines) and lines[j].strip().startswith("|"):
                 body.append(cells(lines[j]))

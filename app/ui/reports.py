@@ -5,7 +5,7 @@ with the plots and files beside it served as they are."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from fastapi import APIRouter, Depends, Request
@@ -60,7 +60,7 @@ def report_ref(root: Path, md: Path) -> ReportRef:
     with md.open(encoding="utf-8", errors="replace") as f:
         head = f.read(SUMMARY_BYTES)
     return ReportRef(rel, tuple(rel.split("/")) if rel else (),
-                     datetime.fromtimestamp(md.stat().st_mtime, timezone.utc), files,
+                     datetime.fromtimestamp(md.stat().st_mtime, UTC), files,
                      summarize(head, rel))
 
 

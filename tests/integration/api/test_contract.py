@@ -5,7 +5,7 @@ coercion would change the meaning, database-range integers, and UTC timestamps."
 from __future__ import annotations
 
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import httpx
 import pytest
@@ -122,5 +122,5 @@ def test_timestamps_are_rfc3339_utc(api, pool):
     for stamp in stamps:
         assert RFC3339_UTC.match(stamp), stamp
         parsed = datetime.fromisoformat(stamp)
-        assert parsed.utcoffset() == timezone.utc.utcoffset(None)
-        assert abs((datetime.now(timezone.utc) - parsed).total_seconds()) < 600
+        assert parsed.utcoffset() == UTC.utcoffset(None)
+        assert abs((datetime.now(UTC) - parsed).total_seconds()) < 600

@@ -24,8 +24,8 @@ class NoChildLLM:
 
 @pytest.fixture(scope="module")
 def executor():
-    from app.tabletop.sandbox_profile import SPEC
     from app.sandbox import SandboxPool
+    from app.tabletop.sandbox_profile import SPEC
 
     with SandboxPool(SPEC, workers=1, timeout_s=90) as pool:
         yield TabletopExecutor(pool, NoChildLLM, timeout_s=60, max_actions=200,

@@ -9,13 +9,12 @@ import json
 import sys
 
 import dspy
-from dspy.utils import DummyLM
-from langchain_core.prompts import FewShotPromptTemplate, PromptTemplate
-
 import exemplar_client
+from dspy.utils import DummyLM
 from exemplar_client import ExemplarClient, NotFoundError
 from exemplar_client.dspy import ExemplarDemos, ExemplarFewShot
 from exemplar_client.langchain import ExemplarExampleSelector
+from langchain_core.prompts import FewShotPromptTemplate, PromptTemplate
 
 EXAMPLES = [
     {"question": "Tom has 3 apples and buys 2 more. How many apples does he have?", "answer": "ans = 3 + 2"},

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.embedders.remote import RemoteEmbedder
 from app.core.texts import embedded_text
+from app.embedders.remote import RemoteEmbedder
 from app.job_kinds import register_job_kinds
 from app.jobs.worker import Worker
 from app.main import create_app

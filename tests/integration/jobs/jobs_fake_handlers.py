@@ -4,9 +4,9 @@ EXEMPLAR_WORKER_HANDLER_MODULES=jobs_fake_handlers (this folder on PYTHONPATH)."
 from __future__ import annotations
 
 import os
+import struct
 import time
 import zlib
-import struct
 
 from app.jobs.registry import JobContext, JobOutput, RetryableJobError, register_handler
 

@@ -6,12 +6,11 @@ import collections
 from pathlib import Path
 
 import pytest
+from jobs_testing import wait_until
 from sqlalchemy import select
 
 from app.store.models import LlmCall
-
 from app.tabletop.tasks import TEMPLATES, fill_program, task_from_spec
-from jobs_testing import wait_until
 
 PROGRAMS = Path(__file__).resolve().parents[2] / "data" / "tabletop_programs"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

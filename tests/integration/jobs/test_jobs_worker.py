@@ -6,11 +6,11 @@ import collections
 import json
 import signal
 
+from jobs_testing import wait_until
 from sqlalchemy import func, select
 
-from app.store.models import JobImage
 from app.context import bound
-from jobs_testing import wait_until
+from app.store.models import JobImage
 
 
 def _log_lines(path):

@@ -7,8 +7,8 @@ from fastapi.testclient import TestClient
 
 from app.api.deps import get_llm
 from app.llm import LLMError
-from app.llm.store import CallRecord
 from app.llm.sql_store import SqlLLMStore
+from app.llm.store import CallRecord
 
 
 def make_client(settings, **llm_settings):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from app.llm.store import CachedCompletion, CallRecord
 from app.llm.sql_store import SqlLLMStore
+from app.llm.store import CachedCompletion, CallRecord
 from app.store.db import make_engine, make_sessionmaker
 from app.store.migrate import upgrade
 

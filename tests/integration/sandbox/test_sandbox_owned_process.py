@@ -11,11 +11,10 @@ import json
 import time
 import uuid
 
+import owned_process as attacks
 import pytest
 
 from app.sandbox import SandboxPool, isolation
-
-import owned_process as attacks
 
 pytestmark = pytest.mark.skipif(isolation.bubblewrap_works() is None,
                                 reason="the OS boundary under test is bubblewrap's")

@@ -10,10 +10,10 @@ import time
 import uuid
 
 import httpx
+import owned_process as attacks
 import pytest
 import uvicorn
 
-import owned_process as attacks
 from app.config import Settings
 from app.main import create_app
 from app.sandbox import isolation

@@ -18,11 +18,10 @@ QUESTIONS = [f"A shop sells {n} pens a day for {d} days. How many pens does it s
 
 @pytest.fixture(scope="module")
 def pg_server(pgvector_server):
+    from app.store.migrate import upgrade
     from tests.conftest import fresh_pg_database
     from tests.integration.api.serving import serve
     from tests.integration.ui.ui_servers import offline_env
-
-    from app.store.migrate import upgrade
 
     url, drop = fresh_pg_database(pgvector_server)
     try:

@@ -56,9 +56,10 @@ def test_job_listing_newest_first_with_counts(client, settings):
 
 def test_lineage_page_nests_stages_under_their_parents(client):
     (seed,) = _pool(client, examples=[{"question": "Seed question?", "answer": "ans = 1"}])
-    aug = lambda q, parent, stage, it: {"question": q, "answer": f"ans = {it + stage}",
-                                        "origin": "augmented", "parent_id": parent, "stage": stage,
-                                        "iteration": it}
+    def aug(q, parent, stage, it):
+        return {"question": q, "answer": f"ans = {it + stage}",
+                                            "origin": "augmented", "parent_id": parent, "stage": stage,
+                                            "iteration": it}
     (s1,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Rephrased?", seed, 1, 0)]}).json()["created"]
     (s2,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Other answer?", s1["id"], 2, 0)]}).json()["created"]
     (s3,) = client.post("/v1/pools/p/examples", json={"examples": [aug("Modified?", s1["id"], 3, 1)]}).json()["created"]

@@ -44,5 +44,5 @@ def test_a_python_pool_in_the_console(fake_llm, live_url):
     assert bad_json.status_code == 422 and "metadata is not JSON" in bad_json.text
     none = http.post("/ui/review/pools/lists/decide", data={"state": "approved"})
     assert none.status_code == 422 and "tick at least one" in none.text
-    assert http.get(f"/ui/review/pools/lists?state=bogus").status_code == 422
+    assert http.get("/ui/review/pools/lists?state=bogus").status_code == 422
     assert http.get("/ui/review/jobs/nope").status_code == 404

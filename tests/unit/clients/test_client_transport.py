@@ -24,9 +24,9 @@ from exemplar_client import (  # noqa: E402
     RateLimitedError,
     ServerError,
     ValidationError,
+    models,  # noqa: E402
 )
 from exemplar_client import client as client_module  # noqa: E402
-from exemplar_client import models  # noqa: E402
 
 POOL = {"name": "p", "domain": "math", "prompt_format": "pot", "description": None,
         "prompt_header": None, "selection_params": {}, "example_count": 0,

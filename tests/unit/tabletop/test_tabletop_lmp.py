@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import ast
+
 from app.tabletop.lmp import clean_completion, undefined_calls
 from app.tabletop.runner import run_episode
-
-import ast
 
 SCENE = {"objects": [{"name": "red block", "position": [0.0, -0.4]},
                      {"name": "blue bowl", "position": [0.15, -0.6]}]}
