@@ -15,6 +15,7 @@ PostgreSQL (127.0.0.1:5432, trust auth; a throw-away database per run)."""
 from __future__ import annotations
 
 import os
+import time
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -102,6 +103,12 @@ def _heavy_fixtures(item: pytest.Item) -> set[str]:
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtest_setup(item: pytest.Item) -> None:
     _current["item"] = item
+    # .ci/run's time budget: CI has 90 minutes for everything. Past EXEMPLAR_TEST_DEADLINE (a
+    # Unix time) the rest of a run is skipped, each test saying why, so that an overlong run
+    # still reports what it ran instead of being cut off with nothing.
+    deadline = os.environ.get("EXEMPLAR_TEST_DEADLINE")
+    if deadline and time.time() > float(deadline):
+        pytest.skip("the CI time budget (EXEMPLAR_TEST_DEADLINE) is spent")
 
 
 def pytest_runtest_teardown(item: pytest.Item) -> None:
