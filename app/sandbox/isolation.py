@@ -8,7 +8,6 @@ rlimits, no capabilities, seccomp and the audit hook (see :mod:`app.sandbox.runn
 
 from __future__ import annotations
 
-import functools
 import os
 import shutil
 import subprocess
@@ -134,28 +133,46 @@ class BwrapProbe(NamedTuple):
     set_hostname: bool = True  # whether the sandbox gets its own hostname
 
 
-@functools.lru_cache(maxsize=1)
+_PROBED: list[BwrapProbe] = []
+
+
 def bubblewrap_probe() -> BwrapProbe:
-    """Whether and how bwrap can start a sandbox here (checked once)."""
+    """Whether and how bwrap can start a sandbox here (checked once: a definite answer is kept,
+    a probe that only ran out of time on a busy machine is not, so the next call tries again
+    rather than fall back to weaker isolation for the life of the process)."""
+    if _PROBED:
+        return _PROBED[0]
+    probe, definite = _probe_bubblewrap()
+    if definite:
+        _PROBED.append(probe)
+    return probe
+
+
+bubblewrap_probe.cache_clear = _PROBED.clear  # type: ignore[attr-defined]  # as lru_cache's
+
+
+def _probe_bubblewrap() -> tuple[BwrapProbe, bool]:
     bwrap = shutil.which("bwrap")
     if not bwrap:
-        return BwrapProbe(None, "bwrap is not installed (apt-get install bubblewrap)")
+        return BwrapProbe(None, "bwrap is not installed (apt-get install bubblewrap)"), True
     why = ""
     for set_hostname in (True, False):
         try:
             done = subprocess.run(bwrap_command(bwrap, set_hostname=set_hostname)
                                   + [sys.executable, "-I", "-c", "pass"],
-                                  env=sandbox_env(), capture_output=True, timeout=30)
+                                  env=sandbox_env(), capture_output=True, timeout=120)
+        except subprocess.TimeoutExpired:
+            return BwrapProbe(None, "bwrap did not answer within 120 s (a busy machine?)"), False
         except (OSError, subprocess.SubprocessError) as exc:
-            return BwrapProbe(None, f"bwrap did not run: {exc}")
+            return BwrapProbe(None, f"bwrap did not run: {exc}"), True
         if done.returncode == 0:
-            return BwrapProbe(bwrap, "", set_hostname)
+            return BwrapProbe(bwrap, "", set_hostname), True
         why = done.stderr.decode(errors="replace").strip()[-300:] or f"bwrap exited {done.returncode}"
         if _HOSTNAME_REFUSED not in why:
             break
     if _PROC_MOUNT_REFUSED in why:
         why += f" ({CONTAINER_HINT})"
-    return BwrapProbe(None, why)
+    return BwrapProbe(None, why), True
 
 
 def bubblewrap_works() -> str | None:
