@@ -19,6 +19,12 @@ pytestmark = pytest.mark.skipif(isolation.bubblewrap_works() is None,
                                 reason="the OS boundary under test is bubblewrap's")
 
 
+@pytest.fixture(autouse=True)
+def _long_waits(monkeypatch):
+    """Episodes under load can take a while: the server takes waits of up to 120 s."""
+    monkeypatch.setenv("EXEMPLAR_JOB_WAIT_TIMEOUT_S", "120")
+
+
 def _run(client, code: str) -> dict:
     job_id = client.post("/v1/execute", json={
         "kind": "tabletop", "code": code, "scene": {"objects": ["red block"]}, "timeout_s": 20,

@@ -95,7 +95,7 @@ def test_a_failed_job_retried_over_http_runs_once_more_and_keeps_its_history(htt
     assert response.json()["status"] in ("queued", "running", "succeeded")
     assert response.json()["max_attempts"] == 2
 
-    done = http.get(f"/v1/jobs/{job_id}", params={"wait_s": 60}).json()
+    done = http.get(f"/v1/jobs/{job_id}", params={"wait_s": 30}).json()
     assert done["status"] == "succeeded" and done["result"] == {"attempt": 2}
     assert done["attempts"] == 2 and done["error"] is None
     assert [(a["attempt"], a["outcome"]) for a in done["history"]] == [(1, "failed"), (2, "succeeded")]
@@ -117,7 +117,7 @@ def test_a_retryable_failure_waits_its_back_off(http, queue, workers):
     not_before = _time(waiting["not_before"])
     # between half and all of the first back-off (1 s) after the failure
     assert timedelta(seconds=0.5) <= not_before - failed_at <= timedelta(seconds=1.01)
-    done = http.get(f"/v1/jobs/{job_id}", params={"wait_s": 60}).json()
+    done = http.get(f"/v1/jobs/{job_id}", params={"wait_s": 30}).json()
     assert done["status"] == "succeeded" and done["not_before"] is None
     assert _time(done["history"][1]["started_at"]) >= not_before
 

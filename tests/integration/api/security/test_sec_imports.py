@@ -62,7 +62,8 @@ def test_an_import_past_its_time_limit_stops_between_batches(live_url, app, api)
     again = api.post("/v1/pools/P/import", content=_file(35))
     assert again.status_code == 200, again.text
     assert again.json() == {"format": "jsonl", "records": 35, "created": 35 - BATCH,
-                                 "duplicates": BATCH, "header_set": False}
+                            "duplicates": BATCH, "header_set": False, "rejected": [],
+                            "dry_run": False}
 
 
 def test_other_writes_go_on_while_an_import_runs(api):
