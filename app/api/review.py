@@ -3,11 +3,11 @@ history of every change (app/examples/review.py)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.bodies import BoundedJSONRoute
-from app.api.deps import EmbedderDep, ServicesDep, SessionDep
+from app.api.deps import EmbedderDep, ServicesDep, SessionDep, commit_answer
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
 from app.domains.checks import AnswerChecker
@@ -45,10 +45,9 @@ def event_out(event: ExampleEvent) -> EventOut:
 
 @router.patch("/v1/pools/{name}", response_model=PoolOut, responses=error_responses(404),
               summary="Change a pool's options (require_approval, description)")
-def update_pool(name: PoolName, patch: PoolPatch, session: SessionDep) -> PoolOut:
+def update_pool(name: PoolName, patch: PoolPatch, session: SessionDep) -> Response:
     pool = review.update_pool(session, service.get_pool(session, name), patch)
-    session.commit()
-    return service.pool_out(session, pool)
+    return commit_answer(session, service.pool_out(session, pool))
 
 
 @router.patch("/v1/pools/{name}/examples/{example_id}", response_model=ExampleOut,
@@ -57,19 +56,19 @@ def update_pool(name: PoolName, patch: PoolPatch, session: SessionDep) -> PoolOu
               summary="Edit an example or set its review state")
 async def update_example(name: PoolName, example_id: ExampleId, patch: ExamplePatch,
                          request: Request, session: SessionDep, embedder: EmbedderDep,
-                         services: ServicesDep) -> ExampleOut:
+                         services: ServicesDep) -> Response:
     """A new question, passage or answer is embedded again; a new answer, expected_output or
     metadata is checked against the pool's domain first (422 with the reason when it fails:
     nothing changes). Every change is kept in the example's history (GET .../events)."""
     actor = actor_of(request)
 
-    def run() -> ExampleOut:
+    def run() -> Response:
         pool = service.get_pool(session, name)
         example = service.get_example(session, pool, example_id)
         review.update_example(session, pool, example, patch, embedder=embedder,
                               checker=AnswerChecker(services), actor=actor)
-        session.commit()
-        return service.example_out(example, name)
+        session.flush()
+        return commit_answer(session, service.example_out(example, name))
 
     return await run_in_threadpool(run)
 
@@ -80,9 +79,9 @@ def review_examples(name: PoolName, decision: ReviewIn, request: Request,
                     session: SessionDep) -> ReviewOut:
     pool = service.get_pool(session, name)
     changed, unchanged = review.review(session, pool, decision, actor=actor_of(request))
-    session.commit()
-    return ReviewOut(changed=[ReviewChangeOut(id=i, previous=p, state=s) for i, p, s in changed],
-                     unchanged=unchanged)
+    return commit_answer(session, ReviewOut(
+        changed=[ReviewChangeOut(id=i, previous=p, state=s) for i, p, s in changed],
+        unchanged=unchanged))
 
 
 @router.get("/v1/pools/{name}/examples/{example_id}/events", response_model=EventPage,

@@ -7,8 +7,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from app.config import get_settings
-from app.examples.schemas import ReviewState, _bounded_text
-from app.schema_types import DbId, NoNulText, UTCDateTime
+from app.examples.schemas import PlainText, ReviewState, _bounded_text, check_json_value
+from app.schema_types import DbId, UTCDateTime
 
 Decision = Literal["approved", "rejected", "pending"]
 # a decision is recorded as the state it sets (a seed set back to `seed` included)
@@ -34,7 +34,7 @@ class ExamplePatch(_Strict):
     review_state: ReviewState | None = Field(
         default=None, description="approved or rejected; pending for an augmented example, seed "
         "for a seed example")
-    reason: NoNulText | None = Field(default=None, max_length=2000,
+    reason: PlainText | None = Field(default=None, max_length=2000,
                                      description="Why (kept in the example's history).")
 
     @field_validator("question", "answer")
@@ -47,6 +47,17 @@ class ExamplePatch(_Strict):
     def _passage(cls, v: str | None) -> str | None:
         return _bounded_text(v, "passage", required=False)
 
+    # the same bounds as a new example's (depth, size, finite numbers, no lone surrogates)
+    @field_validator("metadata")
+    @classmethod
+    def _metadata(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
+        return None if v is None else check_json_value(v, "metadata")
+
+    @field_validator("expected_output")
+    @classmethod
+    def _expected_output(cls, v: Any) -> Any:
+        return check_json_value(v, "expected_output")
+
     @model_validator(mode="after")
     def _not_empty(self) -> ExamplePatch:
         if not (self.model_fields_set - {"reason"}):
@@ -58,7 +69,7 @@ class ExamplePatch(_Strict):
 class PoolPatch(_Strict):
     require_approval: StrictBool | None = Field(
         default=None, description="Whether selection waits for augmented examples' approval.")
-    description: NoNulText | None = Field(default=None, max_length=10_000)
+    description: PlainText | None = Field(default=None, max_length=10_000)
 
 
 class ReviewIn(_Strict):
@@ -66,7 +77,7 @@ class ReviewIn(_Strict):
 
     ids: list[DbId] = Field(min_length=1, description="Example ids of the pool.")
     state: Decision
-    reason: NoNulText | None = Field(default=None, max_length=2000)
+    reason: PlainText | None = Field(default=None, max_length=2000)
 
     @field_validator("ids")
     @classmethod
