@@ -39,8 +39,9 @@ def installed(tmp_path_factory) -> Path:
     """The bin/ directory of a fresh venv with the exemplar wheel installed."""
     tmp = tmp_path_factory.mktemp("wheel")
     src = tmp / "src"  # a copy: building writes build/ and *.egg-info next to the sources
-    shutil.copytree(ROOT / "app", src / "app", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    for name in ("pyproject.toml", "README.md"):
+    for tree in ("app", "migrations"):  # migrations/ ships as app.store.migrations (setup.py)
+        shutil.copytree(ROOT / tree, src / tree, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("pyproject.toml", "setup.py", "README.md"):
         shutil.copy(ROOT / name, src / name)
     dist = tmp / "dist"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
