@@ -27,11 +27,11 @@ if [ -z "${ACC_ROOT:-}" ]; then
 fi
 root=$ACC_ROOT
 run=$ACC_RUN
-venv=${VENV:-/work/main/.venv}
+venv=${VENV:-$root/.venv}
 export PYTHONPATH="$run"
 export EXEMPLAR_DATABASE_URL="sqlite:///$root/var/bench-$chain.db"
 export EXEMPLAR_LLM_EMBEDDED_THREADS=${EXEMPLAR_LLM_EMBEDDED_THREADS:-1}
-export EXEMPLAR_DATA_DIR=${EXEMPLAR_DATA_DIR:-/work/shared/data}
+export EXEMPLAR_DATA_DIR=${EXEMPLAR_DATA_DIR:-$root/../shared/data}  # the data sets beside the checkout
 R="$root/reports"
 M="$R/math/gemma-3-270m"
 ex() { (cd "$run" && nice -n 15 "$venv/bin/python" -m app.cli "$@"); }
