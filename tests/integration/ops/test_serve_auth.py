@@ -40,7 +40,7 @@ def test_off_loopback_needs_a_key_and_a_read_key_cannot_post(db_url, settings, t
         assert r.status_code == 403
     log = (tmp_path / "serve.log").read_text()
     assert "API keys on" in log
-    assert key not in log and key.split("_")[2] not in log
+    assert key not in log and key.split("_", 2)[2] not in log
 
     listed = _cli(db_url, "keys", "list")
     assert listed.returncode == 0 and "read" in listed.stdout and key not in listed.stdout
