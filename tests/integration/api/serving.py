@@ -1,10 +1,12 @@
-"""Serve the app on a loopback port in a subprocess (uvicorn, as `uvicorn --factory` does), the way
-a client reaches it. No LLM is started: the LLM endpoint is a closed loopback port, so features
+"""Serve the app in a subprocess on a free port (uvicorn, as `uvicorn --factory` does, or
+`exemplar serve` as an operator starts it), the way a client reaches it. No LLM is started: the LLM endpoint is a closed loopback port, so features
 that use one degrade (their errors are reported in the answer) instead of starting the model."""
 
 from __future__ import annotations
 
+import ipaddress
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -12,16 +14,18 @@ import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
+import psutil
 
 ROOT = Path(__file__).resolve().parents[3]
 
 
-def free_port() -> int:
+def free_port(host: str = "127.0.0.1") -> int:
     with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
+        s.bind((host, 0))
         return s.getsockname()[1]
 
 
@@ -30,24 +34,40 @@ def closed_port() -> int:
     return free_port()
 
 
+@dataclass
 class Server:
-    def __init__(self, base_url: str, log_path: Path) -> None:
-        self.base_url = base_url
-        self.log_path = log_path
+    base_url: str
+    pid: int
+    log_path: Path
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace")
 
 
+def own_non_loopback_ipv4() -> str | None:
+    """An IPv4 address of this machine that is not loopback (None when it has none)."""
+    for addrs in psutil.net_if_addrs().values():
+        for addr in addrs:
+            if addr.family == socket.AF_INET and not ipaddress.ip_address(addr.address).is_loopback:
+                return addr.address
+    return None
+
+
 @contextmanager
-def serve(database_url: str, *, env: dict[str, str] | None = None,
+def serve(database_url: str, *, env: dict[str, str] | None = None, host: str = "127.0.0.1",
+          operator: bool = False, log_path: Path | None = None,
           startup_timeout_s: float = 240.0) -> Iterator[Server]:
-    """The app served by uvicorn on a free loopback port until the block ends; its output
-    (warnings and errors only) goes to ``Server.log()``."""
-    port = free_port()
-    log_file = tempfile.NamedTemporaryFile(prefix="exemplar-server-", suffix=".log", delete=False)
+    """The app on a free port of ``host`` until the block ends, its output in ``Server.log()``.
+
+    By default uvicorn serves `create_app` with this process's environment (warnings and errors
+    only). ``operator=True`` runs `exemplar serve` as `make run` does (its uvicorn options, its
+    logging) with no EXEMPLAR_* variable but those given.
+    """
+    port = free_port(host)
+    inherited = {k: v for k, v in os.environ.items()
+                 if not (operator and k.startswith("EXEMPLAR_"))}
     full_env = {
-        **os.environ,
+        **inherited,
         "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
         "HF_HUB_OFFLINE": "1",
         "EXEMPLAR_DATABASE_URL": database_url,
@@ -56,12 +76,21 @@ def serve(database_url: str, *, env: dict[str, str] | None = None,
         "EXEMPLAR_LLM_RETRIES": "0",
         **(env or {}),
     }
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app", "--host",
-         "127.0.0.1", "--port", str(port), "--log-level", "warning"],
-        cwd=ROOT, env=full_env, stdout=log_file, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
-    server = Server(base, Path(log_file.name))
+    if operator:
+        command = ["-m", "app.cli", "serve", "--host", host, "--port", str(port)]
+    else:
+        command = ["-m", "uvicorn", "--factory", "app.main:create_app", "--host", host,
+                   "--port", str(port), "--log-level", "warning"]
+    if log_path is None:
+        fd, name = tempfile.mkstemp(prefix="exemplar-server-", suffix=".log")
+        os.close(fd)
+        path, temporary = Path(name), True
+    else:
+        path, temporary = log_path, False
+    log_file = open(path, "w")
+    proc = subprocess.Popen([sys.executable, *command], cwd=ROOT, env=full_env, stdout=log_file,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    server = Server(f"http://{host}:{port}", proc.pid, path)
     try:
         deadline = time.monotonic() + startup_timeout_s
         while True:
@@ -69,7 +98,7 @@ def serve(database_url: str, *, env: dict[str, str] | None = None,
                 raise RuntimeError(f"the server exited with {proc.returncode}:\n"
                                    f"{server.log()[-4000:]}")
             try:
-                if httpx.get(f"{base}/healthz", timeout=1.0).status_code == 200:
+                if httpx.get(f"{server.base_url}/healthz", timeout=2.0).status_code == 200:
                     break
             except httpx.HTTPError:
                 pass
@@ -79,11 +108,12 @@ def serve(database_url: str, *, env: dict[str, str] | None = None,
             time.sleep(0.2)
         yield server
     finally:
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGTERM)
         try:
-            proc.wait(timeout=20)
+            proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
         log_file.close()
-        os.unlink(log_file.name)
+        if temporary:
+            os.unlink(path)

@@ -17,7 +17,7 @@ import httpx
 import pytest
 
 from app.store.migrate import upgrade
-from tests.integration.ops.serving import free_port, serve
+from tests.integration.api.serving import free_port, serve
 
 # a private PostgreSQL cluster: initdb, restarts
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
@@ -70,7 +70,8 @@ def cluster():
 
 def test_postgres_restart_gives_503s_then_recovers(cluster, tmp_path):
     upgrade(cluster.url)
-    with serve(cluster.url, "127.0.0.1", tmp_path / "serve.log") as base:
+    with serve(cluster.url, host="127.0.0.1", operator=True, log_path=tmp_path / "serve.log") as served:
+        base = served.base_url
         http = httpx.Client(base_url=base, timeout=30)
         assert http.post("/v1/pools", json={"name": "before", "domain": "math"}).status_code == 201
         statuses: Counter = Counter()

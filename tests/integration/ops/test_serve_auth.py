@@ -11,7 +11,7 @@ import sys
 import httpx
 import pytest
 
-from tests.integration.ops.serving import ROOT, own_non_loopback_ipv4, serve
+from tests.integration.api.serving import ROOT, own_non_loopback_ipv4, serve
 
 
 def _cli(db_url: str, *args: str) -> subprocess.CompletedProcess:
@@ -30,7 +30,8 @@ def test_off_loopback_needs_a_key_and_a_read_key_cannot_post(db_url, settings, t
     assert made.returncode == 0, made.stderr
     key = made.stdout.strip()
     assert key.startswith("exk_") and "shown only now" in made.stderr
-    with serve(db_url, host, tmp_path / "serve.log") as base:
+    with serve(db_url, host=host, operator=True, log_path=tmp_path / "serve.log") as served:
+        base = served.base_url
         r = httpx.get(f"{base}/v1/pools")
         assert r.status_code == 401 and "API key" in r.json()["detail"]
         assert httpx.get(f"{base}/readyz").status_code in (200, 503)  # open either way
@@ -50,7 +51,8 @@ def test_off_loopback_needs_a_key_and_a_read_key_cannot_post(db_url, settings, t
 
 
 def test_loopback_serves_without_keys_and_says_how_isolated(db_url, settings, tmp_path):
-    with serve(db_url, "127.0.0.1", tmp_path / "serve.log") as base:
+    with serve(db_url, host="127.0.0.1", operator=True, log_path=tmp_path / "serve.log") as served:
+        base = served.base_url
         assert httpx.get(f"{base}/v1/pools").status_code == 200
         r = httpx.get(f"{base}/v1/pools", headers={"X-Request-ID": "client-id-1"})
         assert r.headers["x-request-id"] == "client-id-1"

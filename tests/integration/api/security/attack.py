@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import tempfile
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
-from pathlib import Path
 
 import httpx
 
 from app.keys import create_key
 from app.store.db import make_engine, make_sessionmaker
+from tests.integration.api.serving import Server, serve
 
 
 def new_key(db_url: str, scope: str = "admin", name: str = "attacker") -> str:
@@ -56,60 +49,9 @@ def raw_json(client: httpx.Client, method: str, path: str, body: bytes, **kw) ->
                           **kw)
 
 
-ROOT = Path(__file__).resolve().parents[4]
-
-
-@dataclass
-class Served:
-    base_url: str
-    pid: int
-    log_path: Path
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextmanager
-def exemplar_serve(db_url: str, **env_extra: str) -> Iterator[Served]:
-    """`exemplar serve` on a free loopback port, as `make run` starts the API (the operator's
-    way: its uvicorn options, its logging); the EXEMPLAR_* environment is only what is given."""
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("EXEMPLAR_")}
-    env.update({"EXEMPLAR_DATABASE_URL": db_url, "EXEMPLAR_LLM_START": "lazy",
-                "EXEMPLAR_LLM_BASE_URL": f"http://127.0.0.1:{free_port()}/v1",
-                "EXEMPLAR_LLM_RETRIES": "0", "HF_HUB_OFFLINE": "1",
-                "PYTHONPATH": str(ROOT), **env_extra})
-    log_file = tempfile.NamedTemporaryFile(prefix="exemplar-serve-", suffix=".log", delete=False)
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1",
-                             "--port", str(port)], cwd=ROOT, env=env, stdout=log_file,
-                            stderr=subprocess.STDOUT, start_new_session=True)
-    served = Served(f"http://127.0.0.1:{port}", proc.pid, Path(log_file.name))
-    try:
-        deadline = time.monotonic() + 240
-        while True:
-            assert proc.poll() is None, served.log()[-3000:]
-            try:
-                if httpx.get(f"{served.base_url}/healthz", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert time.monotonic() < deadline, served.log()[-3000:]
-            time.sleep(0.2)
-        yield served
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(10)
-        log_file.close()
-        os.unlink(log_file.name)
+def exemplar_serve(db_url: str, **env_extra: str) -> Iterator[Server]:
+    """`exemplar serve` on a free loopback port, as `make run` starts the API; the EXEMPLAR_*
+    environment is only what is given."""
+    with serve(db_url, env=env_extra, operator=True) as server:
+        yield server
