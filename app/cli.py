@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         if not is_missing_schema(exc):
             raise
-        print(f"exemplar {name}: the database at {redact_url(get_settings().database_url)} "
+        print(f"exemplar {name}: the database at {redact_url(get_settings().database.url)} "
               "has no exemplar tables (or an old schema): run `exemplar migrate` first",
               file=sys.stderr)
         return 2

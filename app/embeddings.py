@@ -85,26 +85,26 @@ def embedder_from_settings(settings: Settings) -> Encoder:
     else the local model on `embedding_backend` (auto: OpenVINO when installed, else torch),
     wrapped in a `MicroBatcher` when `embedding_microbatch` is on."""
     s = settings
-    if s.embedding_base_url:
+    if s.embedding.base_url:
         from app.embedders.remote import RemoteEmbedder
 
-        if not s.embedding_model:
+        if not s.embedding.model:
             raise ValueError("EXEMPLAR_EMBEDDING_BASE_URL is set: name the endpoint's model in "
                              "EXEMPLAR_EMBEDDING_MODEL")
         embedder: Any = RemoteEmbedder(
-            s.embedding_base_url, model=s.embedding_model, api_key=s.embedding_api_key,
-            batch_size=s.embedding_batch_size, timeout_s=s.embedding_timeout_s,
-            retries=s.embedding_retries, backoff_s=s.embedding_backoff_s,
-            cache_size=s.embedding_cache_size)
+            s.embedding.base_url, model=s.embedding.model, api_key=s.embedding.api_key,
+            batch_size=s.embedding.batch_size, timeout_s=s.embedding.timeout_s,
+            retries=s.embedding.retries, backoff_s=s.embedding.backoff_s,
+            cache_size=s.embedding.cache_size)
         embedder.dim  # noqa: B018 - fail at start, with the endpoint's message, not on a write
     else:
         embedder = _local(s)
     log.info("embedder: %s (%s, dim %d)", embedder.name, getattr(embedder, "backend", "?"),
              embedder.dim)
-    if s.embedding_microbatch:
+    if s.embedding.microbatch:
         from app.embedders.batcher import MicroBatcher
 
-        embedder = MicroBatcher(embedder, max_texts=s.embedding_microbatch_max_texts)
+        embedder = MicroBatcher(embedder, max_texts=s.embedding.microbatch_max_texts)
     return embedder
 
 
@@ -117,8 +117,8 @@ def quiet_model_loading() -> None:
 
 
 def _local(s: Settings) -> Encoder:
-    backend = s.embedding_backend
-    if backend in ("auto", "openvino") and s.embedding_device == "cpu":
+    backend = s.embedding.backend
+    if backend in ("auto", "openvino") and s.embedding.device == "cpu":
         try:
             from app.embedders.openvino import OpenVINOEmbedder
         except ImportError as exc:
@@ -128,14 +128,14 @@ def _local(s: Settings) -> Encoder:
         else:
             try:
                 return OpenVINOEmbedder.load(
-                    s.embedding_model or default_model_path(), name=_name_of(s.embedding_model),
-                    batch_size=s.embedding_batch_size, precision=s.embedding_precision,
-                    cache_dir=s.embedding_cache_dir)
+                    s.embedding.model or default_model_path(), name=_name_of(s.embedding.model),
+                    batch_size=s.embedding.batch_size, precision=s.embedding.precision,
+                    cache_dir=s.embedding.cache_dir)
             except Exception as exc:  # noqa: BLE001 - torch is always there to fall back on
                 log.warning("embedding backend %s: OpenVINO failed (%s: %s); using torch",
                             backend, type(exc).__name__, exc)
-    return load_embedder(s.embedding_model, batch_size=s.embedding_batch_size,
-                         device=s.embedding_device)
+    return load_embedder(s.embedding.model, batch_size=s.embedding.batch_size,
+                         device=s.embedding.device)
 
 
 def _name_of(model: str) -> str:

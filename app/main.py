@@ -46,11 +46,11 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
         from starlette.concurrency import run_in_threadpool
 
         await run_in_threadpool(_warm_up, services)
-        if settings.llm_start == "eager":
+        if settings.llm.start == "eager":
             # On the loop's own thread, not the pool's: the embedded server's child process is
             # tied to the thread that starts it (it dies with it). Nothing is served yet.
             services.llm.start()
-        if settings.sandbox_prestart:
+        if settings.sandbox.prestart:
             threading.Thread(target=_start_quietly, args=(services.math_pool,),
                              name="sandbox-prestart", daemon=True).start()
         try:

@@ -45,9 +45,9 @@ class Services:
         from app.store.db import make_engine, make_sessionmaker
 
         self.settings = settings
-        self.engine: Engine = make_engine(settings.database_url, echo=settings.database_echo)
+        self.engine: Engine = make_engine(settings.database.url, echo=settings.database.echo)
         self.sessions: sessionmaker[Session] = make_sessionmaker(self.engine)
-        self.queue: JobQueue = JobQueue(self.engine, max_active_per_key=settings.max_active_jobs_per_key)
+        self.queue: JobQueue = JobQueue(self.engine, max_active_per_key=settings.auth.max_active_jobs_per_key)
         self.llm: LLMSource = llm if llm is not None else LLMProvider(settings, session_factory=self.sessions)
         self._parts: dict[str, Any] = {}
         self._borrowed: set[str] = set()

@@ -103,7 +103,7 @@ def main() -> int:
     from app.config import get_settings
 
     # A cold 9-example call on a loaded 2-core machine can take minutes: give calls room.
-    settings = get_settings().model_copy(update={"llm_timeout_s": args.timeout_s})
+    settings = get_settings().override(llm={"timeout_s": args.timeout_s})
     started = time.perf_counter()
     load_before = os.getloadavg()[0]
     with open_llm(settings, store=MemoryLLMStore()) as llm:

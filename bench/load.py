@@ -112,7 +112,7 @@ def pool_programs_per_s(seconds: float) -> tuple[float, int, float]:
             with lock:
                 done[0] += n
 
-        threads = [threading.Thread(target=feed) for _ in range(2 * settings.sandbox_workers)]
+        threads = [threading.Thread(target=feed) for _ in range(2 * settings.sandbox.workers)]
         cpu0 = tree_cpu_s(os.getpid(), include_root=False) + own_cpu_s()
         t0 = time.perf_counter()
         for t in threads:
@@ -121,7 +121,7 @@ def pool_programs_per_s(seconds: float) -> tuple[float, int, float]:
             t.join()
         elapsed = time.perf_counter() - t0
         cpu = tree_cpu_s(os.getpid(), include_root=False) + own_cpu_s() - cpu0
-    return done[0] / elapsed, settings.sandbox_workers, cpu / max(1, done[0])
+    return done[0] / elapsed, settings.sandbox.workers, cpu / max(1, done[0])
 
 
 def service_env(url: str) -> dict[str, str]:

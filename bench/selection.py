@@ -200,14 +200,14 @@ def child_main(url: str, port: int, base: int) -> int:
     from app.selection import SelectionService, StaticFeatures, params_from_settings
     from app.services import build_services
 
-    settings = Settings(database_url=url, llm_start="lazy", sandbox_prestart=False)
-    _, answers, _ = load_gsm8k(Path(settings.data_dir))
+    settings = Settings(database={"url": url}, llm={"start": "lazy"}, sandbox={"prestart": False})
+    _, answers, _ = load_gsm8k(Path(settings.paths.data_dir))
     services = build_services(settings)
     services.use("selection", SelectionService(
         services.sessions, services.embedder,
         StaticFeatures(default_concepts=concepts_for, default_rough_answer=rough_for_factory(answers[:base]),
                        name="cached-llm"),
-        defaults=params_from_settings(settings), hnsw_ef_search=settings.selection_hnsw_ef_search))
+        defaults=params_from_settings(settings), hnsw_ef_search=settings.selection.hnsw_ef_search))
     app = create_app(services=services)
     server, thread = start_server(app, port)
     print("ready", flush=True)
@@ -293,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     from app.store.migrate import upgrade
 
     settings0 = Settings()
-    questions, answers, test_questions = load_gsm8k(Path(settings0.data_dir))
+    questions, answers, test_questions = load_gsm8k(Path(settings0.paths.data_dir))
     train_tail = questions[args.base:]  # never in a pool's first copy: fresh test questions too
     questions, answers = questions[:args.base], answers[:args.base]
     embedder = load_embedder()
@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.backend == "pgvector" and pgvector.indexed_dim(engine) is None:
         raise SystemExit(f"--backend pgvector: the database at {url} has no pgvector column")
     rng = np.random.default_rng(0)
-    ef_search = Settings().selection_hnsw_ef_search
+    ef_search = Settings().selection.hnsw_ef_search
     recall_efs = [int(x) for x in (args.recall_ef_search or str(ef_search)).split(",") if x]
     hnsw = (args.hnsw_m or pgvector.HNSW_M, args.hnsw_ef_construction or pgvector.HNSW_EF_CONSTRUCTION)
 

@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     from app.services import build_services
 
     with build_services() as services:
-        folder = Path(services.settings.data_dir)
+        folder = Path(services.settings.paths.data_dir)
         questions = load_math_questions(args.dataset, folder, args.offset + args.questions)[args.offset:]
         llm = services.llm.get()
         if not hasattr(llm, "cut_loops") or (llm.dialect != "llama_cpp" and any(c == "cut" for _, c in modes)):

@@ -35,7 +35,7 @@ from app.store.migrate import upgrade
 
 
 def load_examples(n: int) -> list[dict]:
-    path = get_settings().data_dir / "gsm8k" / "train.jsonl"
+    path = get_settings().paths.data_dir / "gsm8k" / "train.jsonl"
     rows = [json.loads(line) for line in path.read_text().splitlines()[:n]]
     return [{"question": r["question"], "answer": r["answer"]} for r in rows]
 
@@ -50,7 +50,7 @@ def insert_seconds(url: str, embedder, examples: list[dict], batch: int, *, clie
     """POST the examples in batches (or, with `clients`, one example per request from that many
     threads); the wall time."""
     upgrade(url)
-    with build_services(Settings(database_url=url), embedder=embedder) as services, \
+    with build_services(Settings(database={"url": url}), embedder=embedder) as services, \
             TestClient(create_app(services=services)) as client:
         client.delete("/v1/pools/bench")
         client.post("/v1/pools", json={"name": "bench", "domain": "math"}).raise_for_status()
@@ -90,8 +90,7 @@ def main() -> None:
     examples = load_examples(args.n)
     texts = [embedded_text(e["question"], None) for e in examples] + [e["answer"] for e in examples]
     baseline = load_embedder()
-    fast = embedder_from_settings(Settings(embedding_backend=args.backend,
-                                           embedding_microbatch=False))
+    fast = embedder_from_settings(Settings(embedding={"backend": args.backend, "microbatch": False}))
     for e in (baseline, fast):
         e.encode(["warm up"] * 8)
     sides = {"baseline": baseline, "fast": fast}

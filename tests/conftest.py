@@ -279,7 +279,7 @@ def _truncate(url: str) -> None:
 def settings(db_url: str) -> Settings:
     """Settings on the emptied database."""
     _truncate(db_url)
-    return Settings(database_url=db_url)
+    return Settings(database={"url": db_url})
 
 
 @pytest.fixture(scope="session")

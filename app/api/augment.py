@@ -42,7 +42,7 @@ async def augment(body: AugmentIn, session: SessionDep, settings: SettingsDep,
         raise InvalidInput(f"pool {body.pool!r} has no seed examples to augment; add some or "
                            "pass example_ids", field="pool")
     job_id = await run_in_threadpool(queue.enqueue, AUGMENT_KIND, body.model_dump(),
-                                     max_attempts=settings.job_max_attempts)
+                                     max_attempts=settings.jobs.max_attempts)
     job = await run_in_threadpool(get_job, queue, job_id)
     return JSONResponse(jsonable_encoder(job), status_code=202,
                         headers={"Location": f"/v1/jobs/{job_id}"})

@@ -78,9 +78,9 @@ def is_console_path(path: str) -> bool:
 def auth_required(settings: Settings, server_host: str | None = None) -> bool:
     """Whether requests need a key: see the module docstring. `server_host` is the local address
     a request came in on (ASGI `server`), used when it is an IP address."""
-    if settings.auth != "auto":
-        return settings.auth == "on"
-    if not is_loopback(settings.host):
+    if settings.auth.mode != "auto":
+        return settings.auth.mode == "on"
+    if not is_loopback(settings.server.host):
         return True
     if server_host:
         try:
@@ -118,7 +118,7 @@ async def verify_key_limited(request: Request, key: str) -> ApiKeyInfo | None:
     EXEMPLAR_RATE_LIMIT_FAILED_AUTH_PER_MINUTE invalid keys (here or at the console's login)
     gets 429 instead, and is not looked up again until its bucket refills."""
     settings: Settings = request.app.state.services.settings
-    per_minute = settings.rate_limit_failed_auth_per_minute
+    per_minute = settings.auth.rate_limit_failed_auth_per_minute
     client = client_address(request)
     bucket = f"authfail:{client}"
     limits = rate_limits(request)
@@ -143,7 +143,7 @@ async def _authenticate(request: Request, need: str | None, bearer, api_key) -> 
     server = request.scope.get("server")
     if not auth_required(settings, server[0] if server else None):
         principal = Principal(None, None, client)
-        bucket, per_minute = f"client:{client}", settings.rate_limit_anonymous_per_minute
+        bucket, per_minute = f"client:{client}", settings.auth.rate_limit_anonymous_per_minute
     else:
         key = bearer.credentials if bearer is not None else api_key
         if not key and is_console_path(request.url.path):
@@ -165,7 +165,7 @@ async def _authenticate(request: Request, need: str | None, bearer, api_key) -> 
                                 f"{request.method} {request.url.path} needs {need!r} (create a "
                                 f"key with `exemplar keys create --scope {need}`)")
         principal = Principal(info.id, info.scope, client)
-        bucket, per_minute = f"key:{info.id}", settings.rate_limit_per_minute
+        bucket, per_minute = f"key:{info.id}", settings.auth.rate_limit_per_minute
     who = f"API key {principal.key_id}" if principal.key_id else f"client {client}"
     await rate_limits(request).check(bucket, per_minute, who=who)
     request.state.principal = principal
@@ -198,7 +198,7 @@ async def authorize_metrics(
     api_key: str | None = Security(_api_key),
 ) -> Principal | None:
     """/metrics: open unless EXEMPLAR_METRICS_REQUIRE_KEY (then any key, when auth is on)."""
-    if not request.app.state.services.settings.metrics_require_key:
+    if not request.app.state.services.settings.auth.metrics_require_key:
         return None
     return await _authenticate(request, "read", bearer, api_key)
 

@@ -48,7 +48,7 @@ class JsonLimits:
 
     @classmethod
     def of(cls, settings: Settings) -> JsonLimits:
-        return cls(settings.max_json_depth, settings.max_json_values, settings.json_thread_bytes)
+        return cls(settings.limits.max_json_depth, settings.limits.max_json_values, settings.limits.json_thread_bytes)
 
 
 class BodyRejected(HTTPException):

@@ -33,7 +33,7 @@ class BodyLimits:
 
     @classmethod
     def of(cls, settings: Settings) -> BodyLimits:
-        return cls(settings.max_body_bytes, settings.max_import_bytes)
+        return cls(settings.limits.max_body_bytes, settings.limits.max_import_bytes)
 
     def for_path(self, path: str) -> tuple[int, str]:
         if IMPORT_PATH.match(path):

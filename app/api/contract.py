@@ -60,7 +60,7 @@ def install_contract(app: FastAPI) -> None:
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
             spec = apply_contract(generate())
-            bound_wait_params(spec, app.state.services.settings.job_wait_timeout_s)
+            bound_wait_params(spec, app.state.services.settings.jobs.wait_timeout_s)
             app.openapi_schema = spec
         return app.openapi_schema
 

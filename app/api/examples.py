@@ -61,7 +61,7 @@ def list_examples(
     pool = service.get_pool(session, name)
     rows, next_cursor = service.list_examples(
         session, pool, origin=origin, metadata=service.parse_metadata_filters(metadata),
-        cursor=cursor, limit=min(limit or settings.page_size_default, settings.page_size_max), q=q,
+        cursor=cursor, limit=min(limit or settings.limits.page_size_default, settings.limits.page_size_max), q=q,
         review_state=review_state)
     return ExamplePage(items=[service.example_out(e, name, with_vectors=include_embeddings)
                               for e in rows], next_cursor=next_cursor)

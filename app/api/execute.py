@@ -67,8 +67,8 @@ async def execute(
         finished = status_code == 200  # (submit_tabletop's 200): 201 here, one body per status
         return JSONResponse(jsonable_encoder(job), status_code=201 if finished else 202,
                             headers={"Location": f"/v1/jobs/{job.id}"})
-    if body.timeout_s is not None and body.timeout_s > settings.sandbox_timeout_max_s:
-        raise InvalidInput(f"timeout_s: at most {settings.sandbox_timeout_max_s:g} s "
+    if body.timeout_s is not None and body.timeout_s > settings.sandbox.timeout_max_s:
+        raise InvalidInput(f"timeout_s: at most {settings.sandbox.timeout_max_s:g} s "
                            "(EXEMPLAR_SANDBOX_TIMEOUT_MAX_S)", field="timeout_s")
     try:
         with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",

@@ -56,7 +56,7 @@ def llm_stats(
         ).one()
     provider = services.llm
     started = provider.started
-    model = provider.get().model if started else str(services.settings.llm_model)
+    model = provider.get().model if started else str(services.settings.llm.model)
     return LLMStatsOut(
         model=model,
         endpoint=provider.endpoint,

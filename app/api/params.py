@@ -31,7 +31,7 @@ def _wait_for_submit(
                                           "seconds, at most EXEMPLAR_JOB_WAIT_TIMEOUT_S (the "
                                           "schema's maximum; default: that setting)")] = None,
 ) -> float:
-    limit = settings.job_wait_timeout_s
+    limit = settings.jobs.wait_timeout_s
     return limit if wait_s is None else _check_wait(wait_s, limit)
 
 
@@ -40,7 +40,7 @@ def _wait_for_poll(
     wait_s: Annotated[float, Query(ge=0, description="Wait up to this long for the job to finish, "
                                    "at most EXEMPLAR_JOB_WAIT_TIMEOUT_S (the schema's maximum)")] = 0.0,
 ) -> float:
-    return _check_wait(wait_s, settings.job_wait_timeout_s)
+    return _check_wait(wait_s, settings.jobs.wait_timeout_s)
 
 
 # The longest wait of a request, checked against the server's `job_wait_timeout_s` (the

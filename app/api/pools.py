@@ -94,16 +94,16 @@ async def import_file(
     each its own transaction: an import that stops (after EXEMPLAR_IMPORT_TIMEOUT_S: 413, or
     when the client goes away) keeps the batches written, and the same file sent again reports
     them as duplicates."""
-    text = service.decode_import(await request.body(), settings.max_import_bytes)
+    text = service.decode_import(await request.body(), settings.limits.max_import_bytes)
     pool = service.get_pool(session, name)
     gone = threading.Event()
     watcher = asyncio.create_task(_watch_disconnect(request, gone))
     try:
         result = await run_in_threadpool(
             service.import_text, session, pool, text, format, embedder,
-            settings.max_batch_examples, checker=AnswerChecker(services), dry_run=dry_run,
-            max_records=settings.max_import_records, timeout_s=settings.import_timeout_s,
-            batch_examples=settings.import_batch_examples, stopped=gone.is_set)
+            settings.limits.max_batch_examples, checker=AnswerChecker(services), dry_run=dry_run,
+            max_records=settings.limits.max_import_records, timeout_s=settings.limits.import_timeout_s,
+            batch_examples=settings.limits.import_batch_examples, stopped=gone.is_set)
     finally:
         watcher.cancel()
     if dry_run:
@@ -148,7 +148,7 @@ async def reembed(name: PoolName, session: SessionDep, settings: SettingsDep,
     the encoder's model and dimension on the pool: selections see the old vectors or the new
     ones, never a mix. Poll GET /v1/jobs/{id} (progress `done` / `total`)."""
     job_id = await run_in_threadpool(submit_reembed, session, queue, name,
-                                     max_attempts=settings.job_max_attempts)
+                                     max_attempts=settings.jobs.max_attempts)
     job = await run_in_threadpool(get_job, queue, job_id)
     return JSONResponse(jsonable_encoder(job), status_code=202,
                         headers={"Location": f"/v1/jobs/{job_id}"})

@@ -121,7 +121,7 @@ class RateLimits:
 
     @classmethod
     def of(cls, settings: Settings, engine: Engine) -> RateLimits:
-        if settings.rate_limit_store == "process":
+        if settings.auth.rate_limit_store == "process":
             return cls(ProcessBuckets())
         return cls(DatabaseBuckets(engine))
 

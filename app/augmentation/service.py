@@ -81,17 +81,17 @@ def _item(row: Example) -> Item:
 
 def check_limits(request: AugmentIn, settings: Settings) -> None:
     """The request's iterations and retries within the service's limits (InvalidInput)."""
-    if request.iterations > settings.augment_max_iterations:
-        raise InvalidInput(f"iterations: at most {settings.augment_max_iterations} "
+    if request.iterations > settings.augment.max_iterations:
+        raise InvalidInput(f"iterations: at most {settings.augment.max_iterations} "
                            "(EXEMPLAR_AUGMENT_MAX_ITERATIONS)", field="iterations")
-    if request.retries > settings.augment_max_retries:
-        raise InvalidInput(f"retries: at most {settings.augment_max_retries} "
+    if request.retries > settings.augment.max_retries:
+        raise InvalidInput(f"retries: at most {settings.augment.max_retries} "
                            "(EXEMPLAR_AUGMENT_MAX_RETRIES)", field="retries")
 
 
 def llm_generator(llm: LanguageModel, settings: Settings, tag: str | None) -> LLMGenerator:
     """The LLM as the stages' generator, sampling retries as the settings say."""
-    return LLMGenerator(llm, temperature=settings.augment_temperature, seed=settings.augment_seed,
+    return LLMGenerator(llm, temperature=settings.augment.temperature, seed=settings.augment.seed,
                         tag=tag)
 
 
@@ -105,8 +105,8 @@ def build_executor(domain: str, services: Services, tag: str | None = None,
         return PythonExecutor(services.python_pool, answer_check=answer_check or "ans")
     settings = services.settings
     return TabletopExecutor(services.tabletop_pool, services.llm.get,
-                            timeout_s=settings.tabletop_timeout_s,
-                            max_actions=settings.tabletop_max_actions, tag=tag)
+                            timeout_s=settings.tabletop.timeout_s,
+                            max_actions=settings.tabletop.max_actions, tag=tag)
 
 
 def run_augment(
@@ -126,7 +126,7 @@ def run_augment(
     return augment_pool(
         services.sessions, request, generator=llm_generator(services.llm.get(), settings, tag),
         executor=build_executor(domain, services, tag, answer_check), embedder=services.embedder,
-        threshold=settings.augment_similarity_threshold, seed=settings.augment_seed,
+        threshold=settings.augment.similarity_threshold, seed=settings.augment.seed,
         progress=progress, checkpoint=checkpoint, actor=f"augmentation {tag}")
 
 

@@ -124,28 +124,28 @@ def bench_augment(
         settings = services.settings
         # The bench reads its seeds from the data set, not from pools; the database only keeps
         # the LLM cache and call accounting, so a fresh checkout's database is migrated.
-        upgrade(settings.database_url)
+        upgrade(settings.database.url)
         llm = services.llm.get()
         started = time.monotonic()
         result = run_augment_bench(
-            data_dir=data_dir or Path(settings.data_dir), llm=llm, pool=services.math_pool,
+            data_dir=data_dir or Path(settings.paths.data_dir), llm=llm, pool=services.math_pool,
             embed=services.embedder.encode,
             generator=llm_generator(llm, settings, "bench:augment"),
             executor=SandboxExecutor(services.math_pool), limit=limit, iterations=iterations,
-            retries=retries, threshold=settings.augment_similarity_threshold,
-            seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True),
+            retries=retries, threshold=settings.augment.similarity_threshold,
+            seed=settings.augment.seed, log=lambda m: print(m, file=sys.stderr, flush=True),
             templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))
-        folder = data_dir or Path(settings.data_dir)
+        folder = data_dir or Path(settings.paths.data_dir)
         meta = {"dataset": dataset, "llm": llm.describe(), "commit": reporting.git_commit(),
                 "date": dt.datetime.now().isoformat(timespec="seconds"),
                 "seconds": round(time.monotonic() - started, 1),
                 "settings": {"dataset": dataset, "limit": limit, "iterations": iterations,
                              "retries": retries, "data_dir": str(folder),
-                             "similarity_threshold": settings.augment_similarity_threshold,
-                             "temperature_of_retries": settings.augment_temperature,
-                             "seed": settings.augment_seed,
+                             "similarity_threshold": settings.augment.similarity_threshold,
+                             "temperature_of_retries": settings.augment.temperature,
+                             "seed": settings.augment.seed,
                              "decoding": "greedy two-shot PoT, stop at a blank line, 256 tokens",
-                             "database": reporting.redact(settings.database_url)}}
+                             "database": reporting.redact(settings.database.url)}}
         path = out or reporting.report_dir(reports or PROJECT_ROOT / "reports", "augment", llm.model,
                                            tag=f"{dataset}" + (f"-limit{limit}" if limit else ""))
         write_augment_report(path, result, meta, format_table(result))

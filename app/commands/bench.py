@@ -175,8 +175,8 @@ def bench_math(
     started = time.monotonic()
     with build_services() as services:
         settings = services.settings
-        upgrade(settings.database_url)
-        folder = Path(data_dir or settings.data_dir)
+        upgrade(settings.database.url)
+        folder = Path(data_dir or settings.paths.data_dir)
         questions = load_math_questions(dataset, folder, limit)
         say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
         pool_name = pool or f"bench-{dataset}"
@@ -234,7 +234,7 @@ def bench_math(
                 "augment": augment, "augment_stages": stages, "calibrate": calibrate,
                 "pool_file": report.relative(pool_file) if pool_file else None,
                 "calibration_questions": calibration_questions,
-                "database": report.redact(settings.database_url).split(":", 1)[0],
+                "database": report.redact(settings.database.url).split(":", 1)[0],
             },
         }
         bar = tqdm(total=len(questions) * len(strategies), unit="answer", desc=f"bench {dataset}",
@@ -375,10 +375,10 @@ def bench_tabletop(
     except ValueError as exc:
         raise typer.BadParameter(str(exc), param_hint="--instructions") from None
     started = time.monotonic()
-    settings = get_settings().model_copy(update={"worker_concurrency": max(1, workers)})
+    settings = get_settings().override(worker={"concurrency": max(1, workers)})
     say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     with build_services(settings) as services:
-        upgrade(settings.database_url)
+        upgrade(settings.database.url)
         pool_name = pool or "bench-tabletop"
         pool_info = (bench_pool.ensure_tabletop_pool(services, pool_name, augment=augment,
                                                      pool_file=pool_file, log=say)
@@ -407,7 +407,7 @@ def bench_tabletop(
 
             register_job_kinds()
             worker = Worker(queue, concurrency=workers, services=services, kinds=[SOLVE_KIND],
-                            lease_s=settings.worker_lease_s, poll_s=0.2)
+                            lease_s=settings.worker.lease_s, poll_s=0.2)
             thread = threading.Thread(target=worker.run, name="bench-worker", daemon=True)
             thread.start()
         bar = tqdm(total=len(specs) * len(strategies), initial=len(specs) * len(strategies) - len(todo),
@@ -450,10 +450,10 @@ def bench_tabletop(
                                   "retries": retries, "prefix_cache": "on",
                                   "loop_cut": bool(getattr(llm, "cut_loops", False)),
                                   "instructions": instructions or "all",
-                                  "workers": workers, "tabletop_timeout_s": settings.tabletop_timeout_s,
-                                  "tabletop_max_actions": settings.tabletop_max_actions,
+                                  "workers": workers, "tabletop_timeout_s": settings.tabletop.timeout_s,
+                                  "tabletop_max_actions": settings.tabletop.max_actions,
                                   "decoding": "greedy, CaP stops (a line starting with # or objects = [)",
-                                  "database": report.redact(settings.database_url).split(":", 1)[0]}},
+                                  "database": report.redact(settings.database.url).split(":", 1)[0]}},
             "notes": ["success: the task's check on the final poses; a crash (program error, "
                       "timeout, sandbox stop, a failed job) counts as a failure",
                       "each trial is one `solve` job (selection, generation, episode) on the queue"],

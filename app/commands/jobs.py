@@ -29,7 +29,7 @@ def _queue():
     from app.jobs.queue import JobQueue
     from app.store.db import make_engine
 
-    return JobQueue(make_engine(get_settings().database_url))
+    return JobQueue(make_engine(get_settings().database.url))
 
 
 def purge(

@@ -13,7 +13,7 @@ def _sessions():
     from app.config import get_settings
     from app.store.db import make_engine, make_sessionmaker
 
-    engine = make_engine(get_settings().database_url)
+    engine = make_engine(get_settings().database.url)
     return engine, make_sessionmaker(engine)
 
 

@@ -30,7 +30,7 @@ def reembed(
         settings = services.settings
         with services.sessions() as session:
             job_id = submit_reembed(session, services.queue, pool,
-                                    max_attempts=settings.job_max_attempts)
+                                    max_attempts=settings.jobs.max_attempts)
         print(f"job {job_id} (reembed {pool}) queued", file=sys.stderr)
         if not wait and not here:
             return
@@ -38,7 +38,7 @@ def reembed(
         if here:
             register_job_kinds()
             worker = Worker(services.queue, kinds=[REEMBED_KIND], services=services,
-                            lease_s=settings.worker_lease_s, poll_s=0.2)
+                            lease_s=settings.worker.lease_s, poll_s=0.2)
             runner = threading.Thread(target=worker.run, kwargs={"stop_when_idle": True},
                                       name="reembed", daemon=True)
             runner.start()

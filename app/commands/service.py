@@ -28,8 +28,8 @@ def serve(
         migrate()
     if seed_first:
         seed()
-    host = host or settings.host
-    port = port or settings.port
+    host = host or settings.server.host
+    port = port or settings.server.port
     # The app decides whether it needs API keys from the host it listens on (app/api/auth.py).
     os.environ["EXEMPLAR_HOST"] = host
     get_settings.cache_clear()
@@ -37,21 +37,21 @@ def serve(
     from app.api.auth import auth_required
     from app.logs import configure_logging
 
-    configure_logging(settings.log_format, settings.log_level)
+    configure_logging(settings.server.log_format, settings.server.log_level)
     log = logging.getLogger("exemplar.serve")
     log.info(isolation_banner())
     keys = ("on: clients send `Authorization: Bearer <key>` (`exemplar keys create`)"
-            if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth}, loopback)")
-    proxies = settings.trusted_proxies or "none (EXEMPLAR_TRUSTED_PROXIES)"
+            if auth_required(settings) else f"off (EXEMPLAR_AUTH={settings.auth.mode}, loopback)")
+    proxies = settings.auth.trusted_proxies or "none (EXEMPLAR_TRUSTED_PROXIES)"
     log.info(f"exemplar listening on http://{host}:{port} (console: http://{host}:{port}/ui, "
              f"docs: http://{host}:{port}/docs); API keys {keys}; proxy headers trusted from "
              f"{proxies}; stop with Ctrl-C")
     # X-Forwarded-For is believed from EXEMPLAR_TRUSTED_PROXIES only (uvicorn's default trusts
     # 127.0.0.1: any local process, or a client behind a proxy that passes the header on,
     # could then pick its own address and its own rate-limit bucket).
-    trusted = trusted_proxy_list(settings.trusted_proxies)
+    trusted = trusted_proxy_list(settings.auth.trusted_proxies)
     uvicorn.run("app.main:create_app", factory=True, host=host, port=port,
-                log_level=settings.log_level.lower(), log_config=None, access_log=False,
+                log_level=settings.server.log_level.lower(), log_config=None, access_log=False,
                 proxy_headers=bool(trusted), forwarded_allow_ips=",".join(trusted) or None)
 
 
@@ -71,7 +71,7 @@ def migrate() -> None:
     """Apply database migrations (Alembic upgrade head)."""
     from app.store.migrate import upgrade
 
-    url = get_settings().database_url
+    url = get_settings().database.url
     # What this process applied, from Alembic's own records (replicas migrating at once take
     # turns: only the one that ran a revision says it did).
     steps = _AppliedSteps()
@@ -176,17 +176,17 @@ def llm_server(
     from app.llm.embedded import EmbeddedServer
 
     s = get_settings()
-    server = EmbeddedServer(s.llm_embedded_model_path or None, n_threads=s.llm_embedded_threads,
-                            n_ctx=s.llm_embedded_ctx, port=port,
-                            extra_buffers=s.llm_embedded_extra_buffers, host=host)
+    server = EmbeddedServer(s.llm.embedded_model_path or None, n_threads=s.llm.embedded_threads,
+                            n_ctx=s.llm.embedded_ctx, port=port,
+                            extra_buffers=s.llm.embedded_extra_buffers, host=host)
     from app.logs import configure_logging
 
-    configure_logging(s.log_format, s.log_level)
+    configure_logging(s.server.log_format, s.server.log_level)
     command = server.command()
     logging.getLogger("exemplar.llm").info(
         f"embedded LLM {server.model} on {server.base_url}; use "
         f"EXEMPLAR_LLM_BASE_URL={server.base_url} EXEMPLAR_LLM_DIALECT=llama_cpp")
     # The server process logs in the same format (app/llm/serve_embedded.py reads these).
-    env = {**server.environment(), "EXEMPLAR_LOG_FORMAT": s.log_format,
-           "EXEMPLAR_LOG_LEVEL": s.log_level}
+    env = {**server.environment(), "EXEMPLAR_LOG_FORMAT": s.server.log_format,
+           "EXEMPLAR_LOG_LEVEL": s.server.log_level}
     os.execve(command[0], command, env)

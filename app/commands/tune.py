@@ -44,7 +44,7 @@ def tune(
         tuning.refuse_test_questions(dev)
         dev_set, held_out = tuning.split_holdout(
             tuning.load_dev_set(str(dev) if dev else None, n=n + holdout, seed=seed), holdout)
-        storage_url = storage or tuning.default_storage_url(settings.database_url)
+        storage_url = storage or tuning.default_storage_url(settings.database.url)
         study_name = study or f"select-{pool}"
         llm = services.llm.get()
         features = LlmFeatureSource(llm, tag=f"tune:{study_name}")
@@ -144,7 +144,7 @@ def calibrate(
             raise typer.BadParameter(f"pool {pool} is a {info.domain} pool; calibration answers "
                                      "math train questions", param_hint="--pool")
         llm = services.llm.get()
-        folder = Path(data_dir or services.settings.data_dir)
+        folder = Path(data_dir or services.settings.paths.data_dir)
         path = out or (DEFAULT_REPORTS / "math" / report.slug(llm.model) /
                        f"calibration-{report.slug(pool)}-n{questions}")
         choice = calibrate_pool_for_accuracy(

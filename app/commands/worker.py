@@ -29,11 +29,11 @@ def worker(
     from app.logs import configure_logging
 
     settings = get_settings()
-    configure_logging(settings.log_format, log_level or settings.log_level)
+    configure_logging(settings.server.log_format, log_level or settings.server.log_level)
     if migrate_first:
         from app.store.migrate import upgrade
 
-        upgrade(settings.database_url)
+        upgrade(settings.database.url)
     register_job_kinds()
     # Traces when OTEL_EXPORTER_OTLP_ENDPOINT is set: each job continues its request's trace.
     tracing = telemetry.setup("exemplar-worker")
@@ -51,11 +51,11 @@ def _serve(settings: Settings, concurrency: int | None, metrics_port: int | None
     with build_services(settings) as services:
         if tracing is not None:
             tracing.instrument_engine(services.engine)
-        port = settings.worker_metrics_port if metrics_port is None else metrics_port
+        port = settings.worker.metrics_port if metrics_port is None else metrics_port
         if port:
             from app.metrics import serve_metrics
 
-            serve_metrics(port, settings.host, engine=services.engine)
+            serve_metrics(port, settings.server.host, engine=services.engine)
             logging.getLogger("exemplar.worker").info(
-                "worker metrics at http://%s:%d/metrics", settings.host, port)
+                "worker metrics at http://%s:%d/metrics", settings.server.host, port)
         run_worker(services, concurrency=concurrency)

@@ -20,7 +20,7 @@ check that failed. :func:`augment_seed` runs the stages for one seed and returns
 With the service's generator, executor and embedder (``app.augmentation``):
 
     env = AugmentEnv(generator=LLMGenerator(llm), executor=SandboxExecutor(pool),
-                     embed=embedder.encode, threshold=settings.augment_similarity_threshold)
+                     embed=embedder.encode, threshold=settings.augment.similarity_threshold)
     report = augment_seed(env, Item("What is 2 + 3?", "ans = 2 + 3"), stages=(1,))
     [(c.stage, c.item.question, c.item.output) for c in report.accepted]
     # [(1, 'What is 2 plus 3?', 5)]

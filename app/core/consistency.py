@@ -21,7 +21,7 @@ True
 >>> check_program(RunOutcome(ans=42), RunOutcome(ans=41), v, v, threshold=0.5).reason
 'output_mismatch'
 
-The threshold is the caller's: the service passes ``Settings.augment_similarity_threshold``.
+The threshold is the caller's: the service passes ``settings.augment.similarity_threshold``.
 """
 
 from __future__ import annotations

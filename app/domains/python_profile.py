@@ -65,8 +65,8 @@ def make_python_pool(settings: Settings) -> SandboxPool:
     """The python domain's sandbox as the settings describe the math one (not started)."""
     from app.sandbox import SandboxPool
 
-    return SandboxPool("app.domains.python_profile:PYTHON", workers=settings.sandbox_workers,
-                       timeout_s=settings.sandbox_timeout_s, memory_mb=settings.sandbox_memory_mb,
-                       max_output_chars=settings.sandbox_max_output_chars,
-                       max_timeout_s=settings.sandbox_timeout_max_s,
-                       isolation_mode=settings.sandbox_isolation)
+    return SandboxPool("app.domains.python_profile:PYTHON", workers=settings.sandbox.workers,
+                       timeout_s=settings.sandbox.timeout_s, memory_mb=settings.sandbox.memory_mb,
+                       max_output_chars=settings.sandbox.max_output_chars,
+                       max_timeout_s=settings.sandbox.timeout_max_s,
+                       isolation_mode=settings.sandbox.isolation)

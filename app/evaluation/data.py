@@ -1,4 +1,4 @@
-"""The public data sets the benchmarks read, from `EXEMPLAR_DATA_DIR` (Settings.data_dir).
+"""The public data sets the benchmarks read, from `EXEMPLAR_DATA_DIR` (settings.paths.data_dir).
 
 A missing file is a `DataFileMissing` naming the file and where it comes from, so a user can
 fetch it. Layout and sources: ../shared/data/README.md.

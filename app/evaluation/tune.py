@@ -71,7 +71,7 @@ def load_dev_set(path: str | Path | None = None, *, n: int = DEFAULT_DEV_SIZE, s
     if path is None:
         from app.config import get_settings
 
-        path = Path(get_settings().data_dir) / "gsm8k" / "train.jsonl"
+        path = Path(get_settings().paths.data_dir) / "gsm8k" / "train.jsonl"
     path = Path(path)
     text = path.read_text(encoding="utf-8")
     items: list[DevItem] = []

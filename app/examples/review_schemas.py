@@ -82,7 +82,7 @@ class ReviewIn(_Strict):
     @field_validator("ids")
     @classmethod
     def _bounded(cls, v: list[int]) -> list[int]:
-        limit = get_settings().max_batch_examples
+        limit = get_settings().limits.max_batch_examples
         if len(v) > limit:
             raise ValueError(f"at most {limit} ids at once; got {len(v)}: split them")
         return v

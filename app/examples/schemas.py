@@ -60,7 +60,7 @@ def check_json_value(value: Any, name: str) -> Any:
     ValueError: metadata holds a number that is not finite (NaN or Infinity); JSON has none
     """
     settings = get_settings()
-    limit = settings.max_metadata_depth
+    limit = settings.limits.max_metadata_depth
     depth, level = 0, [value]
     while True:
         containers = [n for n in level if isinstance(n, (dict, list, tuple))]
@@ -82,9 +82,9 @@ def check_json_value(value: Any, name: str) -> Any:
                          "has none") from None
     except TypeError as exc:
         raise ValueError(f"{name} is not JSON: {exc}") from None
-    if size > settings.max_metadata_bytes:
+    if size > settings.limits.max_metadata_bytes:
         raise ValueError(f"{name} is {size:,} bytes as JSON; the limit is "
-                         f"{settings.max_metadata_bytes:,} (EXEMPLAR_MAX_METADATA_BYTES)")
+                         f"{settings.limits.max_metadata_bytes:,} (EXEMPLAR_MAX_METADATA_BYTES)")
     return value
 
 
@@ -100,7 +100,7 @@ def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None
         no_surrogates(value)
     except ValueError as exc:
         raise ValueError(f"{name} {exc}") from None
-    limit = get_settings().max_text_chars
+    limit = get_settings().limits.max_text_chars
     if len(value) > limit:
         raise ValueError(
             f"{name} has {len(value):,} characters; the limit is {limit:,} "
@@ -155,7 +155,7 @@ class ExampleBatchIn(Strict):
     @field_validator("examples", mode="before")
     @classmethod
     def _batch_size(cls, v: Any) -> Any:
-        limit = get_settings().max_batch_examples
+        limit = get_settings().limits.max_batch_examples
         if isinstance(v, (list, tuple)) and len(v) > limit:
             raise ValueError(f"a batch holds at most {limit} examples; got {len(v)}: split it")
         return v

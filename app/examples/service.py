@@ -422,9 +422,9 @@ def import_text(session: Session, pool: Pool, text: str, fmt: str,
     Limits not given are the settings' (EXEMPLAR_MAX_IMPORT_RECORDS, EXEMPLAR_IMPORT_TIMEOUT_S,
     EXEMPLAR_IMPORT_BATCH_EXAMPLES)."""
     settings = get_settings()
-    max_records = max_records or settings.max_import_records
-    deadline = time.monotonic() + (timeout_s or settings.import_timeout_s)
-    batch = max(1, min(batch_limit, batch_examples or settings.import_batch_examples))
+    max_records = max_records or settings.limits.max_import_records
+    deadline = time.monotonic() + (timeout_s or settings.limits.import_timeout_s)
+    batch = max(1, min(batch_limit, batch_examples or settings.limits.import_batch_examples))
     try:
         parsed = importers.parse(text, fmt, max_records=max_records)
     except importers.TooManyRecords as exc:
@@ -457,7 +457,7 @@ def import_text(session: Session, pool: Pool, text: str, fmt: str,
     for start in range(0, len(drafts), batch):
         if start:
             written = f"{start:,} of {len(drafts):,} records were written"
-            limit_s = timeout_s or settings.import_timeout_s
+            limit_s = timeout_s or settings.limits.import_timeout_s
             if stopped is not None and stopped():
                 raise ImportStopped(f"the client went away; the import stopped: {written}")
             if time.monotonic() > deadline:

@@ -337,18 +337,18 @@ def run_worker(services: Services, *, concurrency: int | None = None) -> None:
     """Entry point of `exemplar worker`: a worker on the services' database until SIGTERM;
     handlers get `services` (one LLM, one set of sandbox pools for every job kind)."""
     settings = services.settings
-    import_handler_modules(_as_list(settings.worker_handler_modules))
+    import_handler_modules(_as_list(settings.worker.handler_modules))
     worker = Worker(
         services.queue,
-        concurrency=concurrency or settings.worker_concurrency,
-        lease_s=settings.worker_lease_s,
-        poll_s=settings.worker_poll_s,
-        shutdown_grace_s=settings.worker_shutdown_grace_s,
+        concurrency=concurrency or settings.worker.concurrency,
+        lease_s=settings.worker.lease_s,
+        poll_s=settings.worker.poll_s,
+        shutdown_grace_s=settings.worker.shutdown_grace_s,
         services=services,
-        retry_backoff_s=settings.job_retry_backoff_s,
-        retention_s=settings.job_retention_days * 86400.0,
-        purge_interval_s=settings.job_purge_interval_s,
-        purge_batch=settings.job_purge_batch,
+        retry_backoff_s=settings.jobs.retry_backoff_s,
+        retention_s=settings.jobs.retention_days * 86400.0,
+        purge_interval_s=settings.jobs.purge_interval_s,
+        purge_batch=settings.jobs.purge_batch,
     )
     worker.install_signal_handlers()
     worker.run()

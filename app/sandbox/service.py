@@ -17,12 +17,12 @@ _SURROGATE = re.compile("[\ud800-\udfff]")
 def make_pool(settings: Settings) -> RoutedPool:
     """The math sandbox the settings describe (not started: it starts on first use)."""
     return math_pool(
-        workers=settings.sandbox_workers,
-        timeout_s=settings.sandbox_timeout_s,
-        memory_mb=settings.sandbox_memory_mb,
-        max_output_chars=settings.sandbox_max_output_chars,
-        max_timeout_s=settings.sandbox_timeout_max_s,
-        isolation_mode=settings.sandbox_isolation,
+        workers=settings.sandbox.workers,
+        timeout_s=settings.sandbox.timeout_s,
+        memory_mb=settings.sandbox.memory_mb,
+        max_output_chars=settings.sandbox.max_output_chars,
+        max_timeout_s=settings.sandbox.timeout_max_s,
+        isolation_mode=settings.sandbox.isolation,
     )
 
 

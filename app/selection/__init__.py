@@ -26,11 +26,11 @@ def build_service(services: Services) -> SelectionService:
         services.embedder,
         ProviderFeatureSource(services.llm),
         defaults=params_from_settings(settings),
-        pool_cache=PoolMatrixCache(settings.selection_pool_cache_pools),
-        feature_cache=QueryFeatureCache(settings.selection_feature_cache_size),
-        prompt_order=settings.selection_prompt_order,
-        vector_search=settings.selection_vector_search,
-        hnsw_ef_search=settings.selection_hnsw_ef_search,
+        pool_cache=PoolMatrixCache(settings.selection.pool_cache_pools),
+        feature_cache=QueryFeatureCache(settings.selection.feature_cache_size),
+        prompt_order=settings.selection.prompt_order,
+        vector_search=settings.selection.vector_search,
+        hnsw_ef_search=settings.selection.hnsw_ef_search,
     )
 
 

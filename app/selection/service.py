@@ -104,10 +104,10 @@ class PoolInfo:
 def params_from_settings(settings: Settings) -> SelectionParams:
     """The service-wide defaults: the `selection_*` settings."""
     return SelectionParams().merged({
-        "weights": [float(w) for w in settings.selection_weights.split(",")],
-        "epsilon": settings.selection_epsilon, "delta": settings.selection_delta,
-        "candidates": settings.selection_candidates,
-        "max_examples": settings.selection_max_examples})
+        "weights": [float(w) for w in settings.selection.weights.split(",")],
+        "epsilon": settings.selection.epsilon, "delta": settings.selection.delta,
+        "candidates": settings.selection.candidates,
+        "max_examples": settings.selection.max_examples})
 
 
 def resolve_params(defaults: SelectionParams, pool_params: dict | None, request: dict | None) -> SelectionParams:

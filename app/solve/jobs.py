@@ -41,7 +41,7 @@ def run_solve_job(ctx: JobContext) -> JobOutput:
 def enqueue_solve(queue: JobQueue, spec: SolveIn, settings: Settings) -> str:
     """Queue a solve as a `solve` job (check the request first: `check_request`); its id."""
     return queue.enqueue(SOLVE_KIND, spec.model_dump(mode="json", exclude_none=True),
-                         max_attempts=settings.job_max_attempts)
+                         max_attempts=settings.jobs.max_attempts)
 
 
 async def submit_solve(queue: JobQueue, spec: SolveIn, settings: Settings, *, wait: bool = False,
@@ -50,7 +50,7 @@ async def submit_solve(queue: JobQueue, spec: SolveIn, settings: Settings, *, wa
     job_id = await run_in_threadpool(enqueue_solve, queue, spec, settings)
     if not wait:
         return await run_in_threadpool(get_job, queue, job_id)
-    limit = settings.job_wait_timeout_s if wait_s is None else min(wait_s, settings.job_wait_timeout_s)
+    limit = settings.jobs.wait_timeout_s if wait_s is None else min(wait_s, settings.jobs.wait_timeout_s)
     return await wait_for_job(queue, job_id, limit)
 
 

@@ -289,7 +289,7 @@ def _math_runner(services: Services, spec: SolveIn, domain: str = "math") -> Run
         from app.domains.solving import execute_program as execute_python  # noqa: F811
     sandbox = services.python_pool if domain == PYTHON_DOMAIN else services.math_pool
 
-    limit = services.settings.sandbox_timeout_max_s
+    limit = services.settings.sandbox.timeout_max_s
     if spec.timeout_s is not None and spec.timeout_s > limit:
         raise InvalidInput(f"timeout_s: at most {limit:g} s for math (EXEMPLAR_SANDBOX_TIMEOUT_MAX_S)",
                            field="timeout_s")
@@ -351,8 +351,8 @@ def _episode_runner(services: Services, spec: SolveIn, problem: Problem, tag: st
         try:
             episode = run_program(
                 services.tabletop_pool, code, scene=problem.scene, task=problem.task,
-                timeout_s=spec.timeout_s or settings.tabletop_timeout_s,
-                max_actions=settings.tabletop_max_actions,
+                timeout_s=spec.timeout_s or settings.tabletop.timeout_s,
+                max_actions=settings.tabletop.max_actions,
                 host_handler=host_calls(lambda: child_llm, tag=tag))
         except SandboxUnavailable as exc:
             raise Unavailable(f"the tabletop sandbox is not available: {exc}") from None

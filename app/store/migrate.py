@@ -83,7 +83,7 @@ def _embedding_dim() -> int:
     from app.config import get_settings
     from app.store import pgvector
 
-    return pgvector.model_dim(get_settings().embedding_model)
+    return pgvector.model_dim(get_settings().embedding.model)
 
 
 def _rename_revisions(conn) -> None:
@@ -126,4 +126,4 @@ def _late_pgvector(conn) -> None:
     if dim is not None:
         pgvector.backfill(conn, dim)
     elif pgvector.extension_available(conn):
-        pgvector.install(conn, pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding_model))
+        pgvector.install(conn, pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding.model))

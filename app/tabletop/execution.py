@@ -34,10 +34,10 @@ def make_tabletop_pool(settings: Settings) -> Any:
 
     return SandboxPool(
         SPEC,
-        workers=max(1, int(settings.worker_concurrency)),
-        timeout_s=float(settings.tabletop_timeout_s) + SANDBOX_MARGIN_S,
-        isolation_mode=settings.sandbox_isolation,
-        max_output_chars=settings.sandbox_max_output_chars,
+        workers=max(1, int(settings.worker.concurrency)),
+        timeout_s=float(settings.tabletop.timeout_s) + SANDBOX_MARGIN_S,
+        isolation_mode=settings.sandbox.isolation,
+        max_output_chars=settings.sandbox.max_output_chars,
     )
 
 

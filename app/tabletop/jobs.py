@@ -61,8 +61,8 @@ def run_tabletop_job(ctx: JobContext) -> JobOutput:
     try:
         episode = run_program(
             ctx.services.tabletop_pool, spec.code, scene=spec.scene, task=spec.task,
-            timeout_s=spec.timeout_s or settings.tabletop_timeout_s,
-            max_actions=spec.max_actions or settings.tabletop_max_actions,
+            timeout_s=spec.timeout_s or settings.tabletop.timeout_s,
+            max_actions=spec.max_actions or settings.tabletop.max_actions,
             host_handler=handler, report_actions=True)
     except SandboxUnavailable as exc:
         raise RetryableJobError(f"the tabletop sandbox could not start: {exc}") from exc
@@ -95,10 +95,10 @@ def enqueue_tabletop(queue: JobQueue, spec: TabletopExecuteIn, settings: Setting
     """Check the scene or task and enqueue the robot program as a `tabletop` job; its id."""
     check_scene_or_task(spec)
     payload = spec.model_copy(update={
-        "timeout_s": spec.timeout_s or settings.tabletop_timeout_s,
-        "max_actions": spec.max_actions or settings.tabletop_max_actions,
+        "timeout_s": spec.timeout_s or settings.tabletop.timeout_s,
+        "max_actions": spec.max_actions or settings.tabletop.max_actions,
     }).model_dump(mode="json")
-    return queue.enqueue(TABLETOP_KIND, payload, max_attempts=settings.job_max_attempts)
+    return queue.enqueue(TABLETOP_KIND, payload, max_attempts=settings.jobs.max_attempts)
 
 
 async def submit_tabletop(
@@ -116,6 +116,6 @@ async def submit_tabletop(
     job_id = await run_in_threadpool(enqueue_tabletop, queue, spec, settings)
     if not wait:
         return 202, await run_in_threadpool(get_job, queue, job_id)
-    limit = settings.job_wait_timeout_s if wait_s is None else min(wait_s, settings.job_wait_timeout_s)
+    limit = settings.jobs.wait_timeout_s if wait_s is None else min(wait_s, settings.jobs.wait_timeout_s)
     job = await wait_for_job(queue, job_id, limit)
     return (200 if job.status in TERMINAL_STATUSES else 202), job

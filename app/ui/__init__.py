@@ -29,7 +29,7 @@ home = APIRouter(route_class=UIRoute, include_in_schema=False)
 def home_page(request: Request, session: SessionDep, queue: QueueDep, settings: SettingsDep):
     return render(request, "home.html", pools=examples.list_pools(session),
                   origins=examples.origin_counts(session), job_counts=queue.counts(),
-                  reports=reports.find_reports(Path(settings.reports_dir))[:5])
+                  reports=reports.find_reports(Path(settings.paths.reports_dir))[:5])
 
 
 @home.get("/")

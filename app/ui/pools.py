@@ -91,11 +91,11 @@ def example_page(request: Request, name: str, example_id: int, session: SessionD
 async def import_file(request: Request, name: str, session: SessionDep, embedder: EmbedderDep,
                       settings: SettingsDep, services: ServicesDep, file: Annotated[UploadFile, File()],
                       format: Annotated[str, Form()] = "auto"):
-    text = service.decode_import(await file.read(settings.max_import_bytes + 1),
-                                 settings.max_import_bytes)
+    text = service.decode_import(await file.read(settings.limits.max_import_bytes + 1),
+                                 settings.limits.max_import_bytes)
     pool = service.get_pool(session, name)
     result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
-                                     settings.max_batch_examples, checker=AnswerChecker(services))
+                                     settings.limits.max_batch_examples, checker=AnswerChecker(services))
     session.commit()
     summary = (f"{file.filename}: {result.records} records ({result.format}), {result.created} "
                f"added, {result.duplicates} duplicates" + (", prompt header set" if result.header_set else "")

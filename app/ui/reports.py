@@ -75,7 +75,7 @@ def resolve(root: Path, rel: str) -> Path:
 
 @router.get("")
 def reports_page(request: Request, settings: SettingsDep):
-    root = Path(settings.reports_dir)
+    root = Path(settings.paths.reports_dir)
     return render(request, "reports.html", reports=find_reports(root), root=root)
 
 
@@ -83,7 +83,7 @@ def reports_page(request: Request, settings: SettingsDep):
 def report_or_file(request: Request, path: str, settings: SettingsDep):
     """A report directory (ends with "/", so its plots' relative links resolve beside it), or
     one of its files."""
-    root = Path(settings.reports_dir)
+    root = Path(settings.paths.reports_dir)
     target = resolve(root, path)
     if target.is_dir() and (target / REPORT_FILE).is_file():
         if not path.endswith("/"):

@@ -146,7 +146,7 @@ async def check_request(request: Request) -> None:
         parts = urlsplit(referer)
         source = f"{parts.scheme}://{parts.netloc}"
     if source is not None:
-        extra = request.app.state.services.settings.console_origins
+        extra = request.app.state.services.settings.auth.console_origins
         if not origin_allowed(source, request.headers.get("host", ""), extra):
             raise CSRFRejected(f"refused: this form was sent from {source[:100]}, not from this "
                                "console's own pages (open the console at its own address, or "

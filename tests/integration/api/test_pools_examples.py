@@ -8,7 +8,7 @@ import pytest
 
 from app.config import get_settings
 
-DATA = get_settings().data_dir
+DATA = get_settings().paths.data_dir
 
 
 def make_pool(client, name="p1", domain="math"):

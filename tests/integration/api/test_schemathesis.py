@@ -40,13 +40,13 @@ def test_schemathesis_finds_no_failure(settings, tmp_path, auth):
     seed = int(os.environ.get("EXEMPLAR_FUZZ_SEED") or random.randrange(2**32))
     print(f"schemathesis seed: {seed} (replay with EXEMPLAR_FUZZ_SEED={seed})")
     report = tmp_path / "schemathesis.json"
-    key = _admin_key(settings.database_url)
+    key = _admin_key(settings.database.url)
     env = {"EXEMPLAR_JOB_WAIT_TIMEOUT_S": "0.2",  # no worker runs: ?wait=true must not hang
            "EXEMPLAR_AUTH": auth, "EXEMPLAR_RATE_LIMIT_PER_MINUTE": "0",
            "EXEMPLAR_MAX_ACTIVE_JOBS_PER_KEY": "0"}
     # keys on: schemathesis holds an admin key; keys off: it sends none, as a local user does
     auth_args = ["--header", f"Authorization: Bearer {key}"] if auth == "on" else []
-    with serve(settings.database_url, env=env) as server:
+    with serve(settings.database.url, env=env) as server:
         proc = subprocess.run(
             [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color",
              "run", f"{server.base_url}/openapi.json", "--checks", ",".join(CHECKS),
@@ -56,7 +56,7 @@ def test_schemathesis_finds_no_failure(settings, tmp_path, auth):
             capture_output=True, text=True, timeout=600, cwd=tmp_path)
         server_log = server.log()
     output = proc.stdout + proc.stderr
-    context = f"seed {seed}, auth {auth}, backend {settings.database_url.split(':')[0]}\n{output[-12000:]}"
+    context = f"seed {seed}, auth {auth}, backend {settings.database.url.split(':')[0]}\n{output[-12000:]}"
     assert report.exists(), context
     summary = json.loads(report.read_text())
     print(f"schemathesis: {summary['test_cases']['generated']} test cases in "

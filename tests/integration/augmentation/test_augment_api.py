@@ -190,7 +190,7 @@ def test_the_math_bench_pool_is_augmented_once_and_then_reused(settings, scripte
     data = Path(__file__).resolve().parents[2] / "data" / "bench"
     logs: list[str] = []
     with build_services(settings, embedder=embedder, llm=LLMProvider.of(scripted["llm"])) as services:
-        name = f"bench-aug-{services.settings.database_url[:5]}-{time.monotonic_ns()}"
+        name = f"bench-aug-{services.settings.database.url[:5]}-{time.monotonic_ns()}"
         first = bench_pool.ensure_math_pool(services, "svamp", name, data, stages=(1,), log=logs.append)
         assert first["augmentation"]["counts"]["accepted"] >= 1, first
         assert first["counts"]["augmented"] == first["augmentation"]["counts"]["accepted"]

@@ -49,7 +49,7 @@ def run(embedded_llm_server, embedder, tmp_path_factory):
     upgrade(url)
     engine = make_engine(url)
     sessions = make_sessionmaker(engine)
-    data_dir = Path(get_settings().data_dir)
+    data_dir = Path(get_settings().paths.data_dir)
     pools = {
         "math": [ExampleIn(question=r["question"], answer=r["answer"],
                            expected_output=r.get("expected_output"))

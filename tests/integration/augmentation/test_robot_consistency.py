@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from app.augmentation.adapters import TabletopExecutor, scene_objects
-from app.config import Settings
+from app.config import AugmentSettings
 from app.core.augmentation import Item
 from app.core.consistency import FINAL_STATE_MISMATCH, ORIGINAL_FAILED, check_robot
 
 ITEM = Item("objects = ['red block', 'blue bowl', 'green bowl']\n# put the red block in the blue bowl",
             "put_first_on_second('red block', 'blue bowl')")
 UNIT = np.array([1.0, 0.0], dtype=np.float32)
-THRESHOLD = Settings.model_fields["augment_similarity_threshold"].default
+THRESHOLD = AugmentSettings.model_fields["similarity_threshold"].default
 
 
 class NoChildLLM:

@@ -46,7 +46,7 @@ def test_bench_math_writes_a_report_and_a_rerun_costs_nothing(bench_env, capsys)
     found = sorted(p.parent for p in reports.rglob("report.md"))
     calibration_dir = next(p for p in found if p.name.startswith("calibration-"))
     out = next(p for p in found if p != calibration_dir)
-    assert out.parts[-3:-1] == ("math", get_settings().llm_model or out.parts[-2])
+    assert out.parts[-3:-1] == ("math", get_settings().llm.model or out.parts[-2])
     result = json.loads((out / "result.json").read_text())
     assert set(result["summary"]) == {"fixed", "auto", "scheme1"}
     fixed, auto = result["summary"]["fixed"], result["summary"]["auto"]

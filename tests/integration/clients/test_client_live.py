@@ -40,7 +40,7 @@ def _keys_on(monkeypatch):
 
 @pytest.fixture
 def key(settings) -> str:
-    return admin_key(settings.database_url)
+    return admin_key(settings.database.url)
 
 
 def test_the_sync_client_through_a_users_flow(live_url, key):
@@ -154,7 +154,7 @@ def test_a_failed_job_is_retried(live_url, key, settings):
         job = client.reembed_pool("jobs")
         with pytest.raises(ConflictError, match="only a failed job"):
             client.retry_job(job.id)  # queued, not failed
-        engine = make_engine(settings.database_url)
+        engine = make_engine(settings.database.url)
         try:  # this test plays the worker: it takes the job and fails it
             queue = JobQueue(engine)
             lease = queue.claim("test-worker", lease_s=30)

@@ -132,10 +132,10 @@ def test_a_worker_process_reembeds_the_pool_and_select_uses_the_new_vectors(data
                 assert all(v is None for v, _ in stored)
 
             # The server's selections are those of the numpy path over the new vectors.
-            settings = Settings(database_url=url)
+            settings = Settings(database={"url": url})
             expected = SelectionService(
                 make_sessionmaker(engine), RemoteEmbedder(new_encoder.base_url, model="fake-new"),
-                defaults=params_from_settings(settings), prompt_order=settings.selection_prompt_order,
+                defaults=params_from_settings(settings), prompt_order=settings.selection.prompt_order,
                 vector_search=False)
             for question in QUESTIONS:
                 for strategy, weights in (("scheme1", NO_LLM), ("top_k", None)):

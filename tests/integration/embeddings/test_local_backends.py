@@ -32,7 +32,7 @@ def ov_cache(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def openvino_embedder(ov_cache):
-    return embedder_from_settings(Settings(embedding_backend="openvino", embedding_cache_dir=ov_cache))
+    return embedder_from_settings(Settings(embedding={"backend": "openvino", "cache_dir": ov_cache}))
 
 
 def test_openvino_matches_torch(openvino_embedder, embedder):
@@ -49,8 +49,8 @@ def test_openvino_matches_torch(openvino_embedder, embedder):
 def test_export_is_reused_from_the_cache(openvino_embedder, ov_cache, caplog):
     assert len(list(ov_cache.glob("*/model.xml"))) == 1
     with caplog.at_level(logging.INFO, logger="exemplar.embeddings"):
-        again = embedder_from_settings(Settings(embedding_backend="openvino",
-                                                embedding_cache_dir=ov_cache))
+        again = embedder_from_settings(Settings(embedding={"backend": "openvino",
+                                                           "cache_dir": ov_cache}))
     assert again.backend.startswith("openvino") and "exporting" not in caplog.text
     assert np.allclose(again.encode(TEXTS[:1]), openvino_embedder.encode(TEXTS[:1]), atol=1e-6)
 
@@ -59,6 +59,6 @@ def test_missing_openvino_falls_back_to_torch(monkeypatch, caplog):
     monkeypatch.setitem(sys.modules, "openvino", None)  # import openvino -> ImportError
     monkeypatch.delitem(sys.modules, "app.embedders.openvino", raising=False)
     with caplog.at_level(logging.INFO, logger="exemplar.embeddings"):
-        emb = embedder_from_settings(Settings(embedding_backend="auto"))
+        emb = embedder_from_settings(Settings(embedding={"backend": "auto"}))
     assert isinstance(emb, Embedder) and emb.backend == "torch"
     assert "openvino is not installed" in caplog.text and "using torch" in caplog.text

@@ -24,7 +24,7 @@ def fake_endpoint():
 
 
 def exemplar(settings, endpoint, *args):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "EXEMPLAR_DATABASE_URL": settings.database_url,
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "EXEMPLAR_DATABASE_URL": settings.database.url,
            "EXEMPLAR_EMBEDDING_BASE_URL": endpoint.base_url,
            "EXEMPLAR_EMBEDDING_MODEL": "fake-embed", "EXEMPLAR_LLM_START": "lazy"}
     return subprocess.run([sys.executable, "-c", MAIN, *args], cwd=ROOT, env=env,

@@ -21,7 +21,7 @@ WORKER_MAIN = "import sys; from app.cli import main; sys.exit(main(sys.argv[1:])
 @pytest.fixture
 def engine(settings):
     """An engine on the emptied database of tests/conftest.py's `settings` (both backends)."""
-    eng = make_engine(settings.database_url)
+    eng = make_engine(settings.database.url)
     yield eng
     eng.dispose()
 
@@ -68,6 +68,6 @@ class WorkerProcs:
 
 @pytest.fixture
 def workers(settings, tmp_path):
-    procs = WorkerProcs(settings.database_url, tmp_path)
+    procs = WorkerProcs(settings.database.url, tmp_path)
     yield procs
     procs.stop_all()

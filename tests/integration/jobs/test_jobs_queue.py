@@ -27,7 +27,7 @@ def _claim_all(db_url: str, worker_id: str, start, out) -> None:
 
 
 def test_racing_claimers_never_share_a_job(settings, queue):
-    db_url = settings.database_url
+    db_url = settings.database.url
     ids = {queue.enqueue("race", {"i": i}) for i in range(N_RACED_JOBS)}
     ctx = mp.get_context("spawn")
     start, out = ctx.Event(), ctx.Queue()

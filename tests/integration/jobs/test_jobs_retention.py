@@ -44,12 +44,12 @@ def test_purge_removes_old_finished_jobs_and_their_images_only(http, queue, sett
     waiting = queue.enqueue("sleep", {})
     assert http.get(f"/v1/jobs/{old}/images/after").status_code == 200
 
-    kept = exemplar(settings.database_url, "jobs", "purge", "--older-than", "1d")
+    kept = exemplar(settings.database.url, "jobs", "purge", "--older-than", "1d")
     assert kept.returncode == 0, kept.stderr
     assert "removed 0 finished jobs" in kept.stdout
     assert http.get(f"/v1/jobs/{old}").status_code == 200
 
-    done = exemplar(settings.database_url, "jobs", "purge", "--older-than", "0s")
+    done = exemplar(settings.database.url, "jobs", "purge", "--older-than", "0s")
     assert done.returncode == 0, done.stderr
     assert "removed 1 finished job " in done.stdout
     assert http.get(f"/v1/jobs/{old}").status_code == 404
@@ -57,7 +57,7 @@ def test_purge_removes_old_finished_jobs_and_their_images_only(http, queue, sett
     assert image.status_code == 404 and image.json()["field"] == "job_id"
     assert http.get(f"/v1/jobs/{waiting}").json()["status"] == "queued"  # not finished: kept
 
-    bad = exemplar(settings.database_url, "jobs", "purge", "--older-than", "soon")
+    bad = exemplar(settings.database.url, "jobs", "purge", "--older-than", "soon")
     assert bad.returncode == 2 and "--older-than" in bad.stderr
 
 

@@ -136,7 +136,7 @@ def test_bad_scene_or_task_is_a_422_before_any_job(client):
 @pytest.mark.slow  # 140 rendered episodes through two workers: many minutes on 2 cores
 def test_hand_written_programs_succeed_on_nine_of_ten_scenes_per_template(client, workers, settings):
     """Issue 5's acceptance: every template's correct program, 10 seeded scenes, over HTTP."""
-    if settings.database_url.startswith("postgresql"):
+    if settings.database.url.startswith("postgresql"):
         pytest.skip("the simulator is the subject here; the queue runs it the same on SQLite")
     workers.start(lease_s=15, concurrency=2)
     jobs = {}

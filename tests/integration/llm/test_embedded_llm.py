@@ -12,7 +12,7 @@ from app.llm.sql_store import SqlLLMStore
 
 pytestmark = pytest.mark.llm  # the real embedded model, every test
 
-SHARED_DATA = get_settings().data_dir
+SHARED_DATA = get_settings().paths.data_dir
 
 
 def pot_examples(n: int) -> list[dict]:

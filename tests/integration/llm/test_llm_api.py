@@ -11,14 +11,14 @@ from app.llm.sql_store import SqlLLMStore
 from app.llm.store import CallRecord
 
 
-def make_client(settings, **llm_settings):
+def make_client(settings, **llm):
     from app.main import create_app
 
-    return TestClient(create_app(settings.model_copy(update=llm_settings)))
+    return TestClient(create_app(settings.override(llm=llm)))
 
 
 def test_stats_start_empty_and_sum_recorded_calls(settings, embedder):
-    with make_client(settings, llm_start="lazy") as client:
+    with make_client(settings, start="lazy") as client:
         body = client.get("/v1/llm/stats").json()
         assert body["started"] is False and body["total"]["calls"] == 0 and body["cache"]["entries"] == 0
         store = SqlLLMStore(client.app.state.services.sessions)
@@ -34,8 +34,8 @@ def test_stats_start_empty_and_sum_recorded_calls(settings, embedder):
 
 def test_service_stays_up_when_the_llm_endpoint_fails(settings, embedder, fake_llm_server):
     fake_llm_server.default = "500"
-    with make_client(settings, llm_base_url=fake_llm_server.base_url, llm_model="fake-model",
-                     llm_start="eager", llm_timeout_s=2.0, llm_retries=1, llm_backoff_s=0.05) as client:
+    with make_client(settings, base_url=fake_llm_server.base_url, model="fake-model",
+                     start="eager", timeout_s=2.0, retries=1, backoff_s=0.05) as client:
         llm = client.app.state.services.llm.get()
         with pytest.raises(LLMError):
             llm.complete("p", role="code_generation", max_tokens=4)
@@ -52,8 +52,8 @@ def test_embedded_model_that_cannot_start_leaves_the_service_up(settings, embedd
     pytest.importorskip("llama_cpp")
     broken = tmp_path / "not-a-model.gguf"
     broken.write_bytes(b"not a gguf file")
-    with make_client(settings, llm_base_url=None, llm_start="eager", llm_embedded_model_path=str(broken),
-                     llm_embedded_startup_timeout_s=60.0) as client:
+    with make_client(settings, base_url=None, start="eager", embedded_model_path=str(broken),
+                     embedded_startup_timeout_s=60.0) as client:
         assert client.get("/healthz").status_code == 200
         llm_check = client.get("/readyz").json()["checks"]["llm"]
         assert llm_check["ok"] is False and "exited" in llm_check["error"]
@@ -64,8 +64,8 @@ def test_llm_errors_answer_json_with_their_status(settings, embedder):
 
     from app.main import create_app
 
-    app = create_app(settings.model_copy(update={"llm_base_url": "http://127.0.0.1:9/v1", "llm_start": "lazy",
-                                                 "llm_timeout_s": 1.0, "llm_retries": 0}))  # fmt: skip
+    app = create_app(settings.override(llm={"base_url": "http://127.0.0.1:9/v1", "start": "lazy",
+                                            "timeout_s": 1.0, "retries": 0}))
 
     @app.get("/test-only/llm")
     def call_llm(llm=Depends(get_llm)):

@@ -22,21 +22,21 @@ def test_loopback_hosts_are_recognised(host, loopback):
 
 
 def test_auto_is_off_on_loopback_and_on_elsewhere():
-    assert auth_required(Settings(host="127.0.0.1", auth="auto")) is False
-    assert auth_required(Settings(host="0.0.0.0", auth="auto")) is True
-    assert auth_required(Settings(host="192.0.2.2", auth="auto")) is True
+    assert auth_required(Settings(server={"host": "127.0.0.1"}, auth={"mode": "auto"})) is False
+    assert auth_required(Settings(server={"host": "0.0.0.0"}, auth={"mode": "auto"})) is True
+    assert auth_required(Settings(server={"host": "192.0.2.2"}, auth={"mode": "auto"})) is True
     # An app told it is on loopback but reached through another address still asks for keys.
-    assert auth_required(Settings(host="127.0.0.1", auth="auto"), "192.0.2.2") is True
-    assert auth_required(Settings(host="127.0.0.1", auth="auto"), "testserver") is False
-    assert auth_required(Settings(host="0.0.0.0", auth="off")) is False
-    assert auth_required(Settings(host="127.0.0.1", auth="on")) is True
+    assert auth_required(Settings(server={"host": "127.0.0.1"}, auth={"mode": "auto"}), "192.0.2.2") is True
+    assert auth_required(Settings(server={"host": "127.0.0.1"}, auth={"mode": "auto"}), "testserver") is False
+    assert auth_required(Settings(server={"host": "0.0.0.0"}, auth={"mode": "off"})) is False
+    assert auth_required(Settings(server={"host": "127.0.0.1"}, auth={"mode": "on"})) is True
 
 
 @pytest.fixture
 def keyed(settings, embedder):
     """An app with auth on, and one key of each scope."""
-    settings = settings.model_copy(update={"auth": "on", "rate_limit_per_minute": 1000,
-                                           "max_active_jobs_per_key": 2})
+    settings = settings.override(auth={"mode": "on", "rate_limit_per_minute": 1000,
+                                            "max_active_jobs_per_key": 2})
     services = build_services(settings, embedder=embedder)
     with services.sessions() as session:
         keys = {scope: create_key(session, scope=scope, name=f"test {scope}")[0]
@@ -100,7 +100,7 @@ def test_only_admin_manages_keys(keyed):
 
 
 def test_rate_limit_is_429_with_retry_after(settings, embedder):
-    settings = settings.model_copy(update={"auth": "on", "rate_limit_per_minute": 3})
+    settings = settings.override(auth={"mode": "on", "rate_limit_per_minute": 3})
     services = build_services(settings, embedder=embedder)
     with services.sessions() as session:
         key, _ = create_key(session, scope="read")
@@ -120,7 +120,7 @@ def test_rate_limit_is_429_with_retry_after(settings, embedder):
 
 
 def test_anonymous_clients_share_a_bucket_by_address(settings, embedder):
-    settings = settings.model_copy(update={"rate_limit_anonymous_per_minute": 2})
+    settings = settings.override(auth={"rate_limit_anonymous_per_minute": 2})
     services = build_services(settings, embedder=embedder)
     try:
         with TestClient(create_app(services=services)) as client:

@@ -30,11 +30,10 @@ def _closed_port_url() -> str:
     return f"http://127.0.0.1:{port}/v1"  # nothing listens there any more
 
 
-def _augment(settings, embedder, base_url, **overrides):
+def _augment(settings, embedder, base_url, **llm):
     """Run one augment job over SEEDS to its end; (job, augmented examples, services)."""
-    settings = settings.model_copy(update={"llm_base_url": base_url, "llm_model": "fake",
-                                           "llm_retries": 0, "llm_backoff_s": 0,
-                                           "job_max_attempts": 2, **overrides})
+    settings = settings.override(llm={"base_url": base_url, "model": "fake", "retries": 0, "backoff_s": 0,
+                                      **llm}, jobs={"max_attempts": 2})
     register_job_kinds()
     services = build_services(settings, embedder=embedder)
     try:
@@ -65,7 +64,7 @@ def test_llm_down_retries_then_fails_with_the_reason(settings, embedder):
 
 def test_llm_slower_than_its_timeout_rejects_each_try(settings, embedder, fake_llm_server):
     fake_llm_server.default = "silent"
-    job, stored = _augment(settings, embedder, fake_llm_server.base_url, llm_timeout_s=0.5)
+    job, stored = _augment(settings, embedder, fake_llm_server.base_url, timeout_s=0.5)
     assert job["status"] == "succeeded", job["error"]
     result = job["result"]
     assert result["accepted"] == [] and stored == []

@@ -33,10 +33,9 @@ def _sum(samples, name, **labels) -> float:
 
 @pytest.fixture
 def metered(settings, embedder, fake_llm_server):
-    settings = settings.model_copy(update={"llm_base_url": fake_llm_server.base_url,
-                                           "llm_model": "fake", "llm_retries": 0,
-                                           # every select asks the LLM (its cache answers)
-                                           "selection_feature_cache_size": 0})
+    settings = settings.override(llm={"base_url": fake_llm_server.base_url, "model": "fake", "retries": 0},
+                                 # every select asks the LLM (its cache answers)
+                                 selection={"feature_cache_size": 0})
     services = build_services(settings, embedder=embedder)
     with TestClient(create_app(services=services)) as client:
         yield client, services, fake_llm_server

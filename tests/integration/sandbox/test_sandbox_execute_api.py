@@ -12,8 +12,8 @@ from app.main import create_app
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     db = tmp_path_factory.mktemp("execute") / "exemplar.db"
-    app = create_app(Settings(database_url=f"sqlite:///{db}", sandbox_workers=2,
-                              sandbox_timeout_max_s=30))
+    app = create_app(Settings(database={"url": f"sqlite:///{db}"},
+                              sandbox={"workers": 2, "timeout_max_s": 30}))
     client = TestClient(app)  # no lifespan needed: the sandbox starts on first use
     yield client
     app.state.services.close()

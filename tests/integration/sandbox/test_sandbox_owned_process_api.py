@@ -25,8 +25,8 @@ pytestmark = pytest.mark.skipif(isolation.bubblewrap_works() is None,
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     db = tmp_path_factory.mktemp("owned") / "exemplar.db"
-    app = create_app(Settings(database_url=f"sqlite:///{db}", sandbox_workers=1,
-                              sandbox_timeout_max_s=30))
+    app = create_app(Settings(database={"url": f"sqlite:///{db}"},
+                              sandbox={"workers": 1, "timeout_max_s": 30}))
     config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning", lifespan="on")
     srv = uvicorn.Server(config)
     thread = threading.Thread(target=srv.run, daemon=True)

@@ -7,7 +7,7 @@ import pytest
 from app.config import get_settings
 from app.core.answers import answers_match
 
-DATA = get_settings().data_dir
+DATA = get_settings().paths.data_dir
 PROMPT_INDICES = (0, 1, 2, 4, 5, 12, 19, 97, 1001)
 
 

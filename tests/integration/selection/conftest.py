@@ -11,7 +11,7 @@ import pytest
 
 from app.config import get_settings
 
-SHARED_DATA = get_settings().data_dir
+SHARED_DATA = get_settings().paths.data_dir
 POT_PROMPTS = SHARED_DATA / "pot" / "gsm8k_prompts.jsonl"
 GSM8K_TEST = SHARED_DATA / "gsm8k" / "test.jsonl"
 PROMPT_TEST_INDICES = {0, 1, 2, 4, 5, 12, 19, 97, 1001}  # the 9 PoT examples are test questions

@@ -86,7 +86,7 @@ def test_the_candidates_hold_the_exact_top_k(near_copies):
     sessions, pool_id, rows, queries = near_copies
     k = candidate_count(params_from_settings(Settings()))
     fetch = k + max(8, k // 4)  # as SelectionService.candidate_matrix fetches
-    ef_search = Settings().selection_hnsw_ef_search
+    ef_search = Settings().selection.hnsw_ef_search
     assert SelectionService(sessions, None).hnsw_ef_search == ef_search
     recalls = []
     with sessions() as s:

@@ -26,7 +26,7 @@ def _two_replicas_see_each_others_writes(url: str) -> None:
     from app.main import create_app
 
     seeds = [json.loads(line) for line in POT_PROMPTS.read_text().splitlines() if line.strip()]
-    settings = Settings(database_url=url, llm_start="lazy")
+    settings = Settings(database={"url": url}, llm={"start": "lazy"})
     with TestClient(create_app(settings)) as a, TestClient(create_app(settings)) as b:
         assert a.post("/v1/pools", json={"name": "shared", "domain": "math"}).status_code == 201
         r = a.post("/v1/pools/shared/examples", json={"examples": [
@@ -55,7 +55,7 @@ def _two_replicas_see_each_others_writes(url: str) -> None:
 
 
 def test_a_pool_changed_through_one_replica_is_seen_by_the_next_request_to_another(settings, embedder):
-    _two_replicas_see_each_others_writes(settings.database_url)
+    _two_replicas_see_each_others_writes(settings.database.url)
 
 
 @pytest.mark.pgvector

@@ -11,7 +11,7 @@ import pytest
 
 from app.config import get_settings
 
-POT_PROMPTS = get_settings().data_dir / "pot" / "gsm8k_prompts.jsonl"
+POT_PROMPTS = get_settings().paths.data_dir / "pot" / "gsm8k_prompts.jsonl"
 EXAMPLES = [
     {"question": "Tom has 3 boxes of 4 pens. How many pens does he have?",
      "answer": "boxes = 3\npens_per_box = 4\nans = boxes * pens_per_box"},

@@ -13,7 +13,7 @@ from app.config import get_settings
 from app.tabletop.cap_format import parse_prompt_programs
 from app.tabletop.runner import run_episode
 
-SHARED_CAP = get_settings().data_dir / "cap"
+SHARED_CAP = get_settings().paths.data_dir / "cap"
 # errors that come from what the LLM wrote, not from our API
 LLM_FAULTS = {"ChildProgramError", "NameError", "ValueError", "TypeError", "IndexError", "KeyError",
               "AttributeError", "SyntaxError", "ZeroDivisionError", "ProgramTimeout",

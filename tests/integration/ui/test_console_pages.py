@@ -34,7 +34,7 @@ def test_examples_search_by_question_text_case_insensitive_and_literal(client):
 
 
 def test_job_listing_newest_first_with_counts(client, settings):
-    engine = make_engine(settings.database_url)
+    engine = make_engine(settings.database.url)
     queue = JobQueue(engine)
     try:
         first = queue.enqueue("augment", {})
@@ -72,13 +72,13 @@ def test_lineage_page_nests_stages_under_their_parents(client):
 
 
 def test_reports_dir_empty_missing_and_no_way_out(client, services, tmp_path):
-    services.settings.reports_dir = tmp_path / "missing"
+    services.settings.paths.reports_dir = tmp_path / "missing"
     assert "No bench reports yet" in client.get("/ui/reports").text
     root = tmp_path / "reports"
     (root / "math" / "m" / "d").mkdir(parents=True)
     (root / "math" / "m" / "d" / "report.md").write_text("# hi\n")
     (tmp_path / "secret.txt").write_text("no")
-    services.settings.reports_dir = root
+    services.settings.paths.reports_dir = root
     assert client.get("/ui/reports/math/m/d", follow_redirects=False).headers["location"] == "/ui/reports/math/m/d/"
     assert "<h1>hi</h1>" in client.get("/ui/reports/math/m/d/").text
     assert client.get("/ui/reports/%2e%2e/secret.txt").status_code == 404

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from app.config import Settings
+from app.config import AugmentSettings
 from app.core.consistency import (
     CANDIDATE_FAILED,
     FINAL_STATE_MISMATCH,
@@ -20,8 +20,8 @@ from app.core.consistency import (
 SAME = np.array([1.0, 0.0, 0.0], dtype=np.float32)
 NEAR = np.array([0.9, 0.1, 0.0], dtype=np.float32)
 FAR = np.array([0.0, 1.0, 0.0], dtype=np.float32)
-# the service's threshold (Settings is the one place it is written)
-THRESHOLD = Settings.model_fields["augment_similarity_threshold"].default
+# the service's threshold (app/config.py is the one place it is written)
+THRESHOLD = AugmentSettings.model_fields["similarity_threshold"].default
 
 
 def test_equal_outputs_and_similar_steps_are_consistent():

@@ -4,7 +4,7 @@ from app.config import get_settings
 from app.examples import importers
 from app.examples.importers import ImportFormatError
 
-DATA = get_settings().data_dir
+DATA = get_settings().paths.data_dir
 
 
 def test_pot_gsm8k_records_are_jsonl_with_source_id():

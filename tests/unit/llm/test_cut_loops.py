@@ -118,7 +118,7 @@ def programs_people_wrote() -> list[str]:
 
     from app.config import PROJECT_ROOT, get_settings
 
-    data = Path(get_settings().data_dir)
+    data = Path(get_settings().paths.data_dir)
     programs = []
     for path in [*sorted((PROJECT_ROOT / "app" / "seeds").glob("*.jsonl")), *sorted((data / "pot").glob("*.jsonl"))]:
         programs += [json.loads(line)["answer"] for line in path.read_text().splitlines() if line.strip()]

@@ -11,7 +11,7 @@ from app.config import get_settings
 
 REPO = Path(__file__).resolve().parents[3]
 PROGRAMS = REPO / "tests" / "data" / "tabletop_programs"
-SHARED_CAP = get_settings().data_dir / "cap"
+SHARED_CAP = get_settings().paths.data_dir / "cap"
 
 
 @pytest.fixture(scope="session")

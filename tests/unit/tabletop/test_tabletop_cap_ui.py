@@ -9,7 +9,7 @@ from app.config import get_settings
 from app.tabletop.cap_format import parse_prompt_programs
 from app.tabletop.runner import run_episode
 
-SHARED_CAP = get_settings().data_dir / "cap"
+SHARED_CAP = get_settings().paths.data_dir / "cap"
 
 
 def cap_ui_programs() -> list[dict]:

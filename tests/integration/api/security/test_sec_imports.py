@@ -20,7 +20,7 @@ BATCH = 10
 
 @pytest.fixture
 def settings(settings):
-    return settings.model_copy(update={"max_import_records": 400, "import_batch_examples": BATCH})
+    return settings.override(limits={"max_import_records": 400, "import_batch_examples": BATCH})
 
 
 def _file(n: int, start: int = 0) -> bytes:
@@ -52,11 +52,11 @@ def test_more_records_than_the_limit_is_413_and_writes_nothing(api):
 
 
 def test_an_import_past_its_time_limit_stops_between_batches(live_url, app, api):
-    app.state.services.settings.import_timeout_s = 1e-6
+    app.state.services.settings.limits.import_timeout_s = 1e-6
     try:
         detail = error(api.post("/v1/pools/P/import", content=_file(35)), 413)
     finally:
-        app.state.services.settings.import_timeout_s = 600.0
+        app.state.services.settings.limits.import_timeout_s = 600.0
     assert "EXEMPLAR_IMPORT_TIMEOUT_S" in detail and f"{BATCH} of 35 records" in detail
     assert _count(api) == BATCH  # the first batch stays: each batch is its own transaction
     again = api.post("/v1/pools/P/import", content=_file(35))

@@ -96,5 +96,5 @@ def test_an_untrusted_proxy_setting_is_refused_at_start():
     from app.config import Settings
 
     with pytest.raises(ValueError, match="EXEMPLAR_TRUSTED_PROXIES"):
-        Settings(trusted_proxies="10.0.0.1, not-an-address")
-    assert Settings(trusted_proxies="10.0.0.0/8,::1").trusted_proxies == "10.0.0.0/8,::1"
+        Settings(auth={"trusted_proxies": "10.0.0.1, not-an-address"})
+    assert Settings(auth={"trusted_proxies": "10.0.0.0/8,::1"}).auth.trusted_proxies == "10.0.0.0/8,::1"
