@@ -48,7 +48,7 @@ class Services:
         self.engine: Engine = make_engine(settings.database.url, echo=settings.database.echo)
         self.sessions: sessionmaker[Session] = make_sessionmaker(self.engine)
         self.queue: JobQueue = JobQueue(self.engine, max_active_per_key=settings.auth.max_active_jobs_per_key)
-        self.llm: LLMSource = llm if llm is not None else LLMProvider(settings, session_factory=self.sessions)
+        self.llm: LLMSource = llm if llm is not None else LLMProvider(settings.llm, session_factory=self.sessions)
         self._parts: dict[str, Any] = {}
         self._borrowed: set[str] = set()
         for name, part in (("embedder", embedder), ("math_pool", math_pool), ("tabletop_pool", tabletop_pool)):

@@ -29,9 +29,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from app.llm import LLM, MemoryLLMStore, open_llm, prompts  # noqa: E402
+from app.config import get_settings  # noqa: E402
+from app.llm import LLM, LLMProvider, MemoryLLMStore, prompts  # noqa: E402
 
-DATA = ROOT.parent / "shared" / "data"
+DATA = get_settings().paths.data_dir
 # test_pot.json indices of the 9 PoT examples (see shared/data/README.md): never benchmark on them
 PROMPT_INDICES = {0, 1, 2, 4, 5, 12, 19, 97, 1001}
 THREE_OF_NINE = (0, 3, 6)
@@ -100,14 +101,13 @@ def main() -> int:
     nine = examples[:9]
     three = [examples[i] for i in THREE_OF_NINE]
 
-    from app.config import get_settings
-
     # A cold 9-example call on a loaded 2-core machine can take minutes: give calls room.
     settings = get_settings().override(llm={"timeout_s": args.timeout_s})
     started = time.perf_counter()
     load_before = os.getloadavg()[0]
-    with open_llm(settings, store=MemoryLLMStore()) as llm:
-        print(f"LLM: {llm.model} at {llm.client.base_url} (ready in {time.perf_counter() - started:.1f}s)")
+    with LLMProvider(settings.llm, store=MemoryLLMStore()) as provider:
+        llm = provider.get()
+        print(f"LLM: {llm.model} at {provider.endpoint} (ready in {time.perf_counter() - started:.1f}s)")
         print(f"{len(questions)} GSM8K test questions, code_pot template, greedy, max_tokens {args.max_tokens}\n")
         timed(llm, "Question: 1 + 1?\n# Python code, return ans\n", 8, ["\n\n"])  # warm-up
         r9 = measure(llm, nine, questions, args.max_tokens)

@@ -1,10 +1,11 @@
 """Embeddings from any OpenAI-compatible `/v1/embeddings` endpoint (vLLM, llama.cpp's server,
 OpenAI, Gemini's compatible API), behind the local encoder's interface.
 
-Requests carry at most `batch_size` texts. The wire (retries with back-off and jitter on 429,
-5xx and connection errors, one time budget per request) is `app.llm.client.OpenAICompatClient`;
-a request that times out is sent again too, up to `retries` times. Vectors are L2-normalised
-here (not every provider does) and kept in an in-memory LRU by text.
+Requests carry at most `batch_size` texts. The wire is this module's `EmbeddingsClient`: each
+attempt within `timeout_s` (the answer read against the same deadline), and 429, 5xx,
+connection errors and timeouts retried up to `retries` times with back-off and jitter (a 429's
+Retry-After honoured up to 10 s); every failure is an `EmbeddingsUnavailable` (503). Vectors are
+L2-normalised here (not every provider does) and kept in an in-memory LRU by text.
 
 The cache is memory only, on purpose: every stored example's vectors are already in the
 database (the write path embeds a text once), and the texts embedded at selection time are
@@ -19,22 +20,125 @@ attempt: an LRU covers those without a second copy of every vector in a table.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import json
 import random
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Iterable
+from typing import Any
 
 import httpx
 import numpy as np
 
+from app import telemetry
 from app.errors import Unavailable
-from app.llm.client import OpenAICompatClient
-from app.llm.errors import LLMError, LLMTimeout
+
+_RETRY_AFTER_CAP_S = 10.0
 
 
 class EmbeddingsUnavailable(Unavailable):
     """The embeddings endpoint failed (after retries) or answered something unusable."""
+
+
+class _Transient(Exception):
+    """An attempt worth repeating (429, 5xx, a connection error, a timeout)."""
+
+    def __init__(self, reason: str, retry_after: float | None = None) -> None:
+        super().__init__(reason)
+        self.retry_after = retry_after
+
+
+class EmbeddingsClient:
+    """POSTs `{"model", "input", "encoding_format": "float"}` to `{base_url}/embeddings` of an
+    OpenAI-compatible server and returns its JSON object, or raises `EmbeddingsUnavailable`."""
+
+    def __init__(self, base_url: str, *, api_key: str | None = None, timeout_s: float = 60.0,
+                 retries: int = 3, backoff_s: float = 0.5, max_concurrency: int = 4,
+                 transport: httpx.BaseTransport | None = None) -> None:
+        if timeout_s <= 0:
+            raise ValueError("timeout_s must be > 0")
+        self.url = base_url.rstrip("/") + "/embeddings"
+        self.timeout_s = float(timeout_s)
+        self.retries = max(0, int(retries))
+        self.backoff_s = max(0.0, float(backoff_s))
+        headers = {"Accept": "application/json"}
+        if api_key:
+            headers["Authorization"] = f"Bearer {api_key}"
+        slots = max(1, int(max_concurrency))
+        self._http = httpx.Client(headers=headers, transport=transport, follow_redirects=False,
+                                  limits=httpx.Limits(max_connections=slots, max_keepalive_connections=slots))
+
+    def embed(self, model: str, texts: list[str]) -> dict[str, Any]:
+        body = {"model": model, "input": texts, "encoding_format": "float"}
+        parsed = httpx.URL(self.url)
+        spanned = telemetry.span(f"embeddings {model}", {
+            "gen_ai.operation.name": "embeddings", "gen_ai.request.model": model,
+            "server.address": parsed.host, "server.port": parsed.port}, client=True) \
+            if telemetry.active() is not None else contextlib.nullcontext()
+        attempt = 0
+        with spanned:
+            while True:
+                try:
+                    return self._attempt(body)
+                except _Transient as exc:
+                    if attempt >= self.retries:
+                        raise EmbeddingsUnavailable(f"embeddings endpoint {self.url}: {exc} "
+                                                    f"({attempt + 1} attempts)") from exc
+                    pause = self.backoff_s * (2 ** attempt) * random.uniform(0.75, 1.25)
+                    if exc.retry_after is not None:
+                        pause = max(pause, min(exc.retry_after, _RETRY_AFTER_CAP_S))
+                    time.sleep(pause)
+                    attempt += 1
+
+    def close(self) -> None:
+        self._http.close()
+
+    def _attempt(self, body: dict[str, Any]) -> dict[str, Any]:
+        deadline = time.monotonic() + self.timeout_s
+        try:
+            with self._http.stream("POST", self.url, json=body, timeout=httpx.Timeout(self.timeout_s)) as response:
+                raw = bytearray()
+                for chunk in response.iter_bytes():
+                    raw.extend(chunk)
+                    if time.monotonic() > deadline:
+                        raise _Transient(f"answer still arriving after {self.timeout_s:g} s")
+                status, retry_after = response.status_code, response.headers.get("retry-after")
+        except httpx.TimeoutException as exc:
+            raise _Transient(f"no answer within {self.timeout_s:g} s ({type(exc).__name__})") from exc
+        except httpx.TransportError as exc:  # refused, reset, dropped, not HTTP
+            raise _Transient(f"connection failed ({type(exc).__name__}: {exc})") from exc
+        except httpx.HTTPError as exc:
+            raise EmbeddingsUnavailable(f"embeddings endpoint {self.url}: {type(exc).__name__}: {exc}") from exc
+        text = raw.decode("utf-8", errors="replace")
+        if status == 429:
+            raise _Transient(f"rate limited (429): {_snippet(text)}", retry_after=_seconds(retry_after))
+        if status >= 500:
+            raise _Transient(f"server error {status}: {_snippet(text)}")
+        if status != 200:
+            raise EmbeddingsUnavailable(f"embeddings endpoint {self.url}: answered {status}: {_snippet(text)}")
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise EmbeddingsUnavailable(f"embeddings endpoint {self.url}: answer is not JSON: "
+                                        f"{_snippet(text)}") from exc
+        if not isinstance(data, dict):
+            raise EmbeddingsUnavailable(f"embeddings endpoint {self.url}: answer is not a JSON object")
+        return data
+
+
+def _seconds(value: str | None) -> float | None:
+    try:
+        return max(0.0, float(value)) if value else None
+    except ValueError:
+        return None
+
+
+def _snippet(text: str, limit: int = 200) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit] + "…"
 
 
 class RemoteEmbedder:
@@ -47,13 +151,10 @@ class RemoteEmbedder:
         self.name = model
         self.base_url = base_url.rstrip("/")
         self.batch_size = max(1, int(batch_size))
-        self.timeout_s = float(timeout_s)
-        self.retries = max(0, int(retries))
-        self.backoff_s = max(0.0, float(backoff_s))
         self.backend = "remote"
-        self._client = OpenAICompatClient(self.base_url, api_key=api_key, timeout_s=timeout_s,
-                                          retries=retries, backoff_s=backoff_s,
-                                          max_concurrency=max_concurrency, transport=transport)
+        self._client = EmbeddingsClient(self.base_url, api_key=api_key, timeout_s=timeout_s,
+                                        retries=retries, backoff_s=backoff_s,
+                                        max_concurrency=max_concurrency, transport=transport)
         self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
         self._cache_size = max(0, int(cache_size))
         self._cache_lock = threading.Lock()
@@ -100,7 +201,7 @@ class RemoteEmbedder:
 
     # --- internals -----------------------------------------------------------------------
 
-    def _remember(self, items) -> None:
+    def _remember(self, items: Iterable[tuple[str, np.ndarray]]) -> None:
         if not self._cache_size:
             return
         with self._cache_lock:
@@ -111,19 +212,8 @@ class RemoteEmbedder:
                 self._cache.popitem(last=False)
 
     def _request(self, texts: list[str]) -> np.ndarray:
-        body = {"model": self.name, "input": texts, "encoding_format": "float"}
-        where = f"{self.base_url}/embeddings"
-        for attempt in range(self.retries + 1):
-            try:
-                data = self._client.post("/embeddings", body)
-                break
-            except LLMTimeout as exc:
-                if attempt == self.retries:
-                    raise EmbeddingsUnavailable(f"embeddings endpoint {where}: {exc}") from exc
-                time.sleep(self.backoff_s * (2 ** attempt) * random.uniform(0.75, 1.25))
-            except LLMError as exc:
-                raise EmbeddingsUnavailable(f"embeddings endpoint {where}: {exc}") from exc
-        vectors = _vectors_of(data, len(texts), where)
+        where = self._client.url
+        vectors = _vectors_of(self._client.embed(self.name, texts), len(texts), where)
         if self._dim is None:
             self._dim = vectors.shape[1]
         elif vectors.shape[1] != self._dim:
@@ -133,7 +223,7 @@ class RemoteEmbedder:
         return vectors
 
 
-def _vectors_of(data: dict, n: int, where: str) -> np.ndarray:
+def _vectors_of(data: dict[str, Any], n: int, where: str) -> np.ndarray:
     items = data.get("data")
     if not isinstance(items, list) or len(items) != n:
         got = len(items) if isinstance(items, list) else "no"

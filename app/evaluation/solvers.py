@@ -16,6 +16,7 @@ from app.evaluation.data import MathQuestion
 from app.evaluation.math import QuestionResult, strategy_spec
 
 if TYPE_CHECKING:
+    from app.llm.service import LLM
     from app.protocols import LanguageModel
     from app.services import Services
 
@@ -49,7 +50,7 @@ class MeteredLLM:
 
     FLUSH_PROMPT = "~"
 
-    def __init__(self, llm: LanguageModel, *, sessions: Any = None, reuse_prefix: bool = True) -> None:
+    def __init__(self, llm: LLM, *, sessions: Any = None, reuse_prefix: bool = True) -> None:
         self._llm = llm
         self._sessions = sessions
         self.reuse_prefix = reuse_prefix
@@ -61,18 +62,7 @@ class MeteredLLM:
         return getattr(self._llm, name)
 
     def _key(self, prompt: str, kw: dict[str, Any]) -> str | None:
-        from app.llm.store import cache_key
-
-        llm = self._llm
-        cache, temperature = kw.get("cache"), kw.get("temperature", 0.0)
-        if llm.store is None or llm.api != "completions":
-            return None
-        if not (cache if cache is not None else (llm.cache_enabled and temperature == 0)):
-            return None
-        params = llm._params(kw.get("stop"), kw.get("max_tokens", 256), temperature,
-                             kw.get("top_p"), kw.get("seed"), kw.get("repeat_penalty"),
-                             kw.get("grammar"))
-        return cache_key(llm.model, "completion", prompt, params)
+        return self._llm.completion_key(prompt, **kw)
 
     def _original_seconds(self, key: str) -> float:
         if key in self._seconds:

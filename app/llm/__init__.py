@@ -2,22 +2,23 @@
 
 Calling it (any package; `role` is what token accounting groups by):
 
-    from app.llm import LLM, open_llm, LLMError
+    llm = services.llm.get()         # the process's LLM (`app.services.Services`), built from the
+                                     # EXEMPLAR_LLM_* settings on first use; starts the embedded
+                                     # Gemma 3 270M if no endpoint is set
+    done = llm.complete("Question: 2 + 3?\\n# Python code, return ans\\n",
+                        role="code_generation", stop=["\\n\\n"], max_tokens=64)
+    done.text, done.usage.prompt_tokens, done.cached
 
-    with open_llm() as llm:          # worker, CLI, benchmark: builds from EXEMPLAR_LLM_* settings;
-                                     # starts the embedded Gemma 3 270M if no endpoint is set
-        done = llm.complete("Question: 2 + 3?\\n# Python code, return ans\\n",
-                            role="code_generation", stop=["\\n\\n"], max_tokens=64)
-        done.text, done.usage.prompt_tokens, done.cached
+    # a role's prompt template from app/llm/prompts/<name>.toml, with its stops and limits
+    done = llm.run("code_pot", examples=[{"question": "...", "answer": "ans = ..."}],
+                   query={"question": "..."})
+    llm.usage().as_dict()            # tokens, latency, cache hits/misses by role
 
-        # a role's prompt template from app/llm/prompts/<name>.toml, with its stops and limits
-        done = llm.run("code_pot", examples=[{"question": "...", "answer": "ans = ..."}],
-                       query={"question": "..."})
-        llm.usage().as_dict()        # tokens, latency, cache hits/misses by role
-
-A long-lived process (the API, a worker, a CLI command) holds one `LLMProvider` in its
-`app.services.Services`: it starts the LLM on first `provider.get()` and stops it on
-`provider.close()`. A route takes it with `app.api.deps.LLMDep`.
+`LLMProvider` is the one way to get the configured LLM. A process (the API, a worker, a CLI
+command) holds one in its `app.services.Services`: it starts the LLM on first `provider.get()`
+and stops it on `provider.close()`. A route takes it with `app.api.deps.LLMDep`; a one-off tool
+without `Services` says `with LLMProvider(get_settings().llm) as provider: llm = provider.get()`.
+`LLM(client, model=...)` wraps a client directly (tests, around a scripted server).
 
 Failures are typed (`app.llm.errors`): `LLMUnavailable` (down, 5xx, 429 after retries),
 `LLMTimeout` (slow: no answer within EXEMPLAR_LLM_TIMEOUT_S, retries included),
@@ -39,7 +40,7 @@ from app.llm.errors import (
     LLMTimeout,
     LLMUnavailable,
 )
-from app.llm.factory import LLMProvider, build_llm, open_llm
+from app.llm.factory import LLMProvider
 from app.llm.prompts import Prompt, PromptTemplate, render
 from app.llm.service import LLM, Completion, Usage
 from app.llm.store import CallRecord, LLMStore, MemoryLLMStore, UsageSummary
@@ -63,7 +64,5 @@ __all__ = [
     "PromptTemplate",
     "Usage",
     "UsageSummary",
-    "build_llm",
-    "open_llm",
     "render",
 ]

@@ -117,18 +117,20 @@ class EmbeddedServer:
         ]  # fmt: skip
 
     def environment(self) -> dict[str, str]:
-        """The server process's environment."""
-        return {
+        """The server process's environment: this one's (its EXEMPLAR_* settings too, which the
+        launcher reads), with `extra_buffers` when given."""
+        env = {
             **os.environ,
             "PYTHONUNBUFFERED": "1",
             "PYTHONPATH": _pythonpath(),
-            "EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS": self.extra_buffers
-            or os.environ.get("EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS", "auto"),
             # llama.cpp's OpenMP threads spin while they wait for each other; on two shared
             # cores (API, worker, sandbox, tests) a descheduled peer made generation ~10x
             # slower. Sleeping waits cost little when the machine is quiet.
             "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY", "PASSIVE"),
         }
+        if self.extra_buffers:
+            env["EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS"] = self.extra_buffers
+        return env
 
     def start(self) -> str:
         """Start the server and wait until it answers; returns the base URL."""

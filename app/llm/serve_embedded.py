@@ -23,8 +23,9 @@ def cpu_advertises_amx() -> bool:
     return any(line.startswith("flags") and " amx_tile" in line for line in text.splitlines())
 
 
-def extra_buffers_wanted(choice: str | None = None) -> bool:
-    choice = (choice or os.environ.get("EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS") or "auto").strip().lower()
+def extra_buffers_wanted(choice: str) -> bool:
+    """EXEMPLAR_LLM_EMBEDDED_EXTRA_BUFFERS: on, off, or auto (off where the CPU lists AMX)."""
+    choice = choice.strip().lower()
     if choice in ("on", "true", "1"):
         return True
     if choice in ("off", "false", "0"):
@@ -58,15 +59,14 @@ def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
-def _logging_like_the_service() -> None:
+def _logging_like_the_service(log_format: str, log_level: str) -> None:
     """The server's uvicorn logs through app.logs (EXEMPLAR_LOG_FORMAT, json by default), as the
     API and the workers do, instead of its own plain lines; its access log only at DEBUG."""
     import uvicorn
 
     from app.logs import configure_logging
 
-    level = os.environ.get("EXEMPLAR_LOG_LEVEL", "INFO")
-    configure_logging(os.environ.get("EXEMPLAR_LOG_FORMAT", "json"), level)
+    configure_logging(log_format, log_level)
     run = uvicorn.run
 
     def run_with_our_logging(app, **kwargs):
@@ -117,12 +117,17 @@ def _native_logs_through_logging() -> None:
 
 
 def main() -> None:
+    from app.config import get_settings
+
+    # Not a setting: the parent's pid, set by `EmbeddedServer.start()` for this process only.
     parent = os.environ.get("EXEMPLAR_LLM_PARENT_PID", "")
     if parent.isdigit() and int(parent) == os.getppid():
         exit_with_parent(int(parent))
-    if not extra_buffers_wanted():
+    # The settings as the parent passed them on (its environment, `EmbeddedServer.environment()`).
+    settings = get_settings()
+    if not extra_buffers_wanted(settings.llm.embedded_extra_buffers):
         _without_extra_buffers()
-    _logging_like_the_service()
+    _logging_like_the_service(settings.server.log_format, settings.server.log_level)
     from llama_cpp.server.__main__ import main as serve
 
     sys.argv[0] = "llama_cpp.server"

@@ -66,8 +66,9 @@ class Counters:
 class LLM:
     """One configured LLM: an endpoint, a model, a cache and an accounting log.
 
-    Thread-safe; share one per process. Build it with `app.llm.build_llm(settings)` (starts
-    the embedded model when no endpoint is configured) or directly around a client.
+    Thread-safe; share one per process. The configured one comes from `app.llm.LLMProvider`
+    (which starts the embedded model when no endpoint is configured); tests build one directly
+    around a client.
     """
 
     def __init__(
@@ -140,8 +141,7 @@ class LLM:
         not, so retries of a sampled call can differ; pass `seed` and `cache=True` to pin one).
         """
         if self.api == "chat":
-            messages = [{"role": "system", "content": CHAT_CONTINUE_SYSTEM}, {"role": "user", "content": prompt}]
-            return self.chat(messages, role=role, stop=stop, max_tokens=max_tokens, temperature=temperature,
+            return self.chat(_continue_messages(prompt), role=role, stop=stop, max_tokens=max_tokens, temperature=temperature,
                              top_p=top_p, seed=seed, repeat_penalty=repeat_penalty, cache=cache, tag=tag,
                              timeout_s=timeout_s, grammar=grammar)  # fmt: skip
         params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty, grammar)
@@ -219,6 +219,32 @@ class LLM:
         """Token and cache sums by role, from the store (all processes sharing it)."""
         return self.store.usage(tag=tag) if self.store is not None else UsageSummary()
 
+    def completion_key(
+        self,
+        prompt: str,
+        *,
+        role: str = "",
+        stop: Sequence[str] | None = None,
+        max_tokens: int = 256,
+        temperature: float = 0.0,
+        top_p: float | None = None,
+        seed: int | None = None,
+        repeat_penalty: float | None = None,
+        cache: bool | None = None,
+        tag: str | None = None,
+        timeout_s: float | None = None,
+        grammar: str | None = None,
+    ) -> str | None:
+        """The cache key `complete(prompt, ...)` with these arguments uses, None when that call
+        is not cached: what a meter needs to charge a cache hit what its first call took
+        (`app.evaluation.solvers.MeteredLLM`). `role`, `tag` and `timeout_s` do not change it."""
+        params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty, grammar)
+        if not self._cached(cache, temperature):
+            return None
+        if self.api == "chat":
+            return cache_key(self.model, "chat", _continue_messages(prompt), params)
+        return cache_key(self.model, "completion", prompt, params)
+
     def describe(self) -> dict[str, Any]:
         return {"model": self.model, "base_url": self.client.base_url, "api": self.api, "dialect": self.dialect,
                 "cut_loops": self.cut_loops}
@@ -249,9 +275,12 @@ class LLM:
         params.update(self.extra_body)
         return params
 
+    def _cached(self, cache: bool | None, temperature: float) -> bool:
+        """Whether a call goes through the cache: `cache` if given, else temperature 0."""
+        return self.store is not None and (cache if cache is not None else (self.cache_enabled and temperature == 0))
+
     def _call(self, kind, prompt, params, *, role, cache, temperature, tag, timeout_s) -> Completion:
-        use_cache = self.store is not None and (cache if cache is not None else (self.cache_enabled and temperature == 0))
-        key = cache_key(self.model, kind, prompt, params) if use_cache else None
+        key = cache_key(self.model, kind, prompt, params) if self._cached(cache, temperature) else None
         started = time.monotonic()
         if key is not None:
             hit = self._cache_get(key)
@@ -346,6 +375,11 @@ class LLM:
                 self.store.record(call)
             except Exception:  # noqa: BLE001
                 log.exception("LLM call accounting failed")
+
+
+def _continue_messages(prompt: str) -> list[dict[str, str]]:
+    """A few-shot completion prompt as a chat-only endpoint gets it (EXEMPLAR_LLM_API=chat)."""
+    return [{"role": "system", "content": CHAT_CONTINUE_SYSTEM}, {"role": "user", "content": prompt}]
 
 
 def _parse(data: dict[str, Any], kind: str, endpoint: str) -> tuple[str, str | None, Usage]:

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from app.config import get_settings
-from app.llm import LLM, MemoryLLMStore, OpenAICompatClient, build_llm
+from app.llm import LLM, LLMProvider, MemoryLLMStore, OpenAICompatClient
 from app.llm.sql_store import SqlLLMStore
 
 pytestmark = pytest.mark.llm  # the real embedded model, every test
@@ -85,18 +85,20 @@ def test_cache_and_accounting_in_the_database(embedded_llm_server, tmp_path):
 def test_settings_without_endpoint_start_and_stop_the_embedded_model():
     pytest.importorskip("llama_cpp")
 
-    from app.config import Settings
+    from app.config import LLMSettings
 
-    llm = build_llm(Settings(llm_base_url=None, llm_embedded_startup_timeout_s=180.0),
-                    store=MemoryLLMStore())
+    provider = LLMProvider(LLMSettings(base_url=None, embedded_startup_timeout_s=180.0),
+                           store=MemoryLLMStore())
+    llm = provider.get()
     server_stop = llm._on_close[0]
     server = server_stop.__self__
     try:
         assert server.running and server.base_url.startswith("http://127.0.0.1:")
+        assert provider.endpoint == server.base_url
         done = llm.complete("Question: 2 + 2?\n# Python code, return ans\n", role="probe", stop=["\n\n"], max_tokens=16)
         assert done.usage.completion_tokens > 0
     finally:
-        llm.close()
+        provider.close()
     assert not server.running
 
 
