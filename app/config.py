@@ -221,8 +221,9 @@ class AuthSettings(_Area):
         return data
 
     mode: Literal["auto", "on", "off"] = Field(
-        default="auto", validation_alias="EXEMPLAR_AUTH", description="API keys: auto = off when the server listens on loopback "
-        "(127.0.0.0/8, ::1, localhost; `make run`), on when it listens anywhere else")
+        default="auto", validation_alias="EXEMPLAR_AUTH", description="API keys: auto = off when "
+        "the server listens on loopback (127.0.0.0/8, ::1, localhost; `make run`), on when it "
+        "listens anywhere else")
     rate_limit_per_minute: int = Field(
         default=600, ge=0, description="Requests a minute per API key (token bucket; 0: no limit)")
     rate_limit_anonymous_per_minute: int = Field(

@@ -81,9 +81,9 @@ def load_embedder(model: str = "", *, batch_size: int = 64, device: str = "cpu")
 
 
 def embedder_from_settings(settings: Settings) -> Encoder:
-    """The encoder the settings describe: a remote endpoint when `embedding_base_url` is set,
-    else the local model on `embedding_backend` (auto: OpenVINO when installed, else torch),
-    wrapped in a `MicroBatcher` when `embedding_microbatch` is on."""
+    """The encoder the settings describe: a remote endpoint when `embedding.base_url` is set,
+    else the local model on `embedding.backend` (auto: OpenVINO when installed, else torch),
+    wrapped in a `MicroBatcher` when `embedding.microbatch` is on."""
     s = settings
     if s.embedding.base_url:
         from app.embedders.remote import RemoteEmbedder

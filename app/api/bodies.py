@@ -10,7 +10,7 @@ through `BoundedJSONRoute`, which, before FastAPI sees the body:
 2. parses it with ``json.loads`` refusing NaN/Infinity, and refuses numbers that overflow to
    infinity and lone surrogates (``"\\ud800"``: valid JSON, but not Unicode text, and no UTF-8
    encoder takes it) with 422;
-3. for a body of `json_thread_bytes` or more, does 1-2 and the validation of the route's body
+3. for a body of `limits.json_thread_bytes` or more, does 1-2 and the validation of the route's body
    model in a worker thread (two at a time): an invalid body is answered from there, a valid
    one reaches FastAPI as the validated model, which its validation on the event loop passes
    through as is.

@@ -43,7 +43,7 @@ def _wait_for_poll(
     return _check_wait(wait_s, settings.jobs.wait_timeout_s)
 
 
-# The longest wait of a request, checked against the server's `job_wait_timeout_s` (the
+# The longest wait of a request, checked against the server's `jobs.wait_timeout_s` (the
 # `maximum` that `bound_wait_params` writes into the served schema): with ?wait=true on
 # /v1/execute and /v1/solve (default: the setting), and on GET /v1/jobs/{id} (default: 0).
 WaitS = Annotated[float, Depends(_wait_for_submit)]

@@ -141,9 +141,9 @@ class LLM:
         not, so retries of a sampled call can differ; pass `seed` and `cache=True` to pin one).
         """
         if self.api == "chat":
-            return self.chat(_continue_messages(prompt), role=role, stop=stop, max_tokens=max_tokens, temperature=temperature,
-                             top_p=top_p, seed=seed, repeat_penalty=repeat_penalty, cache=cache, tag=tag,
-                             timeout_s=timeout_s, grammar=grammar)  # fmt: skip
+            return self.chat(_continue_messages(prompt), role=role, stop=stop, max_tokens=max_tokens,
+                             temperature=temperature, top_p=top_p, seed=seed, repeat_penalty=repeat_penalty,
+                             cache=cache, tag=tag, timeout_s=timeout_s, grammar=grammar)  # fmt: skip
         params = self._params(stop, max_tokens, temperature, top_p, seed, repeat_penalty, grammar)
         return self._call("completion", prompt, params, role=role, cache=cache, temperature=temperature,
                           tag=tag, timeout_s=timeout_s)  # fmt: skip

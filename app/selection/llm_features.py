@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import logging
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from app.core.texts import embedded_text
 from app.selection.features import LlmText
 
 if TYPE_CHECKING:
-    from app.protocols import LanguageModel
+    from app.protocols import LanguageModel, LLMSource
 
 log = logging.getLogger(__name__)
 
@@ -79,7 +79,7 @@ class ProviderFeatureSource:
     the embedded model): the LLM layer when it starts, no LLM features when it cannot (the
     error is then reported)."""
 
-    def __init__(self, provider: Any) -> None:
+    def __init__(self, provider: LLMSource) -> None:
         self._provider = provider
         self._cached: LlmFeatureSource | None = None
         self._last_error: str | None = None

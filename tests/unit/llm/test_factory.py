@@ -71,6 +71,7 @@ def test_an_llm_given_to_the_provider_is_its_owners_to_close(fake_server):
         llm = built.get()
         provider = LLMProvider.of(llm)
         assert provider.get() is llm and provider.endpoint == fake_server.base_url
-        assert provider.readiness()["ok"] is True
+        fake_server.script.append("models")
+        assert provider.readiness()["served"] == ["fake-model"]
         provider.close()
         assert llm.complete("p", role="r", max_tokens=3).text  # still open
