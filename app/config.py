@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -424,6 +424,15 @@ class Settings(BaseModel):
             _check_fields(type(current), area, fields)
             update[area] = type(current)(**{**current.model_dump(), **fields})
         return self.model_copy(update=update)
+
+    def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Self:
+        """pydantic's copy, refusing an `update` key that is no area (a flat name of before the
+        split, `llm_model`, would otherwise be set beside the areas and read by nobody)."""
+        unknown = sorted(set(update or ()) - set(type(self).model_fields))
+        if unknown:
+            raise ValueError(f"no settings area {', '.join(map(repr, unknown))}: "
+                             "use settings.override(llm={...})")
+        return super().model_copy(update=update, deep=deep)
 
 
 def _check_fields(model: type[BaseModel], area: str, fields: Mapping[str, Any]) -> None:

@@ -115,8 +115,8 @@ def test_solve_page_shows_each_try_its_error_and_the_answer(settings, embedder, 
     from app.services import build_services
 
     fake_llm_server.reply("eggs = 16 - 3\nans = eggs / undefined_name", "eggs = 16 - 3 - 4\nans = eggs * 2")
-    services = build_services(settings.model_copy(update={
-        "llm_base_url": fake_llm_server.base_url, "llm_model": "fake", "llm_retries": 0}),
+    services = build_services(settings.override(llm={
+        "base_url": fake_llm_server.base_url, "model": "fake", "retries": 0}),
         embedder=embedder)
     try:
         with TestClient(create_app(services=services)) as client:

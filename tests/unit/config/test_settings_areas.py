@@ -165,6 +165,7 @@ def test_overrides_by_area_keep_the_environment_for_the_rest(clean_env):
     lambda: Settings().override(sandbox={"wokers": 1}),
     lambda: Settings().override(sandbox={"workers": 0}),  # validated
     lambda: Settings().override(nowhere={"x": 1}),
+    lambda: Settings().model_copy(update={"llm_model": "x"}),
     lambda: Settings(auth={"trusted_proxies": "not-an-address"}),
 ])
 def test_wrong_overrides_are_refused(clean_env, build):
