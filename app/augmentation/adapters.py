@@ -10,6 +10,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from app import telemetry
+from app.core import pot
 from app.core.augmentation import Item
 from app.core.consistency import RunOutcome
 
@@ -40,8 +41,6 @@ def template_demos(templates: Mapping[str, str]) -> dict[str, list[dict[str, Any
             out[name] = [dict(d) for d in demos]
     return out
 
-# PoT runs each program with a 5 s limit.
-MATH_TIMEOUT_S = 5.0
 ROBOT_SCENE_SEEDS = (0, 1)
 
 
@@ -89,7 +88,7 @@ class SandboxExecutor:
 
     domain = "math"
 
-    def __init__(self, pool: Any, *, timeout_s: float = MATH_TIMEOUT_S):
+    def __init__(self, pool: Any, *, timeout_s: float = pot.TIMEOUT_S):
         self.pool = pool
         self.timeout_s = timeout_s
 
@@ -168,7 +167,7 @@ class PythonExecutor:
 
     domain = "math"
 
-    def __init__(self, pool: Any, *, answer_check: str = "ans", timeout_s: float = MATH_TIMEOUT_S):
+    def __init__(self, pool: Any, *, answer_check: str = "ans", timeout_s: float = pot.TIMEOUT_S):
         self.pool = pool
         self.answer_check = answer_check
         self.timeout_s = timeout_s

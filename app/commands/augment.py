@@ -103,57 +103,21 @@ def bench_augment(
     data_dir: Annotated[Path | None, typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
     output: Annotated[Path | None, typer.Option("--output", "-o",
                                                    help="also write the results (JSON) here")] = None,
-    reports: Annotated[Path | None, typer.Option(help="reports root (default ./reports)")] = None,
+    reports: Annotated[Path | None, typer.Option(
+        help="reports root (default EXEMPLAR_REPORTS_DIR: the checkout's reports/)")] = None,
     out: Annotated[Path | None, typer.Option(help="report directory")] = None,
 ) -> None:
     """Table 2: two-shot PoT accuracy with each stage's augmentations."""
-    import datetime as dt
-    import time
-
-    from app.augmentation.adapters import AUGMENT_TEMPLATES, SandboxExecutor, template_demos
-    from app.augmentation.service import llm_generator
-    from app.config import PROJECT_ROOT
-    from app.evaluation import report as reporting
-    from app.evaluation.augment import format_table, run_augment_bench, write_augment_report
+    from app.evaluation.augment import AugmentBenchOptions, figures, run_bench_augment
     from app.services import build_services
-    from app.store.migrate import upgrade
 
     if dataset != "svamp":
         raise typer.BadParameter("only svamp", param_hint="--dataset")
+    options = AugmentBenchOptions(dataset=dataset, limit=limit, iterations=iterations,
+                                  retries=retries, data_dir=data_dir, reports=reports, out=out)
     with build_services() as services:
-        settings = services.settings
-        # The bench reads its seeds from the data set, not from pools; the database only keeps
-        # the LLM cache and call accounting, so a fresh checkout's database is migrated.
-        upgrade(settings.database_url)
-        llm = services.llm.get()
-        started = time.monotonic()
-        result = run_augment_bench(
-            data_dir=data_dir or Path(settings.data_dir), llm=llm, pool=services.math_pool,
-            embed=services.embedder.encode,
-            generator=llm_generator(llm, settings, "bench:augment"),
-            executor=SandboxExecutor(services.math_pool), limit=limit, iterations=iterations,
-            retries=retries, threshold=settings.augment_similarity_threshold,
-            seed=settings.augment_seed, log=lambda m: print(m, file=sys.stderr, flush=True),
-            templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))
-        folder = data_dir or Path(settings.data_dir)
-        meta = {"dataset": dataset, "llm": llm.describe(), "commit": reporting.git_commit(),
-                "date": dt.datetime.now().isoformat(timespec="seconds"),
-                "seconds": round(time.monotonic() - started, 1),
-                "settings": {"dataset": dataset, "limit": limit, "iterations": iterations,
-                             "retries": retries, "data_dir": str(folder),
-                             "similarity_threshold": settings.augment_similarity_threshold,
-                             "temperature_of_retries": settings.augment_temperature,
-                             "seed": settings.augment_seed,
-                             "decoding": "greedy two-shot PoT, stop at a blank line, 256 tokens",
-                             "database": reporting.redact(settings.database_url)}}
-        path = out or reporting.report_dir(reports or PROJECT_ROOT / "reports", "augment", llm.model,
-                                           tag=f"{dataset}" + (f"-limit{limit}" if limit else ""))
-        write_augment_report(path, result, meta, format_table(result))
-    print(format_table(result))
-    print(f"\nreport: {path / 'report.md'}")
+        run = run_bench_augment(services, options, log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(run.table)
+    print(f"\nreport: {run.path / 'report.md'}")
     if output:
-        output.write_text(json.dumps({
-            "questions": result.questions, "accuracy": result.accuracy,
-            "accepted": result.accepted, "attempts": result.attempts,
-            "augmentation_llm_calls": result.augmentation_llm_calls,
-            "examples": result.examples}, indent=2))
+        output.write_text(json.dumps(figures(run.result), indent=2))

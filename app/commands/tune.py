@@ -1,13 +1,15 @@
-"""`exemplar tune`: Bayesian optimisation of a pool's selection weights (app/evaluation/tune.py)."""
+"""`exemplar tune`: Bayesian optimisation of a pool's selection weights (app/evaluation/tune.py);
+`exemplar calibrate`: a math pool's `auto` strategy by accuracy (app/evaluation/calibrate.py)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from app.store.db import redact_url
+if TYPE_CHECKING:
+    from app.evaluation.tune import TuneReport
 
 
 def tune(
@@ -30,64 +32,17 @@ def tune(
         "only when they beat the pool's current ones on these")] = 50,
 ) -> None:
     """Tune a pool's selection weights, epsilon and delta by PoT accuracy (Optuna TPE)."""
-    from tqdm import tqdm
-
-    from app.evaluation import tune as tuning
-    from app.llm import prompts
-    from app.selection.concepts import fill_example_concepts
-    from app.selection.llm_features import LlmFeatureSource
-    from app.selection.service import FORMAT_TEMPLATES, SelectionService, params_from_settings, resolve_params
+    from app.evaluation.tune import TuneOptions, run_tune
     from app.services import build_services
 
+    options = TuneOptions(pool=pool, dev=dev, n=n, trials=trials, seed=seed, study=study,
+                          storage=storage, save=not no_save, use_abs=use_abs, holdout=holdout)
     with build_services() as services:
-        settings, sessions, embedder = services.settings, services.sessions, services.embedder
-        tuning.refuse_test_questions(dev)
-        dev_set, held_out = tuning.split_holdout(
-            tuning.load_dev_set(str(dev) if dev else None, n=n + holdout, seed=seed), holdout)
-        storage_url = storage or tuning.default_storage_url(settings.database_url)
-        study_name = study or f"select-{pool}"
-        llm = services.llm.get()
-        features = LlmFeatureSource(llm, tag=f"tune:{study_name}")
-        service = SelectionService(sessions, embedder, features,
-                                   defaults=params_from_settings(settings))
-        with sessions() as session:
-            info = service.pool_info(session, pool)
-            filled = fill_example_concepts(session, info.id, features, embedder)
-            session.commit()
-        if filled:
-            print(f"concepts computed for {filled} examples of {pool}")
-        template = prompts.load(FORMAT_TEMPLATES.get(info.prompt_format, info.prompt_format))
-        current = resolve_params(service.defaults, info.selection_params, None)
-
-        def solve(prompt: str) -> str:
-            return llm.complete(prompt, role="code_generation", stop=template.stop,
-                                max_tokens=template.max_tokens,
-                                repeat_penalty=template.repeat_penalty,
-                                tag=f"tune:{study_name}").text
-
-        def run(code: str):
-            result = services.math_pool.run(code)
-            return None if result.error else result.ans
-
-        for item in tqdm(dev_set, desc="question features", unit="q"):
-            service.select(pool, item.question, passage=item.passage, strategy="scheme1")
-        print(f"study {study_name} in {redact_url(storage_url)}; {len(dev_set)} dev questions, "
-              f"LLM {llm.model}")
-        report = tuning.tune(
-            service, pool, dev_set, solve=solve, run=run, trials=trials,
-            storage=tuning.make_storage(storage_url), study_name=study_name, seed=seed,
-            use_abs=use_abs,
-            save=None if no_save else tuning.save_best_on_pool(sessions, pool, study=study_name,
-                                                               dev_size=len(dev_set)),
-            enqueue_current={"weights": dict(zip(("relevance", "concept", "complexity",
-                                                  "similarity"), current.weights)),
-                             "epsilon": current.epsilon, "delta": current.delta},
-            holdout=held_out,
-        )
+        report = run_tune(services, options)
     print_report(report, saved=report.saved and not no_save, pool=pool)
 
 
-def print_report(report, *, saved: bool, pool: str) -> None:
+def print_report(report: TuneReport, *, saved: bool, pool: str) -> None:
     print(f"\nhistory of study {report.study} ({report.trials} trials):")
     print(f"{'trial':>5} {'acc':>6} {'n_ex':>5} {'relev':>6} {'conc':>6} {'cmplx':>6} {'simil':>6} "
           f"{'eps':>8} {'delta':>6}")
@@ -130,24 +85,18 @@ def calibrate(
     """Calibrate a math pool for accuracy: fixed, all, top_k, mmr and Scheme 1 (a few epsilon,
     delta, with and without the LLM metrics) answer held-out train questions; the cheapest
     setting not worse than fixed by the paired test becomes the pool's `auto` strategy."""
-    from app.commands.bench import DEFAULT_REPORTS, _commit_or_exit, calibrate_pool_for_accuracy
-    from app.evaluation import report
+    from app.commands.bench import _commit_or_exit
+    from app.evaluation.calibrate import NotAMathPool, calibrate_math_pool
     from app.services import build_services
 
     if prefix_cache not in ("on", "off"):
         raise typer.BadParameter("on or off", param_hint="--prefix-cache")
     commit = _commit_or_exit(allow_dirty)
     with build_services() as services:
-        with services.sessions() as session:
-            info = services.selection.pool_info(session, pool)
-        if info.domain != "math":
-            raise typer.BadParameter(f"pool {pool} is a {info.domain} pool; calibration answers "
-                                     "math train questions", param_hint="--pool")
-        llm = services.llm.get()
-        folder = Path(data_dir or services.settings.data_dir)
-        path = out or (DEFAULT_REPORTS / "math" / report.slug(llm.model) /
-                       f"calibration-{report.slug(pool)}-n{questions}")
-        choice = calibrate_pool_for_accuracy(
-            services, llm, pool, "gsm8k", folder, questions, lambda m: print(m, flush=True),
-            out=path, commit=commit, prefix_cache=prefix_cache, recalibrate=True)
+        try:
+            choice = calibrate_math_pool(services, pool, questions=questions, commit=commit,
+                                         data_dir=data_dir, out=out, prefix_cache=prefix_cache,
+                                         say=lambda m: print(m, flush=True))
+        except NotAMathPool as exc:
+            raise typer.BadParameter(str(exc), param_hint="--pool") from None
     print(f"auto for {pool}: {choice['setting']}: {choice['why']}")

@@ -129,8 +129,7 @@ def follow_up_prompt(prompt: str, failed: Sequence[tuple[str, str]], prompt_form
 
 # --- self-consistency (PoT's majority vote over sampled programs) ------------------------------
 
-MAX_SAMPLES = 10
-SAMPLE_TEMPERATURE = 0.4  # PoT's self-consistency decoding
+MAX_SAMPLES = 10  # the sampling temperature is PoT's (app.core.pot)
 
 
 def same_answer(a: Any, b: Any) -> bool:

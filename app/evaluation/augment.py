@@ -21,11 +21,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.core.answers import answers_match
+from app.core import pot
 from app.core.augmentation import DEFAULT_TEMPLATES, AugmentEnv, Item, SeedReport, augment_seed
 
 if TYPE_CHECKING:
     from app.protocols import LanguageModel
+    from app.services import Services
 
 ROWS = ["baseline", "stage1", "stage2"] + [f"stage3_t{t}" for t in range(1, 6)]
 ROW_LABELS = {
@@ -94,14 +95,15 @@ def _shot(item: Item) -> dict[str, str]:
 
 def two_shot_accuracy(pair: Sequence[Item], questions: Sequence[Question], *, llm: LanguageModel,
                       pool: Any, header: str, tag: str | None = None) -> float:
-    """PoT on SVAMP with two examples: greedy, 256 tokens, stop at a blank line, 5 s per run."""
+    """PoT on SVAMP with two examples, by PoT's protocol (`app.core.pot`): greedy, 256 tokens,
+    stop at a blank line, 5 s per run."""
     correct = 0
     for q in questions:
         done = llm.run("code_pot_passage", [_shot(i) for i in pair],
                        {"context": q.passage, "question": q.question}, header=header,
                        temperature=0.0, tag=tag)
-        result = pool.run(done.text, timeout_s=5.0)
-        if result.error is None and answers_match(result.ans, q.answer, use_abs=True):
+        result = pool.run(done.text, timeout_s=pot.TIMEOUT_S)
+        if result.error is None and pot.is_correct(result.ans, q.answer, use_abs=True):
             correct += 1
     return correct / len(questions) if questions else 0.0
 
@@ -223,3 +225,77 @@ def write_augment_report(path: Path, result: BenchResult, meta: dict[str, Any], 
              "`examples`.", "", "![accuracy by seed and row](accuracy_by_seed.png)", "",
              "## Settings", ""] + settings_table(meta["settings"]) + [""]
     (Path(path) / "report.md").write_text("\n".join(lines), encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class AugmentBenchOptions:
+    """What `exemplar bench augment` was asked for."""
+
+    dataset: str = "svamp"
+    limit: int | None = None
+    iterations: int = 5
+    retries: int = 2
+    data_dir: Path | None = None     # None: settings.data_dir
+    reports: Path | None = None      # None: the reports root (report.reports_root)
+    out: Path | None = None
+
+
+@dataclass
+class AugmentBenchRun:
+    """Table 2 (`result`, its Markdown `table`) and the report's directory."""
+
+    result: BenchResult
+    table: str
+    path: Path
+
+
+def run_bench_augment(services: Services, options: AugmentBenchOptions, *,
+                      log: Callable[[str], None] = print) -> AugmentBenchRun:
+    """Table 2: each SVAMP seed augmented (three stages), then two-shot PoT accuracy with the
+    seed and each stage's augmentation; the report in reports/augment/<llm>/<date>-<tag>/."""
+    import datetime as dt
+
+    from app.augmentation.adapters import AUGMENT_TEMPLATES, SandboxExecutor, template_demos
+    from app.augmentation.service import llm_generator
+    from app.evaluation import report as reporting
+    from app.store.migrate import upgrade
+
+    o = options
+    settings = services.settings
+    # The bench reads its seeds from the data set, not from pools; the database only keeps
+    # the LLM cache and call accounting, so a fresh checkout's database is migrated.
+    upgrade(settings.database_url)
+    llm = services.llm.get()
+    started = time.monotonic()
+    folder = o.data_dir or Path(settings.data_dir)
+    result = run_augment_bench(
+        data_dir=folder, llm=llm, pool=services.math_pool,
+        embed=services.embedder.encode,
+        generator=llm_generator(llm, settings, "bench:augment"),
+        executor=SandboxExecutor(services.math_pool), limit=o.limit, iterations=o.iterations,
+        retries=o.retries, threshold=settings.augment_similarity_threshold,
+        seed=settings.augment_seed, log=log,
+        templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))
+    meta = {"dataset": o.dataset, "llm": llm.describe(), "commit": reporting.git_commit(),
+            "date": dt.datetime.now().isoformat(timespec="seconds"),
+            "seconds": round(time.monotonic() - started, 1),
+            "settings": {"dataset": o.dataset, "limit": o.limit, "iterations": o.iterations,
+                         "retries": o.retries, "data_dir": str(folder),
+                         "similarity_threshold": settings.augment_similarity_threshold,
+                         "temperature_of_retries": settings.augment_temperature,
+                         "seed": settings.augment_seed,
+                         "decoding": f"greedy two-shot PoT, {pot.GENERATION}",
+                         "database": reporting.redact(settings.database_url)}}
+    path = o.out or reporting.report_dir(o.reports or reporting.reports_root(settings), "augment",
+                                         llm.model, tag=f"{o.dataset}" + (f"-limit{o.limit}" if o.limit else ""))
+    table = format_table(result)
+    write_augment_report(path, result, meta, table)
+    return AugmentBenchRun(result, table, path)
+
+
+def figures(result: BenchResult) -> dict[str, Any]:
+    """The bench's figures as `exemplar bench augment --output` writes them."""
+    return {"questions": result.questions, "accuracy": result.accuracy,
+            "accepted": result.accepted, "attempts": result.attempts,
+            "augmentation_llm_calls": result.augmentation_llm_calls,
+            "examples": result.examples}

@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from app.evaluation.data import MathQuestion
     from app.evaluation.math import QuestionResult
     from app.evaluation.solvers import MeteredLLM
+    from app.protocols import LanguageModel
     from app.services import Services
 
 EPSILONS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.2)
@@ -488,3 +489,90 @@ def write_calibration_report(out: Path, choice: Mapping[str, Any], summary: Mapp
                                      for g in choice["grid"]}, indent=1), "```",
               "", "Per-question results: `results.jsonl`.", ""]
     (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+
+
+class NotAMathPool(ValueError):
+    """Accuracy calibration answers math train questions: a pool of another domain has none."""
+
+
+def calibration_dir(root: Path, model: str, pool: str, questions: int) -> Path:
+    """reports/math/<llm>/calibration-<pool>-n<N>: where a pool's calibration report goes."""
+    from pathlib import Path
+
+    from app.evaluation.report import slug
+
+    return Path(root) / "math" / slug(model) / f"calibration-{slug(pool)}-n{questions}"
+
+
+def calibrate_pool_for_accuracy(services: Services, llm: LanguageModel, pool: str, dataset: str,
+                                data_dir: Path, n: int, say: Callable[[str], None], *,
+                                out: Path, commit: str, prefix_cache: str = "on",
+                                recalibrate: bool = False, progress: bool = True) -> dict[str, Any]:
+    """The pool's `auto` choice: reused when the pool has one (unless `recalibrate`), else
+    calibrated on `n` held-out GSM8K train questions (`run_accuracy_calibration`), resumably in
+    `out`. `prefix_cache` "off" makes the server process every prompt in full; `progress` draws
+    a bar on stderr."""
+    import sys
+
+    from tqdm import tqdm
+
+    from app.evaluation.data import as_passage_question, load_train_questions
+    from app.evaluation.solvers import metered_llm
+    from app.selection.auto import calibrated_choice
+
+    base = services.selection
+    with services.sessions() as session:
+        info = base.pool_info(session, pool)
+    choice = calibrated_choice(info.selection_params)
+    if choice and not recalibrate:
+        say(f"pool {pool}: auto calibrated before: {choice['setting']} ({choice['why']})")
+        return choice
+    questions = load_train_questions(dataset, data_dir, n=n, seed=1)
+    if info.prompt_format == "pot_passage":
+        questions = [as_passage_question(q) for q in questions]
+    weights = {**base.defaults.as_dict()["weights"], **(info.selection_params.get("weights") or {})}
+    source = (f"{n} GSM8K train questions (seed 1)" +
+              (", split into passage and question as SVAMP's" if info.prompt_format == "pot_passage" else ""))
+    bar = tqdm(total=0, desc=f"calibrate {pool}", unit="answer", file=sys.stderr, dynamic_ncols=True,
+               disable=not progress)
+
+    def on_progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        run_accuracy_calibration(services, metered_llm(llm, services, prefix_cache), pool, questions,
+                                 out=out, source=source, commit=commit, model=llm.model,
+                                 weights=weights, progress=on_progress)
+    finally:
+        bar.close()
+    with services.sessions() as session:
+        chosen = calibrated_choice(base.pool_info(session, pool).selection_params)
+    assert chosen is not None  # run_accuracy_calibration stored it
+    say(f"pool {pool}: auto calibrated: {chosen['setting']} ({chosen['why']}); report {out / 'report.md'}")
+    return chosen
+
+
+def calibrate_math_pool(services: Services, pool: str, *, questions: int, commit: str,
+                        data_dir: Path | None = None, out: Path | None = None,
+                        prefix_cache: str = "on", say: Callable[[str], None] = print,
+                        progress: bool = True) -> dict[str, Any]:
+    """`exemplar calibrate`: calibrate a math pool's `auto` for accuracy again, on `questions`
+    held-out GSM8K train questions, its report in `out` (default `calibration_dir` under the
+    reports root); the choice. Raises `NotAMathPool` for a pool of another domain."""
+    from pathlib import Path
+
+    from app.evaluation.report import reports_root
+
+    with services.sessions() as session:
+        info = services.selection.pool_info(session, pool)
+    if info.domain != "math":
+        raise NotAMathPool(f"pool {pool} is a {info.domain} pool; calibration answers math train "
+                           "questions")
+    llm = services.llm.get()
+    folder = Path(data_dir or services.settings.data_dir)
+    path = out or calibration_dir(reports_root(services.settings), llm.model, pool, questions)
+    return calibrate_pool_for_accuracy(services, llm, pool, "gsm8k", folder, questions, say,
+                                       out=path, commit=commit, prefix_cache=prefix_cache,
+                                       recalibrate=True, progress=progress)

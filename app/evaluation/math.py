@@ -1,7 +1,7 @@
 """Table 1 of the paper as a benchmark: PoT accuracy on GSM8K / SVAMP per selection strategy.
 
-PoT's protocol (../shared/data/README.md): greedy decoding, stop at a blank line, 256 tokens,
-the program run with a 5 s limit, PoT's answer comparison (`app.core.answers`, abs for SVAMP).
+PoT's protocol (`app.core.pot`): greedy decoding, stop at a blank line, 256 tokens, the
+program run with a 5 s limit, PoT's answer comparison (abs for SVAMP).
 Every strategy answers every question in one run, side by side; each (strategy, question)
 result is appended to a JSONL file as soon as it is known, so an interrupted run resumes where
 it stopped (and the LLM cache answers any call that was made before the interruption).
@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from app.core.answers import answers_match
+from app.core import pot
 from app.core.stats import bootstrap_interval, mean, wilson_interval
 from app.evaluation.data import MathQuestion
 
@@ -85,8 +85,7 @@ def score(result: QuestionResult, *, use_abs: bool) -> QuestionResult:
     """PoT's verdict on the reported answer (SVAMP: abs): the first program's in PoT's
     protocol, the last try's with retries, the vote's winner with samples."""
     failed = result.crashed if result.failed is None else result.failed
-    result.correct = (not failed and result.answer is not None
-                      and answers_match(result.answer, result.gold, use_abs=use_abs))
+    result.correct = not failed and pot.is_correct(result.answer, result.gold, use_abs=use_abs)
     return result
 
 

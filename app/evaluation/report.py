@@ -12,9 +12,19 @@ import re
 import subprocess
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.config import PROJECT_ROOT
+
+if TYPE_CHECKING:
+    from app.config import Settings
+
+
+def reports_root(settings: Settings) -> Path:
+    """Where the benches write their reports and the console reads them (EXEMPLAR_REPORTS_DIR:
+    the checkout's reports/ when run from one, else ./reports). Every reader and writer of
+    reports takes its root from here."""
+    return Path(settings.reports_dir)
 
 
 def git_state(root: Path = PROJECT_ROOT) -> tuple[str, bool]:

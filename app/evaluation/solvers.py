@@ -12,14 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from app.core import pot
 from app.evaluation.data import MathQuestion
 from app.evaluation.math import QuestionResult, strategy_spec
 
 if TYPE_CHECKING:
     from app.protocols import LanguageModel
     from app.services import Services
-
-POT_TIMEOUT_S = 5.0
 
 
 @dataclass
@@ -121,6 +120,11 @@ class MeteredLLM:
         return sum(m.seconds for m in rows), len(rows), sum(m.cached for m in rows)
 
 
+def metered_llm(llm: LanguageModel, services: Services, prefix_cache: str = "on") -> MeteredLLM:
+    """The bench's LLM: metered, and with `prefix_cache` "off" every prompt processed in full."""
+    return MeteredLLM(llm, sessions=services.sessions, reuse_prefix=prefix_cache == "on")
+
+
 class BenchServices:
     """The process's `Services` seen through a bench: its LLM metered, its selection service
     one of the bench's own (a feature cache per strategy, so each is charged its own calls)."""
@@ -169,7 +173,7 @@ def math_solver(services: Services, pool: str, llm: MeteredLLM, *, use_abs: bool
         spec = SolveIn(pool=pool, question=q.question, passage=q.passage, strategy=strategy,
                        select=SelectKnobs.model_validate(overrides) if overrides else None,
                        retries=retries, samples=samples, expected=q.gold, use_abs=use_abs,
-                       timeout_s=POT_TIMEOUT_S)
+                       timeout_s=pot.TIMEOUT_S)
         llm.ledger.clear()
         out = solve(view_for(name), spec, tag=tag).out
         feat_s, feat_calls, feat_cached = llm.charged(FEATURE_ROLES)

@@ -26,10 +26,13 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from app.core.answers import answers_match
+from app.core import pot
 from app.core.metrics import METRIC_NAMES
+
+if TYPE_CHECKING:
+    from app.services import Services
 
 DEFAULT_DEV_SIZE = 200
 SEARCH_SPACE = {
@@ -166,7 +169,7 @@ def pot_accuracy(
             ans = run(program)
         except Exception:  # noqa: BLE001 - a failing program is a wrong answer
             ans = None
-        if ans is not None and answers_match(ans, item.gold, use_abs=use_abs):
+        if pot.is_correct(ans, item.gold, use_abs=use_abs):
             correct += 1
         if on_item:
             on_item()
@@ -336,3 +339,76 @@ def save_best_on_pool(sessions, pool: str, *, study: str, dev_size: int) -> Call
             session.commit()
 
     return save
+
+
+@dataclass(frozen=True)
+class TuneOptions:
+    """What `exemplar tune` was asked for."""
+
+    pool: str
+    dev: Path | None = None          # None: GSM8K train from the shared data
+    n: int = 200
+    trials: int = 30
+    seed: int = 0
+    study: str | None = None         # None: select-<pool>
+    storage: str | None = None       # None: `default_storage_url`
+    save: bool = True
+    use_abs: bool = False
+    holdout: int = 50
+
+
+def run_tune(services: Services, options: TuneOptions, *, say: Callable[[str], None] = print) -> TuneReport:
+    """`exemplar tune`: the pool's examples' concepts filled in, every dev question's features
+    computed once, then `tune` with PoT programs from the process's LLM run in the math sandbox;
+    the best parameters stored on the pool when they beat its current ones on the held-out
+    questions (unless `options.save` is off)."""
+    from tqdm import tqdm
+
+    from app.llm import prompts
+    from app.selection.concepts import fill_example_concepts
+    from app.selection.llm_features import LlmFeatureSource
+    from app.selection.service import FORMAT_TEMPLATES, SelectionService, params_from_settings, resolve_params
+    from app.store.db import redact_url
+
+    o = options
+    settings, sessions, embedder = services.settings, services.sessions, services.embedder
+    refuse_test_questions(o.dev)
+    dev_set, held_out = split_holdout(
+        load_dev_set(str(o.dev) if o.dev else None, n=o.n + o.holdout, seed=o.seed), o.holdout)
+    storage_url = o.storage or default_storage_url(settings.database_url)
+    study_name = o.study or f"select-{o.pool}"
+    llm = services.llm.get()
+    features = LlmFeatureSource(llm, tag=f"tune:{study_name}")
+    service = SelectionService(sessions, embedder, features, defaults=params_from_settings(settings))
+    with sessions() as session:
+        info = service.pool_info(session, o.pool)
+        filled = fill_example_concepts(session, info.id, features, embedder)
+        session.commit()
+    if filled:
+        say(f"concepts computed for {filled} examples of {o.pool}")
+    template = prompts.load(FORMAT_TEMPLATES.get(info.prompt_format, info.prompt_format))
+    current = resolve_params(service.defaults, info.selection_params, None)
+
+    def solve(prompt: str) -> str:
+        return llm.complete(prompt, role="code_generation", stop=template.stop,
+                            max_tokens=template.max_tokens, repeat_penalty=template.repeat_penalty,
+                            tag=f"tune:{study_name}").text
+
+    def run(code: str) -> Any:
+        result = services.math_pool.run(code)
+        return None if result.error else result.ans
+
+    for item in tqdm(dev_set, desc="question features", unit="q"):
+        service.select(o.pool, item.question, passage=item.passage, strategy="scheme1")
+    say(f"study {study_name} in {redact_url(storage_url)}; {len(dev_set)} dev questions, "
+        f"LLM {llm.model}")
+    return tune(
+        service, o.pool, dev_set, solve=solve, run=run, trials=o.trials,
+        storage=make_storage(storage_url), study_name=study_name, seed=o.seed, use_abs=o.use_abs,
+        save=save_best_on_pool(sessions, o.pool, study=study_name, dev_size=len(dev_set))
+        if o.save else None,
+        enqueue_current={"weights": dict(zip(("relevance", "concept", "complexity", "similarity"),
+                                             current.weights)),
+                         "epsilon": current.epsilon, "delta": current.delta},
+        holdout=held_out,
+    )

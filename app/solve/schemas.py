@@ -6,7 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from app.core.solve import MAX_RETRIES, MAX_SAMPLES, SAMPLE_TEMPERATURE
+from app.core import pot
+from app.core.solve import MAX_RETRIES, MAX_SAMPLES
 from app.selection.schemas import STRATEGY_HELP, SelectKnobs, StrategyName
 
 StepName = Literal["features", "generation", "retry", "execution"]
@@ -41,7 +42,8 @@ class SolveIn(BaseModel):
         "answer that came first). 1: one greedy program.")
     temperature: float | None = Field(
         default=None, ge=0, le=2,
-        description="Sampling temperature; default 0 for one sample, 0.4 (PoT's) for several.")
+        description="Sampling temperature; default 0 for one sample, "
+        f"{pot.SAMPLE_TEMPERATURE:g} (PoT's) for several.")
     seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True,
                       description="Samples: sample i is drawn with seed + i (and cached under it), "
                       "so the same request gives the same samples; change it for fresh ones.")
@@ -71,9 +73,7 @@ class SolveIn(BaseModel):
 
     @property
     def sampling_temperature(self) -> float:
-        if self.temperature is not None:
-            return self.temperature
-        return SAMPLE_TEMPERATURE if self.samples > 1 else 0.0
+        return pot.temperature(self.samples, self.temperature)
 
 
 class ExampleUsed(BaseModel):

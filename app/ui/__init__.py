@@ -16,6 +16,7 @@ from fastapi.responses import RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.api.deps import QueueDep, SessionDep, SettingsDep
+from app.evaluation.report import reports_root
 from app.examples import service as examples
 from app.ui import access, jobs, playground, pools, reports, review
 from app.ui.rendering import UIRoute, render
@@ -29,7 +30,7 @@ home = APIRouter(route_class=UIRoute, include_in_schema=False)
 def home_page(request: Request, session: SessionDep, queue: QueueDep, settings: SettingsDep):
     return render(request, "home.html", pools=examples.list_pools(session),
                   origins=examples.origin_counts(session), job_counts=queue.counts(),
-                  reports=reports.find_reports(Path(settings.reports_dir))[:5])
+                  reports=reports.find_reports(reports_root(settings))[:5])
 
 
 @home.get("/")

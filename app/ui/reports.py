@@ -13,6 +13,7 @@ from fastapi.responses import FileResponse
 
 from app.api.deps import SettingsDep
 from app.errors import NotFound
+from app.evaluation.report import reports_root
 from app.ui.access import ui_read
 from app.ui.rendering import UIRoute, redirect, render, render_markdown
 from app.ui.report_summary import ReportSummary, summarize
@@ -75,7 +76,7 @@ def resolve(root: Path, rel: str) -> Path:
 
 @router.get("")
 def reports_page(request: Request, settings: SettingsDep):
-    root = Path(settings.reports_dir)
+    root = reports_root(settings)
     return render(request, "reports.html", reports=find_reports(root), root=root)
 
 
@@ -83,7 +84,7 @@ def reports_page(request: Request, settings: SettingsDep):
 def report_or_file(request: Request, path: str, settings: SettingsDep):
     """A report directory (ends with "/", so its plots' relative links resolve beside it), or
     one of its files."""
-    root = Path(settings.reports_dir)
+    root = reports_root(settings)
     target = resolve(root, path)
     if target.is_dir() and (target / REPORT_FILE).is_file():
         if not path.endswith("/"):
