@@ -50,7 +50,7 @@ def test_bench_math_calibrate_and_table_share_the_reports_root(bench_env, capsys
             "--no-augment", "--calibration-questions", "2", "--allow-dirty"]
     assert main(args) == 0
     out = capsys.readouterr().out
-    calibration, run = _reports(root)
+    run, calibration = _reports(root)  # <date>-svamp-... sorts before calibration-...
     assert calibration == root / "math" / "fake-model" / "calibration-bench-svamp-n2"
     assert run.parent == root / "math" / "fake-model" and run.name.endswith("-svamp-limit2-oneshot")
     assert out.endswith(f"\nreport: {run / 'report.md'}\n") and "## Settings" not in out
@@ -72,14 +72,14 @@ def test_bench_math_calibrate_and_table_share_the_reports_root(bench_env, capsys
     assert out.splitlines()[-1].startswith("auto for bench-svamp: fixed: ")
     assert f"report {calibration / 'report.md'}" in out  # the same default directory as the bench's
 
-    assert main(["bench", "table", "--glob", "*"]) == 0
+    assert main(["bench", "table", "--glob", "*-oneshot"]) == 0
     table = capsys.readouterr().out
     assert "| math svamp, 2 questions | one shot | fixed |" in table
     assert "`auto` for pool `bench-svamp`: `fixed`" in table
 
 
 def test_calibrate_refuses_a_pool_that_is_not_math(bench_env, capsys):
-    assert main(["seed"]) == 0
+    assert main(["migrate"]) == 0 and main(["seed"]) == 0
     capsys.readouterr()
     assert main(["calibrate", "--pool", "tabletop", "--allow-dirty"]) == 2
     assert "is a tabletop pool" in capsys.readouterr().err
