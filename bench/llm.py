@@ -29,6 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from app.core import pot  # noqa: E402
 from app.llm import LLM, MemoryLLMStore, open_llm, prompts  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
@@ -92,7 +93,7 @@ def warm_latency(llm: LLM, shots: list[dict], questions: list[str], max_tokens: 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--questions", type=int, default=4, help="GSM8K test questions per prompt size")
-    parser.add_argument("--max-tokens", type=int, default=256)
+    parser.add_argument("--max-tokens", type=int, default=pot.MAX_TOKENS)
     parser.add_argument("--data", type=Path, default=DATA, help="the shared data folder")
     parser.add_argument("--timeout-s", type=float, default=900.0, help="budget of one call")
     args = parser.parse_args()
