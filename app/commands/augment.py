@@ -6,10 +6,14 @@ from __future__ import annotations
 import json
 import sys
 from collections import Counter
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
+
+if TYPE_CHECKING:
+    from app.augmentation.schemas import AugmentIn
 
 
 def _ints(text: str | None, option: str) -> list[int] | None:
@@ -53,7 +57,7 @@ def augment(
             raise typer.BadParameter(exc.message, param_hint=_option(exc.field)) from None
         bar = tqdm(total=0, unit="example", desc=f"augment {pool}", file=sys.stderr)
 
-        def progress(p: dict) -> None:
+        def progress(p: Mapping[str, Any]) -> None:
             bar.total = p["examples_total"]
             bar.n = p["examples_done"]
             bar.set_postfix(accepted=p["accepted"], rejected=p["rejected"], llm=p["llm_calls"])
@@ -76,7 +80,7 @@ def augment(
         print(f"wrote {output}")
 
 
-def _request(**fields: Any) -> Any:
+def _request(**fields: Any) -> AugmentIn:
     """The options given, as the route's model (`AugmentIn`, which holds the defaults); a bad
     value names its option."""
     from pydantic import ValidationError
