@@ -6,10 +6,14 @@ from __future__ import annotations
 import json
 import sys
 from collections import Counter
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
+
+if TYPE_CHECKING:
+    from app.augmentation.schemas import AugmentIn
 
 
 def _ints(text: str | None, option: str) -> list[int] | None:
@@ -53,7 +57,7 @@ def augment(
             raise typer.BadParameter(exc.message, param_hint=_option(exc.field)) from None
         bar = tqdm(total=0, unit="example", desc=f"augment {pool}", file=sys.stderr)
 
-        def progress(p: dict) -> None:
+        def progress(p: Mapping[str, Any]) -> None:
             bar.total = p["examples_total"]
             bar.n = p["examples_done"]
             bar.set_postfix(accepted=p["accepted"], rejected=p["rejected"], llm=p["llm_calls"])
@@ -76,7 +80,7 @@ def augment(
         print(f"wrote {output}")
 
 
-def _request(**fields: Any) -> Any:
+def _request(**fields: Any) -> AugmentIn:
     """The options given, as the route's model (`AugmentIn`, which holds the defaults); a bad
     value names its option."""
     from pydantic import ValidationError
@@ -103,57 +107,21 @@ def bench_augment(
     data_dir: Annotated[Path | None, typer.Option(help="default EXEMPLAR_DATA_DIR")] = None,
     output: Annotated[Path | None, typer.Option("--output", "-o",
                                                    help="also write the results (JSON) here")] = None,
-    reports: Annotated[Path | None, typer.Option(help="reports root (default ./reports)")] = None,
+    reports: Annotated[Path | None, typer.Option(
+        help="reports root (default EXEMPLAR_REPORTS_DIR: the checkout's reports/)")] = None,
     out: Annotated[Path | None, typer.Option(help="report directory")] = None,
 ) -> None:
     """Table 2: two-shot PoT accuracy with each stage's augmentations."""
-    import datetime as dt
-    import time
-
-    from app.augmentation.adapters import AUGMENT_TEMPLATES, SandboxExecutor, template_demos
-    from app.augmentation.service import llm_generator
-    from app.config import PROJECT_ROOT
-    from app.evaluation import report as reporting
-    from app.evaluation.augment import format_table, run_augment_bench, write_augment_report
+    from app.evaluation.augment import AugmentBenchOptions, figures, run_bench_augment
     from app.services import build_services
-    from app.store.migrate import upgrade
 
     if dataset != "svamp":
         raise typer.BadParameter("only svamp", param_hint="--dataset")
+    options = AugmentBenchOptions(dataset=dataset, limit=limit, iterations=iterations,
+                                  retries=retries, data_dir=data_dir, reports=reports, out=out)
     with build_services() as services:
-        settings = services.settings
-        # The bench reads its seeds from the data set, not from pools; the database only keeps
-        # the LLM cache and call accounting, so a fresh checkout's database is migrated.
-        upgrade(settings.database.url)
-        llm = services.llm.get()
-        started = time.monotonic()
-        result = run_augment_bench(
-            data_dir=data_dir or Path(settings.paths.data_dir), llm=llm, pool=services.math_pool,
-            embed=services.embedder.encode,
-            generator=llm_generator(llm, settings, "bench:augment"),
-            executor=SandboxExecutor(services.math_pool), limit=limit, iterations=iterations,
-            retries=retries, threshold=settings.augment.similarity_threshold,
-            seed=settings.augment.seed, log=lambda m: print(m, file=sys.stderr, flush=True),
-            templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))
-        folder = data_dir or Path(settings.paths.data_dir)
-        meta = {"dataset": dataset, "llm": llm.describe(), "commit": reporting.git_commit(),
-                "date": dt.datetime.now().isoformat(timespec="seconds"),
-                "seconds": round(time.monotonic() - started, 1),
-                "settings": {"dataset": dataset, "limit": limit, "iterations": iterations,
-                             "retries": retries, "data_dir": str(folder),
-                             "similarity_threshold": settings.augment.similarity_threshold,
-                             "temperature_of_retries": settings.augment.temperature,
-                             "seed": settings.augment.seed,
-                             "decoding": "greedy two-shot PoT, stop at a blank line, 256 tokens",
-                             "database": reporting.redact(settings.database.url)}}
-        path = out or reporting.report_dir(reports or PROJECT_ROOT / "reports", "augment", llm.model,
-                                           tag=f"{dataset}" + (f"-limit{limit}" if limit else ""))
-        write_augment_report(path, result, meta, format_table(result))
-    print(format_table(result))
-    print(f"\nreport: {path / 'report.md'}")
+        run = run_bench_augment(services, options, log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(run.table)
+    print(f"\nreport: {run.path / 'report.md'}")
     if output:
-        output.write_text(json.dumps({
-            "questions": result.questions, "accuracy": result.accuracy,
-            "accepted": result.accepted, "attempts": result.attempts,
-            "augmentation_llm_calls": result.augmentation_llm_calls,
-            "examples": result.examples}, indent=2))
+        output.write_text(json.dumps(figures(run.result), indent=2))
