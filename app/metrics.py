@@ -21,12 +21,13 @@ worker's series (its --metrics-port), not the API's; the jobs' own states are in
 from __future__ import annotations
 
 import logging
-from datetime import UTC, datetime
 from typing import Any
 
 from prometheus_client import REGISTRY, CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import GaugeMetricFamily
 from prometheus_client.exposition import CONTENT_TYPE_LATEST
+
+from app.core.clock import as_utc, utcnow
 
 log = logging.getLogger("exemplar.metrics")
 
@@ -63,23 +64,23 @@ def sandbox_outcome(error_type: str | None) -> str:
 
 
 def record_sandbox_run(pool: str, error_type: str | None, duration_s: float) -> None:
-    SANDBOX_RUNS.labels(pool, sandbox_outcome(error_type)).inc()
-    SANDBOX_LATENCY.labels(pool).observe(duration_s)
+    SANDBOX_RUNS.labels(pool=pool, outcome=sandbox_outcome(error_type)).inc()
+    SANDBOX_LATENCY.labels(pool=pool).observe(duration_s)
 
 
 def record_llm_call(role: str, *, ok: bool, cached: bool, prompt_tokens: int,
                     completion_tokens: int, latency_s: float) -> None:
     if not ok:
-        LLM_CALLS.labels(role, "error").inc()
+        LLM_CALLS.labels(role=role, outcome="error").inc()
         return
     if cached:
-        LLM_CALLS.labels(role, "cache_hit").inc()
-        LLM_CACHE_HITS.labels(role).inc()
+        LLM_CALLS.labels(role=role, outcome="cache_hit").inc()
+        LLM_CACHE_HITS.labels(role=role).inc()
         return
-    LLM_CALLS.labels(role, "ok").inc()
-    LLM_TOKENS.labels(role, "prompt").inc(prompt_tokens)
-    LLM_TOKENS.labels(role, "completion").inc(completion_tokens)
-    LLM_LATENCY.labels(role).observe(latency_s)
+    LLM_CALLS.labels(role=role, outcome="ok").inc()
+    LLM_TOKENS.labels(role=role, type="prompt").inc(prompt_tokens)
+    LLM_TOKENS.labels(role=role, type="completion").inc(completion_tokens)
+    LLM_LATENCY.labels(role=role).observe(latency_s)
 
 
 class JobsCollector:
@@ -91,7 +92,7 @@ class JobsCollector:
     def collect(self):
         from sqlalchemy import func, select
 
-        from app.jobs.queue import STATUSES
+        from app.jobs.states import JobState
         from app.store.models import Job
 
         jobs = GaugeMetricFamily("exemplar_jobs", "Jobs by kind and state", labels=["kind", "state"])
@@ -103,7 +104,7 @@ class JobsCollector:
                 counts = conn.execute(select(Job.kind, Job.status, func.count())
                                       .group_by(Job.kind, Job.status)).all()
                 oldest = conn.execute(select(func.min(Job.created_at))
-                                      .where(Job.status == "queued")).scalar()
+                                      .where(Job.status == JobState.QUEUED)).scalar()
         except Exception as exc:  # noqa: BLE001 - a scrape reports the outage, it does not fail
             log.warning("metrics: could not count jobs: %s", str(exc)[:200])
             up.add_metric([], 0)
@@ -111,11 +112,10 @@ class JobsCollector:
             return
         seen = {(kind, status): n for kind, status, n in counts}
         for kind in sorted({k for k, _ in seen}):
-            for status in STATUSES:
+            for status in JobState:
                 jobs.add_metric([kind, status], seen.get((kind, status), 0))
-        if oldest is not None and oldest.tzinfo is None:
-            oldest = oldest.replace(tzinfo=UTC)
-        age.add_metric([], (datetime.now(UTC) - oldest).total_seconds() if oldest else 0.0)
+        oldest = as_utc(oldest)
+        age.add_metric([], (utcnow() - oldest).total_seconds() if oldest else 0.0)
         up.add_metric([], 1)
         yield from (jobs, age, up)
 

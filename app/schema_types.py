@@ -12,20 +12,15 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Annotated
 
 from pydantic import AfterValidator, Field, StrictBool, StrictFloat, StrictInt
 
+from app.core.clock import as_utc
+
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
-
-
-def as_utc(value: datetime) -> datetime:
-    """Naive values are UTC (that is how the service writes them); aware ones are converted."""
-    if value.tzinfo is None:
-        return value.replace(tzinfo=UTC)
-    return value.astimezone(UTC)
 
 
 UTCDateTime = Annotated[datetime, AfterValidator(as_utc)]
@@ -44,4 +39,4 @@ DbId = Annotated[StrictInt, Field(ge=1, le=INT32_MAX)]
 ColumnInt = Annotated[StrictInt, Field(ge=INT32_MIN, le=INT32_MAX)]
 
 __all__ = ["UTCDateTime", "NoNulText", "no_nul", "DbInt", "DbId", "ColumnInt", "StrictBool", "StrictFloat", "StrictInt",
-           "INT64_MAX", "INT64_MIN", "INT32_MAX", "INT32_MIN", "as_utc"]
+           "INT64_MAX", "INT64_MIN", "INT32_MAX", "INT32_MIN"]

@@ -177,6 +177,15 @@ def build_services(settings: Settings | None = None, *, embedder: Encoder | None
                     tabletop_pool=tabletop_pool)
 
 
+def migrate_database(settings: Settings, revision: str = "head") -> None:
+    """The process's database brought to `revision` (`app.store.migrate.upgrade`); a pgvector
+    column it creates is sized for the configured encoder, read from the model's files only then."""
+    from app.embeddings import model_dim
+    from app.store.migrate import upgrade
+
+    upgrade(settings.database_url, revision, embedding_dim=lambda: model_dim(settings.embedding_model))
+
+
 def _probe(probe: Callable[[], dict[str, Any]]) -> dict[str, Any]:
     try:
         return probe()

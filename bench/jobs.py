@@ -30,7 +30,9 @@ import uuid  # noqa: E402
 
 from sqlalchemy import delete, insert  # noqa: E402
 
-from app.jobs.queue import JobQueue, utcnow  # noqa: E402
+from app.core.clock import utcnow  # noqa: E402
+from app.jobs.queue import JobQueue  # noqa: E402
+from app.jobs.states import TERMINAL_STATES  # noqa: E402
 from app.store.db import make_engine  # noqa: E402
 from app.store.migrate import upgrade  # noqa: E402
 from app.store.models import Job  # noqa: E402
@@ -100,7 +102,7 @@ def _wait(queue: JobQueue, ids: list[str], timeout_s: float = 3600) -> list[dict
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         jobs = [queue.get(i) for i in ids]
-        if all(j["status"] in ("succeeded", "failed", "cancelled") for j in jobs):
+        if all(j["status"] in TERMINAL_STATES for j in jobs):
             return jobs
         time.sleep(0.2)
     raise TimeoutError("jobs did not finish")

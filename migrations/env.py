@@ -1,10 +1,11 @@
-"""Alembic environment: the URL comes from EXEMPLAR_DATABASE_URL (or the caller's config)."""
+"""Alembic environment. It reads no settings: `exemplar migrate` (app/store/migrate.py) hands
+it the connection, the encoder's dimension and the URL in the config; the `alembic` command
+from the checkout takes the URL as ``alembic -x url=sqlite:///exemplar.db upgrade head``."""
 
 from __future__ import annotations
 
 from alembic import context
 
-from app.config import get_settings
 from app.store.db import make_engine
 from app.store.models import Base
 
@@ -13,7 +14,11 @@ target_metadata = Base.metadata
 
 
 def _url() -> str:
-    return config.get_main_option("sqlalchemy.url") or get_settings().database_url
+    url = config.get_main_option("sqlalchemy.url") or context.get_x_argument(as_dictionary=True).get("url")
+    if not url:
+        raise SystemExit("no database URL: run `exemplar migrate` (it reads EXEMPLAR_DATABASE_URL), "
+                         "or pass it: alembic -x url=<database URL> upgrade head")
+    return url
 
 
 def run_migrations_offline() -> None:

@@ -10,10 +10,11 @@ through `BoundedJSONRoute`, which, before FastAPI sees the body:
 2. parses it with ``json.loads`` refusing NaN/Infinity, and refuses numbers that overflow to
    infinity and lone surrogates (``"\\ud800"``: valid JSON, but not Unicode text, and no UTF-8
    encoder takes it) with 422;
-3. for a body of `json_thread_bytes` or more, does 1-2 and the validation of the route's body
-   model in a worker thread (two at a time): an invalid body is answered from there, a valid
-   one reaches FastAPI as the validated model, which its validation on the event loop passes
-   through as is.
+3. validates the route's body model itself, with the content limits (`ContentLimits`: text
+   lengths, batch sizes, JSON depth and size) in pydantic's validation context, where FastAPI
+   would validate without one; for a body of `json_thread_bytes` or more, 1-3 run in a worker
+   thread (two at a time). An invalid body is answered from there, a valid one reaches FastAPI
+   as the validated model, which its validation on the event loop passes through as is.
 
 The byte size itself is bounded earlier, by `app.api.body_limit.BodyLimitMiddleware`.
 """
@@ -24,14 +25,16 @@ import json
 import math
 import re
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 from anyio import CapacityLimiter, to_thread
 from fastapi import HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
+from pydantic import TypeAdapter, ValidationError
 
 from app.config import Settings
+from app.examples.limits import ContentLimits
 
 _BRACKET = re.compile(rb"[\[\]{}]")
 _BACKSLASH = ord("\\")
@@ -183,18 +186,21 @@ class BoundedJSONRoute(APIRoute):
         # FastAPI validates a single, non-embedded body parameter against the body as a whole:
         # then the same check can run in the thread.
         single = body_params[0] if len(body_params) == 1 and not _embedded(body_params[0]) else None
+        adapter = _adapter(single) if single is not None else None
 
         async def bounded(request: Request):
             if _is_json(request):
                 body = await request.body()
                 if body:
-                    limits = JsonLimits.of(request.app.state.services.settings)
+                    settings = request.app.state.services.settings
+                    limits = JsonLimits.of(settings)
+                    context = ContentLimits.of(settings).context()
                     if len(body) >= limits.thread_bytes:
                         request._json = await to_thread.run_sync(
-                            _parse_and_validate, body, limits, single,
+                            _parse_and_validate, body, limits, adapter, context,
                             limiter=_body_threads(request))
                     else:
-                        request._json = parse_json(body, limits)
+                        request._json = _parse_and_validate(body, limits, adapter, context)
             return await handler(request)
 
         return bounded
@@ -217,24 +223,23 @@ def _embedded(field: Any) -> bool:
     return bool(getattr(info, "embed", False))
 
 
-def _parse_and_validate(body: bytes, limits: JsonLimits, field: Any) -> Any:
-    """The parsed body, validated when the route takes it whole: then the validated value
-    (a model instance) is what FastAPI gets, and it passes FastAPI's own validation on the
-    event loop as it is (pydantic does not validate an instance of the model again)."""
+def _adapter(field: Any) -> TypeAdapter[Any]:
+    """What FastAPI validates a body parameter with (its ModelField's own adapter, built the
+    same way), so that this route can validate it with a context."""
+    return TypeAdapter(Annotated[field.field_info.annotation, field.field_info])
+
+
+def _parse_and_validate(body: bytes, limits: JsonLimits, adapter: TypeAdapter[Any] | None,
+                        context: dict[str, Any]) -> Any:
+    """The parsed body, validated (with `context`) when the route takes it whole: then the
+    validated value (a model instance) is what FastAPI gets, and it passes FastAPI's own
+    validation on the event loop as it is (pydantic does not validate an instance of the model
+    again). Errors are FastAPI's, located under ``body``."""
     value = parse_json(body, limits)
-    if field is not None:
-        validated, errors = field.validate(value, {}, loc=("body",))
-        if errors:
-            raise RequestValidationError(_flat(errors), body=value)
-        return validated
-    return value
-
-
-def _flat(errors: Any) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = []
-    for error in errors if isinstance(errors, list) else [errors]:
-        if isinstance(error, list):
-            out.extend(_flat(error))
-        else:
-            out.append(error)
-    return out
+    if adapter is None:
+        return value
+    try:
+        return adapter.validate_python(value, from_attributes=True, context=context)
+    except ValidationError as exc:
+        errors = [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_url=False)]
+        raise RequestValidationError(errors, body=value) from None

@@ -6,11 +6,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response, status
 
+from app.actors import actor_of
 from app.api.bodies import BoundedJSONRoute
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep, commit_answer
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
-from app.api.review import actor_of
 from app.domains.checks import AnswerChecker, check_python_batch
 from app.examples import service
 from app.examples.schemas import (

@@ -48,8 +48,7 @@ async def get_job(
 )
 def get_job_image(job_id: str, name: str, queue: QueueDep) -> Response:
     data, content_type = service.get_job_image(queue, job_id, name)
-    return Response(content=data, media_type=content_type,
-                    headers={"Cache-Control": "public, max-age=31536000, immutable"})
+    return Response(content=data, media_type=content_type, headers=service.IMAGE_HEADERS)
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut,

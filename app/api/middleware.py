@@ -70,7 +70,7 @@ class RequestContextMiddleware:
             elapsed = time.perf_counter() - started
             route = scope.get("route")
             template = getattr(route, "path", None) or "<unmatched>"
-            HTTP_LATENCY.labels(scope["method"], template, str(status)).observe(elapsed)
+            HTTP_LATENCY.labels(method=scope["method"], route=template, status=str(status)).observe(elapsed)
             if log.isEnabledFor(logging.INFO):
                 shown = redact_keys(path) if key_in_url else path
                 log.info("%s %s %d %.1f ms", scope["method"], shown, status,

@@ -29,7 +29,6 @@ from app.examples.reembed import submit_reembed
 from app.examples.schemas import ImportOut, PoolIn, PoolList, PoolOut
 from app.jobs.schemas import JobOut
 from app.jobs.service import get_job
-from app.store.db import session_scope
 
 router = APIRouter(prefix="/v1/pools", tags=["pools"], route_class=BoundedJSONRoute)
 
@@ -125,16 +124,8 @@ async def _watch_disconnect(request: Request, gone: threading.Event) -> None:
                        **error_responses(404)},
             summary="Export a pool as JSONL (import reads it back)")
 def export_pool(name: PoolName, session: SessionDep, services: ServicesDep) -> StreamingResponse:
-    pool_id = service.get_pool(session, name).id
-    factory = services.sessions
-
-    def lines():
-        with session_scope(factory) as s:
-            from app.store.models import Pool
-
-            yield from service.iter_export(s, s.get(Pool, pool_id))
-
-    return StreamingResponse(lines(), media_type="application/x-ndjson",
+    return StreamingResponse(service.export_lines(session, services.sessions, name),
+                             media_type="application/x-ndjson",
                              headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})
 
 

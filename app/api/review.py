@@ -6,6 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request, Response
 from starlette.concurrency import run_in_threadpool
 
+from app.actors import actor_of
 from app.api.bodies import BoundedJSONRoute
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, commit_answer
 from app.api.errors import error_responses
@@ -25,16 +26,6 @@ from app.examples.schemas import ExampleOut, PoolOut
 from app.store.models import ExampleEvent
 
 router = APIRouter(tags=["review"], route_class=BoundedJSONRoute)
-
-
-def actor_of(request: Request) -> str:
-    """Who sent the request, as the history records it."""
-    principal = getattr(request.state, "principal", None)
-    if principal is not None and principal.key_id:
-        return f"key {principal.key_id}"
-    client = principal.client if principal is not None else (
-        request.client.host if request.client else "unknown")
-    return f"anonymous ({client})"
 
 
 def event_out(event: ExampleEvent) -> EventOut:

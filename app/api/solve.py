@@ -14,6 +14,7 @@ from app.api.deps import ServicesDep
 from app.api.errors import ErrorOut, error_responses
 from app.api.params import WaitS
 from app.jobs.schemas import JobOut
+from app.jobs.states import JobState
 from app.solve import SolveIn, SolveOut, check_request, solve
 from app.solve.jobs import job_error_status, submit_solve
 from app.solve.service import TABLETOP_DOMAIN
@@ -49,13 +50,13 @@ async def solve_question(
         return (await run_in_threadpool(solve, services, body)).out
     job = await submit_solve(services.queue, body, services.settings, wait=wait, wait_s=wait_s)
     headers = {"Location": f"/v1/jobs/{job.id}"}
-    if job.status == "succeeded" and job.result is not None:
+    if job.status == JobState.SUCCEEDED and job.result is not None:
         return JSONResponse(jsonable_encoder(SolveOut.model_validate(job.result)), headers=headers)
-    if job.status in ("failed", "cancelled"):
+    if job.status in (JobState.FAILED, JobState.CANCELLED):
         error = job.error or {}
         detail = (f"the solve job {job.id} {job.status}: {error.get('type', 'error')}: "
                   f"{error.get('message', '')}".rstrip(": "))
         return JSONResponse({"detail": detail, "field": None, "job_id": job.id},
-                            status_code=job_error_status(job.error) if job.status == "failed" else 409,
+                            status_code=job_error_status(job.error) if job.status == JobState.FAILED else 409,
                             headers=headers)
     return JSONResponse(jsonable_encoder(job), status_code=202, headers=headers)

@@ -115,8 +115,7 @@ def bench_augment(
     from app.config import PROJECT_ROOT
     from app.evaluation import report as reporting
     from app.evaluation.augment import format_table, run_augment_bench, write_augment_report
-    from app.services import build_services
-    from app.store.migrate import upgrade
+    from app.services import build_services, migrate_database
 
     if dataset != "svamp":
         raise typer.BadParameter("only svamp", param_hint="--dataset")
@@ -124,7 +123,7 @@ def bench_augment(
         settings = services.settings
         # The bench reads its seeds from the data set, not from pools; the database only keeps
         # the LLM cache and call accounting, so a fresh checkout's database is migrated.
-        upgrade(settings.database_url)
+        migrate_database(settings)
         llm = services.llm.get()
         started = time.monotonic()
         result = run_augment_bench(

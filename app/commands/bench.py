@@ -157,8 +157,7 @@ def bench_math(
     from app.evaluation.data import DATASETS, load_math_questions
     from app.evaluation.math import ORDERS, STRATEGIES, VARIANTS, ResultLog, run_math_bench
     from app.evaluation.solvers import math_solver
-    from app.services import build_services
-    from app.store.migrate import upgrade
+    from app.services import build_services, migrate_database
 
     if dataset not in DATASETS:
         raise typer.BadParameter(f"one of {list(DATASETS)}", param_hint="--dataset")
@@ -175,7 +174,7 @@ def bench_math(
     started = time.monotonic()
     with build_services() as services:
         settings = services.settings
-        upgrade(settings.database_url)
+        migrate_database(settings)
         folder = Path(data_dir or settings.data_dir)
         questions = load_math_questions(dataset, folder, limit)
         say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
@@ -357,12 +356,11 @@ def bench_tabletop(
     from app.core.selection import STRATEGIES
     from app.evaluation import bench_pool, report
     from app.evaluation import tabletop as tt
-    from app.jobs.queue import TERMINAL_STATUSES
+    from app.jobs.states import TERMINAL_STATES
     from app.jobs.worker import Worker
-    from app.services import build_services
+    from app.services import build_services, migrate_database
     from app.solve.jobs import SOLVE_KIND, enqueue_solve
     from app.solve.schemas import SolveIn
-    from app.store.migrate import upgrade
 
     if split not in tt.SPLITS:
         raise typer.BadParameter(f"one of {list(tt.SPLITS)}", param_hint="--split")
@@ -378,7 +376,7 @@ def bench_tabletop(
     settings = get_settings().model_copy(update={"worker_concurrency": max(1, workers)})
     say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     with build_services(settings) as services:
-        upgrade(settings.database_url)
+        migrate_database(settings)
         pool_name = pool or "bench-tabletop"
         pool_info = (bench_pool.ensure_tabletop_pool(services, pool_name, augment=augment,
                                                      pool_file=pool_file, log=say)
@@ -418,7 +416,7 @@ def bench_tabletop(
                 still = []
                 for s, spec in waiting:
                     job = queue.get(jobs[(s, spec["template"], spec["seed"])])
-                    if job and job["status"] in TERMINAL_STATUSES:
+                    if job and job["status"] in TERMINAL_STATES:
                         trial = tt.trial_from_job(s, spec, job)
                         done[(s, spec["template"], spec["seed"])] = trial
                         log.finished(trial)

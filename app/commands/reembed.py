@@ -23,6 +23,7 @@ def reembed(
 
     from app.examples.reembed import REEMBED_KIND, submit_reembed
     from app.job_kinds import register_job_kinds
+    from app.jobs.states import TERMINAL_STATES, JobState
     from app.jobs.worker import Worker
     from app.services import build_services
 
@@ -50,14 +51,14 @@ def reembed(
                 if "total" in progress:
                     bar.total, bar.n = progress["total"], progress.get("done", 0)
                     bar.refresh()
-                if job.get("status") in ("succeeded", "failed", "cancelled"):
+                if job.get("status") in TERMINAL_STATES:
                     break
                 time.sleep(0.5)
         finally:
             bar.close()
             if runner is not None:
                 runner.join()
-    if job["status"] != "succeeded":
+    if job["status"] != JobState.SUCCEEDED:
         message = (job.get("error") or {}).get("message", job["status"])
         print(f"exemplar reembed: job {job_id} {job['status']}: {message}", file=sys.stderr)
         raise typer.Exit(1)

@@ -69,9 +69,10 @@ def isolation_banner() -> str:
 
 def migrate() -> None:
     """Apply database migrations (Alembic upgrade head)."""
-    from app.store.migrate import upgrade
+    from app.services import migrate_database
 
-    url = get_settings().database_url
+    settings = get_settings()
+    url = settings.database_url
     # What this process applied, from Alembic's own records (replicas migrating at once take
     # turns: only the one that ran a revision says it did).
     steps = _AppliedSteps()
@@ -81,7 +82,7 @@ def migrate() -> None:
     alembic_log.propagate = False
     alembic_log.addHandler(steps)
     try:
-        upgrade(url)
+        migrate_database(settings)
     finally:
         alembic_log.removeHandler(steps)
         alembic_log.setLevel(level)

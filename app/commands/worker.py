@@ -31,9 +31,9 @@ def worker(
     settings = get_settings()
     configure_logging(settings.log_format, log_level or settings.log_level)
     if migrate_first:
-        from app.store.migrate import upgrade
+        from app.services import migrate_database
 
-        upgrade(settings.database_url)
+        migrate_database(settings)
     register_job_kinds()
     # Traces when OTEL_EXPORTER_OTLP_ENDPOINT is set: each job continues its request's trace.
     tracing = telemetry.setup("exemplar-worker")

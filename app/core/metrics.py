@@ -19,10 +19,28 @@ The metric columns, in the order the weights use:
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 
-METRIC_NAMES: tuple[str, ...] = ("relevance", "concept", "complexity", "similarity")
-N_METRICS = len(METRIC_NAMES)
+
+class Metric(IntEnum):
+    """A column of the metric matrix, and the position of its weight: index them by name
+    (``metrics[:, Metric.RELEVANCE]``, ``weights[Metric.CONCEPT]``), never by a bare number."""
+
+    RELEVANCE = 0
+    CONCEPT = 1
+    COMPLEXITY = 2
+    SIMILARITY = 3
+
+    @property
+    def label(self) -> str:
+        """The metric's name in the API and in reports ("relevance", ...)."""
+        return self.name.lower()
+
+
+METRIC_NAMES: tuple[str, ...] = tuple(m.label for m in Metric)
+N_METRICS = len(Metric)
 
 
 def l2_normalise(vectors: np.ndarray) -> np.ndarray:
@@ -134,8 +152,8 @@ def metric_matrix(
         answer_vectors = answer_vectors[rows]
         complexity = complexity[rows]
     out = np.empty((len(question_vectors), N_METRICS), dtype=np.float32)
-    out[:, 0] = relevance(question_vectors, query_vector)
-    out[:, 1] = concept(concept_vectors, query_concepts_vector)
-    out[:, 2] = complexity
-    out[:, 3] = similarity(answer_vectors, rough_answer_vector)
+    out[:, Metric.RELEVANCE] = relevance(question_vectors, query_vector)
+    out[:, Metric.CONCEPT] = concept(concept_vectors, query_concepts_vector)
+    out[:, Metric.COMPLEXITY] = complexity
+    out[:, Metric.SIMILARITY] = similarity(answer_vectors, rough_answer_vector)
     return out

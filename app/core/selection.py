@@ -49,7 +49,7 @@ from typing import Literal
 
 import numpy as np
 
-from app.core.metrics import METRIC_NAMES, N_METRICS
+from app.core.metrics import METRIC_NAMES, N_METRICS, Metric
 
 # Relevance leads (the paper's semantic similarity); the LLM-derived metrics back it up, and
 # complexity only nudges (Fu et al.). These are the untuned defaults; `exemplar tune` replaces
@@ -309,7 +309,7 @@ def scheme1(inputs: SelectionInput, params: SelectionParams) -> Selection:
     if n == 0:
         return Selection("scheme1", (), (), (), (), "exhausted")
     scores = weighted_scores(inputs.metrics, params.weights)
-    candidates = top_k_rows(inputs.metrics[:, 0], min(params.candidates, n))
+    candidates = top_k_rows(inputs.metrics[:, Metric.RELEVANCE], min(params.candidates, n))
     remaining = list(rank_desc(scores, candidates))  # best first; static scores, sort once
     baseline = _mean_pairwise(inputs.answer_vectors[candidates])
     budget = _TokenBudget(inputs, params)
@@ -393,7 +393,7 @@ def _fill_in_order(
 
 def top_k(inputs: SelectionInput, params: SelectionParams) -> Selection:
     """The k most relevant examples (k = exact_k or max_examples): plain semantic similarity."""
-    relevance = inputs.metrics[:, 0]
+    relevance = inputs.metrics[:, Metric.RELEVANCE]
     k = params.size_limit
     order = top_k_rows(relevance, min(len(inputs), max(k, 1) * 4)) if len(inputs) else np.zeros(0, int)
     return _fill_in_order("top_k", order, relevance, inputs, params, k)
@@ -419,7 +419,7 @@ def mmr(inputs: SelectionInput, params: SelectionParams) -> Selection:
     questions (answers when question vectors are absent).
     """
     n = len(inputs)
-    relevance = inputs.metrics[:, 0].astype(np.float32)
+    relevance = inputs.metrics[:, Metric.RELEVANCE].astype(np.float32)
     candidates = top_k_rows(relevance, min(params.candidates, n)) if n else np.zeros(0, int)
     vectors = inputs.question_vectors if inputs.question_vectors is not None else inputs.answer_vectors
     k = params.size_limit

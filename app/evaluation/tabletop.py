@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from app.core.stats import mean, wilson_interval
+from app.jobs.states import JobState
 
 SPLITS = {"ua-ui": ("unseen", "unseen"), "sa-si": ("seen", "seen"), "ua-si": ("seen", "unseen")}
 
@@ -67,7 +68,7 @@ def trial_from_job(strategy: str, spec: dict[str, Any], job: dict[str, Any]) -> 
     """A finished `solve` job as a trial; a failed job (the LLM down, ...) is a crash."""
     out = job.get("result") or {}
     error = out.get("error")
-    if job["status"] != "succeeded":
+    if job["status"] != JobState.SUCCEEDED:
         error = (job.get("error") or {"message": job["status"]})
     examples = out.get("examples") or []
     totals = out.get("totals") or {}
@@ -104,7 +105,7 @@ class TrialLog:
             key = (raw["strategy"], raw["template"], raw["seed"])
             if raw.get("kind") == "queued":
                 jobs[key] = raw["job_id"]
-            elif raw.get("status") == "succeeded":  # a failed job (LLM down, ...) runs again
+            elif raw.get("status") == JobState.SUCCEEDED:  # a failed job (LLM down, ...) runs again
                 done[key] = TrialResult(**{k: v for k, v in raw.items() if k in names})
         return jobs, done
 

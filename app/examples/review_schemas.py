@@ -4,10 +4,18 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
-from app.config import get_settings
-from app.examples.schemas import PlainText, ReviewState, _bounded_text, check_json_value
+from app.examples.limits import limits_of
+from app.examples.schemas import PlainText, ReviewState, bounded_text, check_json_value
 from app.schema_types import DbId, UTCDateTime
 
 Decision = Literal["approved", "rejected", "pending"]
@@ -39,24 +47,25 @@ class ExamplePatch(_Strict):
 
     @field_validator("question", "answer")
     @classmethod
-    def _texts(cls, v: str | None, info: Any) -> str | None:
-        return None if v is None else _bounded_text(v, info.field_name, required=True)
+    def _texts(cls, v: str | None, info: ValidationInfo) -> str | None:
+        return None if v is None else bounded_text(v, str(info.field_name), required=True,
+                                                   limits=limits_of(info))
 
     @field_validator("passage")
     @classmethod
-    def _passage(cls, v: str | None) -> str | None:
-        return _bounded_text(v, "passage", required=False)
+    def _passage(cls, v: str | None, info: ValidationInfo) -> str | None:
+        return bounded_text(v, "passage", required=False, limits=limits_of(info))
 
     # the same bounds as a new example's (depth, size, finite numbers, no lone surrogates)
     @field_validator("metadata")
     @classmethod
-    def _metadata(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
-        return None if v is None else check_json_value(v, "metadata")
+    def _metadata(cls, v: dict[str, Any] | None, info: ValidationInfo) -> dict[str, Any] | None:
+        return None if v is None else check_json_value(v, "metadata", limits_of(info))
 
     @field_validator("expected_output")
     @classmethod
-    def _expected_output(cls, v: Any) -> Any:
-        return check_json_value(v, "expected_output")
+    def _expected_output(cls, v: Any, info: ValidationInfo) -> Any:
+        return check_json_value(v, "expected_output", limits_of(info))
 
     @model_validator(mode="after")
     def _not_empty(self) -> ExamplePatch:
@@ -81,10 +90,11 @@ class ReviewIn(_Strict):
 
     @field_validator("ids")
     @classmethod
-    def _bounded(cls, v: list[int]) -> list[int]:
-        limit = get_settings().max_batch_examples
-        if len(v) > limit:
-            raise ValueError(f"at most {limit} ids at once; got {len(v)}: split them")
+    def _bounded(cls, v: list[int], info: ValidationInfo) -> list[int]:
+        limits = limits_of(info)
+        if limits is not None and len(v) > limits.max_batch_examples:
+            raise ValueError(f"at most {limits.max_batch_examples} ids at once; got {len(v)}: "
+                             "split them")
         return v
 
 

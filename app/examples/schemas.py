@@ -6,10 +6,19 @@ import json
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
-from app.config import get_settings
 from app.domains import DEFAULT_FORMAT  # noqa: F401 - re-exported
+from app.examples.limits import ContentLimits, limits_of
 from app.schema_types import INT32_MAX, DbId, UTCDateTime, no_nul
 
 Origin = Literal["seed", "augmented"]
@@ -46,11 +55,11 @@ def plain_text(value: str | None) -> str | None:
 PlainText = Annotated[str, AfterValidator(plain_text)]
 
 
-def check_json_value(value: Any, name: str) -> Any:
+def check_json_value(value: Any, name: str, limits: ContentLimits | None = None) -> Any:
     """A free-form JSON value a client stores (metadata, expected_output, selection_params):
-    nested at most EXEMPLAR_MAX_METADATA_DEPTH deep, at most EXEMPLAR_MAX_METADATA_BYTES as
-    compact JSON, finite numbers only and valid Unicode text, so that every later read and
-    export can write it back as JSON.
+    finite numbers only and valid Unicode text, so that every later read and export can write
+    it back as JSON; with `limits`, nested at most EXEMPLAR_MAX_METADATA_DEPTH deep and at most
+    EXEMPLAR_MAX_METADATA_BYTES as compact JSON.
 
     >>> check_json_value({"a": [1, {"b": "c"}]}, "metadata")
     {'a': [1, {'b': 'c'}]}
@@ -58,19 +67,24 @@ def check_json_value(value: Any, name: str) -> Any:
     Traceback (most recent call last):
     ...
     ValueError: metadata holds a number that is not finite (NaN or Infinity); JSON has none
+    >>> check_json_value({"a": {"b": 1}}, "metadata", ContentLimits(100, 10, 1, 100))
+    Traceback (most recent call last):
+    ...
+    ValueError: metadata nests deeper than 1 levels (EXEMPLAR_MAX_METADATA_DEPTH); flatten it
     """
-    settings = get_settings()
-    limit = settings.max_metadata_depth
-    depth, level = 0, [value]
-    while True:
-        containers = [n for n in level if isinstance(n, (dict, list, tuple))]
-        if not containers:
-            break
-        depth += 1
-        if depth > limit:
-            raise ValueError(f"{name} nests deeper than {limit} levels "
-                             "(EXEMPLAR_MAX_METADATA_DEPTH); flatten it")
-        level = [child for c in containers for child in (c.values() if isinstance(c, dict) else c)]
+    if limits is not None:
+        limit = limits.max_metadata_depth
+        depth, level = 0, [value]
+        while True:
+            containers = [n for n in level if isinstance(n, (dict, list, tuple))]
+            if not containers:
+                break
+            depth += 1
+            if depth > limit:
+                raise ValueError(f"{name} nests deeper than {limit} levels "
+                                 "(EXEMPLAR_MAX_METADATA_DEPTH); flatten it")
+            level = [child for c in containers
+                     for child in (c.values() if isinstance(c, dict) else c)]
     try:
         size = len(json.dumps(value, ensure_ascii=False, allow_nan=False,
                               separators=(",", ":")).encode("utf-8"))
@@ -82,13 +96,14 @@ def check_json_value(value: Any, name: str) -> Any:
                          "has none") from None
     except TypeError as exc:
         raise ValueError(f"{name} is not JSON: {exc}") from None
-    if size > settings.max_metadata_bytes:
+    if limits is not None and size > limits.max_metadata_bytes:
         raise ValueError(f"{name} is {size:,} bytes as JSON; the limit is "
-                         f"{settings.max_metadata_bytes:,} (EXEMPLAR_MAX_METADATA_BYTES)")
+                         f"{limits.max_metadata_bytes:,} (EXEMPLAR_MAX_METADATA_BYTES)")
     return value
 
 
-def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None:
+def bounded_text(value: str | None, name: str, *, required: bool,
+                 limits: ContentLimits | None) -> str | None:
     if value is None:
         if required:
             raise ValueError(f"{name} is required")
@@ -100,10 +115,9 @@ def _bounded_text(value: str | None, name: str, *, required: bool) -> str | None
         no_surrogates(value)
     except ValueError as exc:
         raise ValueError(f"{name} {exc}") from None
-    limit = get_settings().max_text_chars
-    if len(value) > limit:
+    if limits is not None and len(value) > limits.max_text_chars:
         raise ValueError(
-            f"{name} has {len(value):,} characters; the limit is {limit:,} "
+            f"{name} has {len(value):,} characters; the limit is {limits.max_text_chars:,} "
             "(EXEMPLAR_MAX_TEXT_CHARS)"
         )
     return value
@@ -122,28 +136,28 @@ class ExampleIn(Strict):
 
     @field_validator("question")
     @classmethod
-    def _question(cls, v: str) -> str:
-        return _bounded_text(v, "question", required=True)
+    def _question(cls, v: str, info: ValidationInfo) -> str | None:
+        return bounded_text(v, "question", required=True, limits=limits_of(info))
 
     @field_validator("answer")
     @classmethod
-    def _answer(cls, v: str) -> str:
-        return _bounded_text(v, "answer", required=True)
+    def _answer(cls, v: str, info: ValidationInfo) -> str | None:
+        return bounded_text(v, "answer", required=True, limits=limits_of(info))
 
     @field_validator("passage")
     @classmethod
-    def _passage(cls, v: str | None) -> str | None:
-        return _bounded_text(v, "passage", required=False)
+    def _passage(cls, v: str | None, info: ValidationInfo) -> str | None:
+        return bounded_text(v, "passage", required=False, limits=limits_of(info))
 
     @field_validator("metadata")
     @classmethod
-    def _metadata(cls, v: dict[str, Any]) -> dict[str, Any]:
-        return check_json_value(v, "metadata")
+    def _metadata(cls, v: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        return check_json_value(v, "metadata", limits_of(info))
 
     @field_validator("expected_output")
     @classmethod
-    def _expected_output(cls, v: Any) -> Any:
-        return check_json_value(v, "expected_output")
+    def _expected_output(cls, v: Any, info: ValidationInfo) -> Any:
+        return check_json_value(v, "expected_output", limits_of(info))
 
 
 class ExampleBatchIn(Strict):
@@ -154,9 +168,10 @@ class ExampleBatchIn(Strict):
     # Before the items are validated: a batch too long is refused without looking at them.
     @field_validator("examples", mode="before")
     @classmethod
-    def _batch_size(cls, v: Any) -> Any:
-        limit = get_settings().max_batch_examples
-        if isinstance(v, (list, tuple)) and len(v) > limit:
+    def _batch_size(cls, v: Any, info: ValidationInfo) -> Any:
+        limits = limits_of(info)
+        limit = limits.max_batch_examples if limits is not None else None
+        if limit is not None and isinstance(v, (list, tuple)) and len(v) > limit:
             raise ValueError(f"a batch holds at most {limit} examples; got {len(v)}: split it")
         return v
 
@@ -228,8 +243,8 @@ class PoolIn(Strict):
 
     @field_validator("selection_params")
     @classmethod
-    def _selection_params(cls, v: dict[str, Any]) -> dict[str, Any]:
-        return check_json_value(v, "selection_params")
+    def _selection_params(cls, v: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        return check_json_value(v, "selection_params", limits_of(info))
 
 
 class PoolOut(BaseModel):

@@ -16,13 +16,14 @@ from typing import Any
 from pydantic import ValidationError
 from sqlalchemy import delete, func, select, update
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import get_settings
 from app.core.texts import embedded_text
 from app.domains.checks import AnswerChecker
 from app.errors import Conflict, ExemplarError, InvalidInput, NotFound, TooLarge
 from app.examples import importers, review
+from app.examples.limits import ContentLimits
 from app.examples.pool_embedding import claim_for_write
 from app.examples.schemas import (
     DEFAULT_FORMAT,
@@ -33,6 +34,7 @@ from app.examples.schemas import (
     PoolOut,
 )
 from app.protocols import Encoder
+from app.store.db import session_scope
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors
 from app.store.vectors import from_blob, to_blob
@@ -311,6 +313,20 @@ def delete_example(session: Session, pool: Pool, example_id: int) -> None:
     bump_version(session, pool)
 
 
+def export_lines(session: Session, sessions: sessionmaker[Session], name: str) -> Iterator[str]:
+    """`iter_export` of the pool `name` (NotFound now, before the first line) read in a session
+    of its own from `sessions`: the lines are streamed after the request's session closed."""
+    pool_id = get_pool(session, name).id
+
+    def lines() -> Iterator[str]:
+        with session_scope(sessions) as s:
+            pool = s.get(Pool, pool_id)
+            if pool is not None:  # deleted in between: an empty export
+                yield from iter_export(s, pool)
+
+    return lines()
+
+
 def iter_export(session: Session, pool: Pool, batch: int = 500) -> Iterator[str]:
     """JSONL lines that `import` reads back unchanged (embeddings are recomputed on import)."""
     last = 0
@@ -357,14 +373,16 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def drafts_from_records(records: list[dict[str, Any]]) -> list[ExampleIn]:
-    """Validate imported records with the same rules as the API; the first bad one fails the
-    whole import, naming the record and the field."""
+def drafts_from_records(records: list[dict[str, Any]],
+                        limits: ContentLimits | None = None) -> list[ExampleIn]:
+    """Validate imported records with the same rules as the API (held to `limits` when given);
+    the first bad one fails the whole import, naming the record and the field."""
+    context = limits.context() if limits is not None else None
     drafts = []
     for index, record in enumerate(records):
         record = {k: v for k, v in record.items() if k != "parent_id"}
         try:
-            drafts.append(ExampleIn.model_validate(record))
+            drafts.append(ExampleIn.model_validate(record, context=context))
         except ValidationError as exc:
             err = exc.errors()[0]
             loc = ".".join(str(p) for p in err["loc"])
@@ -431,7 +449,7 @@ def import_text(session: Session, pool: Pool, text: str, fmt: str,
         raise TooLarge(f"import file: {exc} (EXEMPLAR_MAX_IMPORT_RECORDS): split it") from None
     except importers.ImportFormatError as exc:
         raise InvalidInput(f"import file: {exc}", field="file") from None
-    drafts = drafts_from_records(parsed.records)
+    drafts = drafts_from_records(parsed.records, ContentLimits.of(settings))
     rejected: list[dict[str, str]] = []
     if checker is not None:
         kept = []

@@ -42,7 +42,7 @@ import uuid
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta
+from datetime import datetime, timedelta
 from typing import Any
 
 from sqlalchemy import (
@@ -60,11 +60,11 @@ from sqlalchemy import (
 )
 
 from app import context, telemetry
+from app.core.clock import as_utc, utcnow
 from app.errors import TooManyRequests
+from app.jobs.states import TERMINAL_STATES, AttemptOutcome, JobState
 from app.store.models import ApiKey, Job, JobAttempt, JobImage
 
-STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
-TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled"})
 DEFAULT_MAX_ATTEMPTS = 3
 
 _SUMMARY_COLUMNS = ("id", "kind", "status", "progress", "attempts", "max_attempts",
@@ -93,17 +93,6 @@ def retry_delay_s(attempt: int, base_s: float, *, cap_s: float = 300.0,
     full = min(cap_s, base_s * 2.0 ** max(0, attempt - 1))
     return full / 2 + (rand or random).uniform(0, full / 2)
 _keys = ApiKey.__table__
-
-
-def utcnow() -> datetime:
-    return datetime.now(UTC)
-
-
-def as_utc(value: datetime | None) -> datetime | None:
-    """SQLite hands DateTime(timezone=True) back naive; every time we store is UTC."""
-    if value is None or value.tzinfo is not None:
-        return value
-    return value.replace(tzinfo=UTC)
 
 
 @dataclass(frozen=True)
@@ -158,7 +147,7 @@ class JobQueue:
     def _fence(lease: Lease):
         return and_(
             _jobs.c.id == lease.job_id,
-            _jobs.c.status == "running",
+            _jobs.c.status == JobState.RUNNING,
             _jobs.c.worker_id == lease.worker_id,
             _jobs.c.attempts == lease.attempt,
         )
@@ -191,7 +180,7 @@ class JobQueue:
                     conn.execute(select(_keys.c.id).where(_keys.c.id == key_id).with_for_update())
                 active = conn.execute(
                     select(func.count()).select_from(_jobs).where(
-                        _jobs.c.key_id == key_id, _jobs.c.status.in_(("queued", "running")))
+                        _jobs.c.key_id == key_id, _jobs.c.status.in_((JobState.QUEUED, JobState.RUNNING)))
                 ).scalar_one()
                 if active >= self.max_active_per_key:
                     raise TooManyRequests(
@@ -203,7 +192,7 @@ class JobQueue:
                     id=job_id,
                     kind=kind,
                     payload=dict(payload),
-                    status="queued",
+                    status=JobState.QUEUED,
                     progress={},
                     attempts=0,
                     max_attempts=max_attempts,
@@ -257,12 +246,12 @@ class JobQueue:
                 row[key] = as_utc(row[key])
         return rows
 
-    def counts(self) -> dict[str, int]:
+    def counts(self) -> dict[JobState, int]:
         """Jobs per status, every status listed (0 when none)."""
         with self.engine.connect() as conn:
             found = dict(conn.execute(select(_jobs.c.status, func.count())
                                       .group_by(_jobs.c.status)).all())
-        return {status: found.get(status, 0) for status in STATUSES}
+        return {status: found.get(status, 0) for status in JobState}
 
     def get_image(self, job_id: str, name: str) -> tuple[bytes, str] | None:
         """(data, content type) of one stored image of a job, or None."""
@@ -283,12 +272,12 @@ class JobQueue:
         with self._write() as conn:
             conn.execute(
                 update(_jobs)
-                .where(_jobs.c.id == job_id, _jobs.c.status == "queued")
-                .values(status="cancelled", cancel_requested=True, finished_at=now)
+                .where(_jobs.c.id == job_id, _jobs.c.status == JobState.QUEUED)
+                .values(status=JobState.CANCELLED, cancel_requested=True, finished_at=now)
             )
             conn.execute(
                 update(_jobs)
-                .where(_jobs.c.id == job_id, _jobs.c.status == "running")
+                .where(_jobs.c.id == job_id, _jobs.c.status == JobState.RUNNING)
                 .values(cancel_requested=True)
             )
         return self.get(job_id)
@@ -300,8 +289,8 @@ class JobQueue:
         with self._write() as conn:
             conn.execute(
                 update(_jobs)
-                .where(_jobs.c.id == job_id, _jobs.c.status == "failed")
-                .values(status="queued", max_attempts=_jobs.c.attempts + 1, worker_id=None,
+                .where(_jobs.c.id == job_id, _jobs.c.status == JobState.FAILED)
+                .values(status=JobState.QUEUED, max_attempts=_jobs.c.attempts + 1, worker_id=None,
                         lease_expires_at=None, finished_at=None, not_before=None,
                         cancel_requested=False, error=None, result=None)
             )
@@ -318,7 +307,7 @@ class JobQueue:
         removed = batches = 0
         while max_batches is None or batches < max_batches:
             pick = (select(_jobs.c.id)
-                    .where(_jobs.c.status.in_(sorted(TERMINAL_STATUSES)),
+                    .where(_jobs.c.status.in_(sorted(TERMINAL_STATES)),
                            _jobs.c.finished_at < cutoff)
                     .order_by(_jobs.c.finished_at).limit(batch_size))
             if self._postgres:  # two workers purging at once split the rows
@@ -340,7 +329,7 @@ class JobQueue:
         deadline = time.monotonic() + max(0.0, timeout_s)
         while True:
             job = self.get(job_id)
-            if job is None or job["status"] in TERMINAL_STATUSES:
+            if job is None or job["status"] in TERMINAL_STATES:
                 return job
             left = deadline - time.monotonic()
             if left <= 0:
@@ -356,10 +345,10 @@ class JobQueue:
         self.expire_stale()
         now = utcnow()
         runnable = or_(
-            and_(_jobs.c.status == "queued",
+            and_(_jobs.c.status == JobState.QUEUED,
                  or_(_jobs.c.not_before.is_(None), _jobs.c.not_before <= now)),
             and_(
-                _jobs.c.status == "running",
+                _jobs.c.status == JobState.RUNNING,
                 _jobs.c.lease_expires_at < now,
                 _jobs.c.attempts < _jobs.c.max_attempts,
                 _jobs.c.cancel_requested == false(),
@@ -377,7 +366,7 @@ class JobQueue:
             update(_jobs)
             .where(_jobs.c.id == pick.scalar_subquery(), runnable)
             .values(
-                status="running",
+                status=JobState.RUNNING,
                 worker_id=worker_id,
                 attempts=_jobs.c.attempts + 1,
                 lease_expires_at=now + timedelta(seconds=lease_s),
@@ -393,9 +382,9 @@ class JobQueue:
             row = conn.execute(stmt).first()
             if row is not None:
                 if row.attempts > 1:  # one still "running" was a worker's whose lease expired
-                    self._end_attempts(conn, [row.id], "lease_expired", now)
+                    self._end_attempts(conn, [row.id], AttemptOutcome.LEASE_EXPIRED, now)
                 conn.execute(insert(_attempts).values(
-                    job_id=row.id, attempt=row.attempts, worker_id=worker_id, outcome="running",
+                    job_id=row.id, attempt=row.attempts, worker_id=worker_id, outcome=AttemptOutcome.RUNNING,
                     started_at=now))
         if row is None:
             return None
@@ -413,12 +402,12 @@ class JobQueue:
         )
 
     @staticmethod
-    def _end_attempts(conn: Connection, job_ids: list[str], outcome: str, now: datetime, *,
+    def _end_attempts(conn: Connection, job_ids: list[str], outcome: AttemptOutcome, now: datetime, *,
                       attempt: int | None = None, error: Mapping[str, Any] | None = None) -> None:
         """Close the still-running attempt rows of these jobs (of one attempt number, if given)."""
         if not job_ids:
             return
-        where = [_attempts.c.job_id.in_(job_ids), _attempts.c.outcome == "running"]
+        where = [_attempts.c.job_id.in_(job_ids), _attempts.c.outcome == AttemptOutcome.RUNNING]
         if attempt is not None:
             where.append(_attempts.c.attempt == attempt)
         conn.execute(update(_attempts).where(*where).values(
@@ -431,23 +420,23 @@ class JobQueue:
         cancel was requested; any other expired job stays `running` until `claim` retries it.
         """
         now = utcnow()
-        expired = and_(_jobs.c.status == "running", _jobs.c.lease_expires_at < now)
+        expired = and_(_jobs.c.status == JobState.RUNNING, _jobs.c.lease_expires_at < now)
         error = {"type": "LeaseExpired", "message": "the worker running the job stopped "
                  "heartbeating, and the job has used all its attempts"}
         with self._write() as conn:
             cancelled = list(conn.execute(
                 update(_jobs)
                 .where(self._unlocked(expired, _jobs.c.cancel_requested == true()))
-                .values(status="cancelled", finished_at=now, lease_expires_at=None)
+                .values(status=JobState.CANCELLED, finished_at=now, lease_expires_at=None)
                 .returning(_jobs.c.id)
             ).scalars())
             failed = list(conn.execute(
                 update(_jobs)
                 .where(self._unlocked(expired, _jobs.c.attempts >= _jobs.c.max_attempts))
-                .values(status="failed", finished_at=now, lease_expires_at=None, error=error)
+                .values(status=JobState.FAILED, finished_at=now, lease_expires_at=None, error=error)
                 .returning(_jobs.c.id)
             ).scalars())
-            self._end_attempts(conn, cancelled + failed, "lease_expired", now, error=error)
+            self._end_attempts(conn, cancelled + failed, AttemptOutcome.LEASE_EXPIRED, now, error=error)
         return len(cancelled) + len(failed)
 
     def _unlocked(self, *conditions):
@@ -487,7 +476,7 @@ class JobQueue:
     ) -> bool:
         """Write the result (and its PNG images) once; False if this lease no longer owns it."""
         values: dict[str, Any] = {
-            "status": "succeeded",
+            "status": JobState.SUCCEEDED,
             "result": dict(result),
             "error": None,
             "finished_at": utcnow(),
@@ -499,7 +488,7 @@ class JobQueue:
             if conn.execute(update(_jobs).where(self._fence(lease)).values(**values)).rowcount != 1:
                 conn.rollback()
                 return False
-            self._end_attempts(conn, [lease.job_id], "succeeded", values["finished_at"],
+            self._end_attempts(conn, [lease.job_id], AttemptOutcome.SUCCEEDED, values["finished_at"],
                                attempt=lease.attempt)
             if images:
                 conn.execute(
@@ -526,13 +515,13 @@ class JobQueue:
         values: dict[str, Any] = {"error": dict(error), "lease_expires_at": None}
         if requeue:
             delay = retry_delay_s(lease.attempt, backoff_s)
-            values.update(status="queued", worker_id=None,
+            values.update(status=JobState.QUEUED, worker_id=None,
                           not_before=now + timedelta(seconds=delay) if delay > 0 else None)
         else:
-            values.update(status="failed", finished_at=now)
-        return self._finish(lease, values, "retry" if requeue else "failed", now, error=error)
+            values.update(status=JobState.FAILED, finished_at=now)
+        return self._finish(lease, values, AttemptOutcome.RETRY if requeue else AttemptOutcome.FAILED, now, error=error)
 
-    def _finish(self, lease: Lease, values: dict[str, Any], outcome: str, now: datetime, *,
+    def _finish(self, lease: Lease, values: dict[str, Any], outcome: AttemptOutcome, now: datetime, *,
                 error: Mapping[str, Any] | None = None) -> bool:
         with self._write() as conn:
             if conn.execute(update(_jobs).where(self._fence(lease)).values(**values)).rowcount != 1:
@@ -544,17 +533,17 @@ class JobQueue:
     def mark_cancelled(self, lease: Lease, *, result: Mapping[str, Any] | None = None) -> bool:
         """The handler stopped because a cancel was requested; record that (and any partial result)."""
         values: dict[str, Any] = {
-            "status": "cancelled",
+            "status": JobState.CANCELLED,
             "finished_at": utcnow(),
             "lease_expires_at": None,
         }
         if result is not None:
             values["result"] = dict(result)
-        return self._finish(lease, values, "cancelled", values["finished_at"])
+        return self._finish(lease, values, AttemptOutcome.CANCELLED, values["finished_at"])
 
     def release(self, lease: Lease) -> bool:
         """Give a job back to the queue unfinished (graceful shutdown); the attempt is not counted
         (its row in the history says `released`)."""
-        return self._finish(lease, {"status": "queued", "worker_id": None,
+        return self._finish(lease, {"status": JobState.QUEUED, "worker_id": None,
                                     "lease_expires_at": None, "attempts": _jobs.c.attempts - 1},
-                            "released", utcnow())
+                            AttemptOutcome.RELEASED, utcnow())

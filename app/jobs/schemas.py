@@ -2,22 +2,36 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from enum import StrEnum
+from typing import Annotated, Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, GetCoreSchemaHandler
+from pydantic_core import CoreSchema, core_schema
 
+from app.jobs.states import AttemptOutcome, JobState
 from app.schema_types import UTCDateTime
 
-JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+class _Values:
+    """A field of a StrEnum validated as the literal of its values, then made the member: the
+    same errors as a ``Literal`` of them and the same schema (the values in place, as
+    openapi.yaml has always had them). The field is annotated ``str`` (a member is one):
+    FastAPI adds every Enum class it finds in an annotation to openapi.yaml as a component."""
+
+    def __init__(self, states: type[StrEnum]) -> None:
+        self.states = states
+
+    def __get_pydantic_core_schema__(self, _source: Any, _handler: GetCoreSchemaHandler) -> CoreSchema:
+        return core_schema.no_info_after_validator_function(
+            self.states, core_schema.literal_schema([s.value for s in self.states]))
+
+
+JobStatus = Annotated[str, _Values(JobState)]  # a JobState
 
 
 class JobImageRef(BaseModel):
     name: str
     url: str = Field(description="GET it for the PNG")
-
-
-AttemptOutcome = Literal["running", "succeeded", "failed", "retry", "cancelled", "released",
-                         "lease_expired"]
 
 
 class JobAttemptOut(BaseModel):
@@ -26,7 +40,7 @@ class JobAttemptOut(BaseModel):
 
     attempt: int
     worker_id: str | None = None
-    outcome: AttemptOutcome
+    outcome: Annotated[str, _Values(AttemptOutcome)]  # an AttemptOutcome
     error: dict[str, Any] | None = None
     started_at: UTCDateTime | None = None
     finished_at: UTCDateTime | None = None

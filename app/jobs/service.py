@@ -8,8 +8,9 @@ import time
 from starlette.concurrency import run_in_threadpool
 
 from app.errors import Conflict, NotFound
-from app.jobs.queue import TERMINAL_STATUSES, JobQueue
+from app.jobs.queue import JobQueue
 from app.jobs.schemas import JobList, JobOut, JobSummary, job_out
+from app.jobs.states import TERMINAL_STATES, JobState
 
 
 def get_job(queue: JobQueue, job_id: str, *, wait_s: float = 0.0) -> JobOut:
@@ -28,7 +29,7 @@ async def wait_for_job(queue: JobQueue, job_id: str, wait_s: float, *,
     while True:
         job = await run_in_threadpool(get_job, queue, job_id)
         left = deadline - time.monotonic()
-        if job.status in TERMINAL_STATUSES or left <= 0:
+        if job.status in TERMINAL_STATES or left <= 0:
             return job
         await asyncio.sleep(min(poll_s, left))
 
@@ -40,6 +41,10 @@ def list_jobs(queue: JobQueue, *, status: str | None = None, kind: str | None = 
     return JobList(items=[JobSummary(**{**row, "progress": row["progress"] or {},
                                         "cancel_requested": bool(row["cancel_requested"])})
                           for row in rows], counts=queue.counts())
+
+
+#: how an image is served: a job writes each of its images once, so a copy never goes stale
+IMAGE_HEADERS = {"Cache-Control": "public, max-age=31536000, immutable"}
 
 
 def get_job_image(queue: JobQueue, job_id: str, name: str) -> tuple[bytes, str]:
@@ -58,7 +63,7 @@ def cancel_job(queue: JobQueue, job_id: str) -> JobOut:
     before = queue.get(job_id)
     if before is None:
         raise NotFound(f"no job {job_id!r}", field="job_id")
-    if before["status"] in TERMINAL_STATUSES and before["status"] != "cancelled":
+    if before["status"] in TERMINAL_STATES and before["status"] != JobState.CANCELLED:
         raise Conflict(f"job {job_id} already {before['status']}; there is nothing to cancel")
     return job_out(queue.request_cancel(job_id))
 
@@ -68,9 +73,9 @@ def retry_job(queue: JobQueue, job_id: str) -> JobOut:
     before = queue.get(job_id)
     if before is None:
         raise NotFound(f"no job {job_id!r}", field="job_id")
-    if before["status"] != "failed":
+    if before["status"] != JobState.FAILED:
         raise Conflict(f"job {job_id} is {before['status']}; only a failed job can be retried")
     after = queue.retry(job_id)
-    if after is None or after["status"] == "failed":  # purged or changed in between
+    if after is None or after["status"] == JobState.FAILED:  # purged or changed in between
         raise Conflict(f"job {job_id} could not be queued again; GET it to see its state")
     return job_out(after)

@@ -44,6 +44,7 @@ from app.jobs.registry import (
     import_handler_modules,
     registered_kinds,
 )
+from app.jobs.states import AttemptOutcome
 
 if TYPE_CHECKING:
     from app.services import Services
@@ -227,7 +228,7 @@ class Worker:
                         "exemplar.request_id": lease.request_id}) as span:
                 outcome, value = self._call_handler(running)
                 telemetry.set_attributes(span, {"exemplar.job.outcome": outcome})
-                if outcome in ("failed", "retry"):
+                if outcome in (AttemptOutcome.FAILED, AttemptOutcome.RETRY):
                     telemetry.mark_error(span, f"{value.get('type')}: {value.get('message')}")
                 self._finish(running, outcome, value)
         except Exception:  # a database error while finishing: the lease expires, job retried
@@ -238,35 +239,35 @@ class Worker:
             self.jobs_finished += 1
             self._slots.release()
 
-    def _call_handler(self, running: _Running) -> tuple[str, Any]:
+    def _call_handler(self, running: _Running) -> tuple[AttemptOutcome, Any]:
         try:
             out = get_handler(running.lease.kind)(running.ctx)
         except JobCancelled:
-            return "cancelled", None
+            return AttemptOutcome.CANCELLED, None
         except RetryableJobError as exc:
-            return "retry", error_info(exc)
+            return AttemptOutcome.RETRY, error_info(exc)
         except Exception as exc:
-            return "failed", error_info(exc)
-        return "succeeded", out
+            return AttemptOutcome.FAILED, error_info(exc)
+        return AttemptOutcome.SUCCEEDED, out
 
-    def _finish(self, running: _Running, outcome: str, value: Any) -> None:
+    def _finish(self, running: _Running, outcome: AttemptOutcome, value: Any) -> None:
         lease, q = running.lease, self.queue
         if running.stop_reason == "lease_lost":
             log.warning("worker %s: lease on job %s was lost; dropping its outcome", self.worker_id, lease.job_id)
             return
-        if outcome == "succeeded":
+        if outcome == AttemptOutcome.SUCCEEDED:
             if isinstance(value, JobOutput):
                 result, images = value.result, value.images
             else:
                 result, images = (value if isinstance(value, dict) else {"value": value}), {}
             written = q.complete(lease, result, images=images)
-        elif outcome == "cancelled":
+        elif outcome == AttemptOutcome.CANCELLED:
             if running.stop_reason == "shutdown":
                 written = q.release(lease)
             else:
                 written = q.mark_cancelled(lease)
         else:
-            written = q.fail(lease, value, retry=outcome == "retry", backoff_s=self.retry_backoff_s)
+            written = q.fail(lease, value, retry=outcome == AttemptOutcome.RETRY, backoff_s=self.retry_backoff_s)
         if not written:
             log.warning("worker %s: job %s was taken over; outcome %s dropped", self.worker_id, lease.job_id, outcome)
         else:

@@ -12,7 +12,7 @@ from sqlalchemy import delete, select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from app.jobs.queue import as_utc, utcnow
+from app.core.clock import as_utc, utcnow
 from app.store.models import WorkerRow
 
 if TYPE_CHECKING:

@@ -22,12 +22,13 @@ import secrets
 import threading
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Literal
 
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.core.clock import as_utc, utcnow
 from app.errors import InvalidInput, NotFound
 from app.store.models import ApiKey
 
@@ -83,11 +84,7 @@ def _hash(key: str) -> str:
 
 
 def _info(row: ApiKey) -> ApiKeyInfo:
-    return ApiKeyInfo(row.id, row.name, row.scope, _utc(row.created_at), _utc(row.revoked_at))
-
-
-def _utc(value: datetime | None) -> datetime | None:
-    return value.replace(tzinfo=UTC) if value is not None and value.tzinfo is None else value
+    return ApiKeyInfo(row.id, row.name, row.scope, as_utc(row.created_at), as_utc(row.revoked_at))
 
 
 def create_key(session: Session, *, scope: str, name: str = "") -> tuple[str, ApiKeyInfo]:
@@ -97,7 +94,7 @@ def create_key(session: Session, *, scope: str, name: str = "") -> tuple[str, Ap
     key_id = secrets.token_hex(6)
     key = f"{PREFIX}{key_id}_{secrets.token_urlsafe(32)}"
     row = ApiKey(id=key_id, name=name, scope=scope, key_hash=_hash(key),
-                 created_at=datetime.now(UTC))
+                 created_at=utcnow())
     session.add(row)
     session.commit()
     return key, _info(row)
@@ -119,7 +116,7 @@ def revoke_key(session: Session, key_id: str) -> ApiKeyInfo:
         raise NotFound(f"no API key {key_id!r}; `exemplar keys list` shows the ids", field="key_id")
     if row.revoked_at is None:
         session.execute(update(ApiKey).where(ApiKey.id == key_id)
-                        .values(revoked_at=datetime.now(UTC)))
+                        .values(revoked_at=utcnow()))
         session.commit()
         session.refresh(row)
     return _info(row)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from app.core.metrics import Metric
 from app.core.selection import USES_LLM_FEATURES, PromptOrder
 from app.core.texts import embedded_text
 from app.examples.pool_embedding import check_selectable
@@ -93,8 +94,8 @@ def select_batch(
     params = resolve_params(service.defaults, info.selection_params, overrides)
     uses_llm = strategy in USES_LLM_FEATURES
     source = service.features
-    want_concepts = uses_llm and params.weights[1] != 0
-    want_rough = uses_llm and params.weights[3] != 0
+    want_concepts = uses_llm and params.weights[Metric.CONCEPT] != 0
+    want_rough = uses_llm and params.weights[Metric.SIMILARITY] != 0
     source_name = source.name if (want_concepts or want_rough) else "none"
     embedder_name = getattr(service.embedder, "name", "")
 

@@ -302,8 +302,8 @@ class SelectionService:
             with telemetry.span("selection.features") as span:
                 feats, _cached = self.query_features(
                     question, passage, info.domain,
-                    want_concepts=uses_llm and params.weights[1] != 0,
-                    want_rough_answer=uses_llm and params.weights[3] != 0)
+                    want_concepts=uses_llm and params.weights[m.Metric.CONCEPT] != 0,
+                    want_rough_answer=uses_llm and params.weights[m.Metric.SIMILARITY] != 0)
                 telemetry.set_attributes(span, {"exemplar.cached": _cached,
                                                 "exemplar.llm_calls": feats.llm_calls})
             t_feat = time.perf_counter()
@@ -411,8 +411,8 @@ def chosen_out(selection: Selection, order: PromptOrder, matrix: PoolMatrix, row
             id=int(matrix.example_ids[r]), position=position, question=matrix.questions[r],
             answer=matrix.answers[r], passage=matrix.passages[r], origin=matrix.origins[r],
             score=round(float(score_of[pos]), 6),
-            metrics=MetricsOut(**{name: round(float(inputs.metrics[pos, j]), 6)
-                                  for j, name in enumerate(m.METRIC_NAMES)})))
+            metrics=MetricsOut(**{metric.label: round(float(inputs.metrics[pos, metric]), 6)
+                                  for metric in m.Metric})))
     return out
 
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 from starlette.concurrency import run_in_threadpool
 
 from app.errors import Unavailable
-from app.jobs.queue import TERMINAL_STATUSES, JobQueue
+from app.jobs.queue import JobQueue
 from app.jobs.registry import JobContext, JobOutput, RetryableJobError
 from app.jobs.schemas import JobOut
 from app.jobs.service import get_job, wait_for_job
@@ -65,5 +65,5 @@ def job_error_status(error: dict[str, Any] | None) -> int:
     return 502
 
 
-__all__ = ["SOLVE_KIND", "TERMINAL_STATUSES", "enqueue_solve", "job_error_status", "run_solve_job",
+__all__ = ["SOLVE_KIND", "enqueue_solve", "job_error_status", "run_solve_job",
            "submit_solve"]

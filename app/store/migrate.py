@@ -15,7 +15,7 @@ finished schema); on SQLite an exclusive `flock` on a file beside the database.
 from __future__ import annotations
 
 import fcntl
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -57,8 +57,13 @@ def alembic_config(database_url: str) -> Config:
     return cfg
 
 
-def upgrade(database_url: str, revision: str = "head") -> None:
-    """Bring the database to `revision`; concurrent callers on one database take turns."""
+def upgrade(database_url: str, revision: str = "head", *,
+            embedding_dim: Callable[[], int] | None = None) -> None:
+    """Bring the database to `revision`; concurrent callers on one database take turns.
+
+    `embedding_dim` gives the size of a pgvector column created where the database holds no
+    vectors yet (the process's encoder's; asked only then, pgvector.DEFAULT_DIM without it).
+    The migrations read it from their config's attributes, as they read the connection."""
     cfg = alembic_config(database_url)
     with _file_lock(database_url):
         engine = make_engine(database_url)
@@ -68,22 +73,13 @@ def upgrade(database_url: str, revision: str = "head") -> None:
                     if conn.dialect.name == "postgresql":
                         conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_LOCK_KEY})
                     cfg.attributes["connection"] = conn
-                    cfg.attributes["embedding_dim"] = _embedding_dim()
+                    cfg.attributes["embedding_dim"] = embedding_dim
                     _rename_revisions(conn)
                     command.upgrade(cfg, revision)
                     if revision == "head":
-                        _late_pgvector(conn)
+                        _late_pgvector(conn, embedding_dim)
         finally:
             engine.dispose()
-
-
-def _embedding_dim() -> int:
-    """The vector size a pgvector column gets when the database has none yet (the migrations
-    read it from their config's attributes, not from settings)."""
-    from app.config import get_settings
-    from app.store import pgvector
-
-    return pgvector.model_dim(get_settings().embedding_model)
 
 
 def _rename_revisions(conn) -> None:
@@ -113,11 +109,10 @@ def _file_lock(database_url: str) -> Iterator[None]:
 
 
 
-def _late_pgvector(conn) -> None:
+def _late_pgvector(conn, embedding_dim: Callable[[], int] | None) -> None:
     """pgvector installed on the server after its revision ran (which then did nothing): add
     the column and index now, as that revision would have. With the column there, fill any rows
     written without it (by a process started before the column existed)."""
-    from app.config import get_settings
     from app.store import pgvector
 
     if conn.dialect.name != "postgresql":
@@ -126,4 +121,4 @@ def _late_pgvector(conn) -> None:
     if dim is not None:
         pgvector.backfill(conn, dim)
     elif pgvector.extension_available(conn):
-        pgvector.install(conn, pgvector.stored_dim(conn) or pgvector.model_dim(get_settings().embedding_model))
+        pgvector.install(conn, pgvector.new_column_dim(conn, embedding_dim))

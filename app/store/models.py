@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import uuid
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Any
 
 from sqlalchemy import (
@@ -21,9 +21,8 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-
-def utcnow() -> datetime:
-    return datetime.now(UTC)
+from app.core.clock import utcnow
+from app.jobs.states import JobState
 
 
 class Base(DeclarativeBase):
@@ -129,7 +128,8 @@ class Job(Base):
     id: Mapped[str] = mapped_column(String(36), primary_key=True, default=lambda: str(uuid.uuid4()))
     kind: Mapped[str] = mapped_column(String(40), nullable=False, index=True)
     payload: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
-    status: Mapped[str] = mapped_column(String(20), nullable=False, default="queued", index=True)
+    status: Mapped[str] = mapped_column(String(20), nullable=False, default=JobState.QUEUED,
+                                        index=True)
     progress: Mapped[dict[str, Any]] = mapped_column(JSON, nullable=False, default=dict)
     attempts: Mapped[int] = mapped_column(Integer, nullable=False, default=0)
     max_attempts: Mapped[int] = mapped_column(Integer, nullable=False, default=3)
@@ -160,7 +160,7 @@ class JobAttempt(Base):
         ForeignKey("jobs.id", ondelete="CASCADE"), nullable=False, index=True)
     attempt: Mapped[int] = mapped_column(Integer, nullable=False)
     worker_id: Mapped[str | None] = mapped_column(String(100))
-    # running | succeeded | failed | retry | cancelled | released | lease_expired
+    # an AttemptOutcome (app/jobs/states.py)
     outcome: Mapped[str] = mapped_column(String(20), nullable=False)
     error: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))

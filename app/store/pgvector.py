@@ -6,7 +6,8 @@ extension can be created, migration `0005_pgvector` adds `examples.question_vect
 vector(D)` beside the blob, fills it, and indexes it with HNSW (cosine), so /v1/select fetches
 only its K candidates with one query instead of reading the pool.
 
-D is the dimension of the vectors already stored, else the configured embedder's. A row whose
+D is the dimension of the vectors already stored, else the one the migrating process passes in
+(its encoder's: `exemplar migrate` reads it from the model's files), else DEFAULT_DIM. A row whose
 vector has another dimension (another model) has NULL here, also after a reembed from a model
 of the column's dimension; a pool with any such row is selected in numpy, as before.
 
@@ -16,10 +17,8 @@ after the blobs, in the same transaction (`write_question_vectors`).
 
 from __future__ import annotations
 
-import json
 import threading
-from collections.abc import Sequence
-from pathlib import Path
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from sqlalchemy import Connection, Engine, bindparam, column, table, text
@@ -35,6 +34,7 @@ _BATCH = 2000
 # copies per question: recall of the exact top 32 mean 0.84, worst 0). A better-linked graph
 # (three times the build time) and ef_search 400 (the setting's default) find them.
 HNSW_M = 32
+DEFAULT_DIM = 384  # the bundled all-MiniLM-L6-v2's
 HNSW_EF_CONSTRUCTION = 200
 MAX_EF_SEARCH = 1000  # pgvector's bound on hnsw.ef_search; an index scan returns no more rows
 # What the selection service asks of a pool once per version (`SelectionService.pool_stats`),
@@ -151,28 +151,10 @@ def stored_dim(conn: Connection) -> int | None:
     return None if nbytes is None else int(nbytes) // DTYPE.itemsize
 
 
-def model_dim(model: str = "") -> int:
-    """The output dimension of a sentence-transformers model directory, read from its config
-    files (no torch import); the bundled all-MiniLM-L6-v2 when `model` is empty."""
-    from app.embeddings import default_model_path
-
-    root = Path(model or default_model_path())
-    dim = None
-    modules = root / "modules.json"
-    if modules.exists():
-        for module in json.loads(modules.read_text()):
-            config = root / module.get("path", "") / "config.json"
-            if not config.exists() or not module.get("path"):
-                continue
-            spec = json.loads(config.read_text())
-            dim = spec.get("out_features") or spec.get("word_embedding_dimension") or dim
-    if dim is None and (root / "config.json").exists():
-        dim = json.loads((root / "config.json").read_text()).get("hidden_size")
-    if dim is None:
-        from app.embeddings import get_embedder
-
-        dim = get_embedder(model).dim
-    return int(dim)
+def new_column_dim(conn: Connection, dim_of: Callable[[], int] | None) -> int:
+    """The size a new vector column gets: that of the vectors already stored, else the
+    caller's encoder's (`dim_of`, asked only now), else DEFAULT_DIM."""
+    return stored_dim(conn) or (dim_of() if dim_of is not None else DEFAULT_DIM)
 
 
 def install(conn: Connection, dim: int) -> bool:

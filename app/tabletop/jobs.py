@@ -25,10 +25,11 @@ from typing import TYPE_CHECKING
 from starlette.concurrency import run_in_threadpool
 
 from app.errors import InvalidInput
-from app.jobs.queue import TERMINAL_STATUSES, JobQueue
+from app.jobs.queue import JobQueue
 from app.jobs.registry import JobContext, JobOutput, RetryableJobError
 from app.jobs.schemas import JobOut
 from app.jobs.service import get_job, wait_for_job
+from app.jobs.states import TERMINAL_STATES
 from app.tabletop.execution import host_calls, run_program
 from app.tabletop.schemas import TabletopExecuteIn
 
@@ -118,4 +119,4 @@ async def submit_tabletop(
         return 202, await run_in_threadpool(get_job, queue, job_id)
     limit = settings.job_wait_timeout_s if wait_s is None else min(wait_s, settings.job_wait_timeout_s)
     job = await wait_for_job(queue, job_id, limit)
-    return (200 if job.status in TERMINAL_STATUSES else 202), job
+    return (200 if job.status in TERMINAL_STATES else 202), job

@@ -11,11 +11,13 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from app.jobs.states import JobState
 from app.store.models import Job
 
 # The queue's state in words: "succeeded" only means the handler ran to its end.
-STATE_LABELS = {"queued": "queued", "running": "running", "succeeded": "finished",
-                "failed": "job failed", "cancelled": "cancelled"}
+STATE_LABELS: dict[str, str] = {
+    JobState.QUEUED: "queued", JobState.RUNNING: "running", JobState.SUCCEEDED: "finished",
+    JobState.FAILED: "job failed", JobState.CANCELLED: "cancelled"}
 
 
 @dataclass(frozen=True)
@@ -103,13 +105,13 @@ def outcome_of(kind: str, status: str, result: dict[str, Any] | None,
     'nothing accepted'
     """
     result = result or {}
-    if status == "queued":
+    if status == JobState.QUEUED:
         return Outcome("waiting", "pending")
-    if status == "running":
+    if status == JobState.RUNNING:
         return Outcome("running", "pending")
-    if status == "cancelled":
+    if status == JobState.CANCELLED:
         return Outcome("cancelled", "neutral")
-    if status == "failed":
+    if status == JobState.FAILED:
         return Outcome("not run to the end", "bad", (error or {}).get("message", ""))
     err = result.get("error") or {}
     why = f"{err.get('type', 'error')}: {err.get('message', '')}" if err else ""
@@ -181,8 +183,8 @@ def queue_place(session: Session, job_id: str) -> QueuePlace:
     """Where a queued job waits: how many queued jobs are ahead of it, how many run."""
     created = select(Job.created_at).where(Job.id == job_id).scalar_subquery()
     ahead = session.scalar(select(func.count()).select_from(Job).where(
-        Job.status == "queued", Job.created_at < created)) or 0
-    running = session.scalar(select(func.count()).select_from(Job).where(Job.status == "running")) or 0
+        Job.status == JobState.QUEUED, Job.created_at < created)) or 0
+    running = session.scalar(select(func.count()).select_from(Job).where(Job.status == JobState.RUNNING)) or 0
     return QueuePlace(int(ahead), int(running))
 
 

@@ -10,12 +10,11 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.api import jobs as jobs_api
 from app.api.deps import QueueDep, SessionDep
 from app.errors import NotFound
 from app.jobs import service
-from app.jobs.queue import STATUSES, TERMINAL_STATUSES
 from app.jobs.schemas import JobStatus
+from app.jobs.states import TERMINAL_STATES, JobState
 from app.solve import SolveOut
 from app.ui import job_views
 from app.ui.access import ui_read, ui_write
@@ -31,9 +30,9 @@ def jobs_page(request: Request, queue: QueueDep, session: SessionDep,
               status: JobStatus | None = None,
               kind: Annotated[str | None, Query(max_length=40)] = None):
     rows = job_views.job_rows(session, status=status, kind=kind or None, limit=LIST_LIMIT)
-    active = any(j.status not in TERMINAL_STATUSES for j in rows)
+    active = any(j.status not in TERMINAL_STATES for j in rows)
     template = "_jobs.html" if is_htmx(request) else "jobs.html"
-    return render(request, template, rows=rows, counts=queue.counts(), statuses=STATUSES,
+    return render(request, template, rows=rows, counts=queue.counts(), statuses=list(JobState),
                   labels=job_views.STATE_LABELS, status=status, kind=kind or "", active=active)
 
 
@@ -47,11 +46,11 @@ async def job_page(request: Request, job_id: str, queue: QueueDep, session: Sess
     if job.kind == "solve" and job.result is not None:
         solved = SolveOut.model_validate(job.result)
     place = None
-    if job.status == "queued":
+    if job.status == JobState.QUEUED:
         place = await run_in_threadpool(job_views.queue_place, session, job_id)
     template = "_job.html" if is_htmx(request) else "job.html"
     return render(request, template, job=job, solved=solved,
-                  live=job.status not in TERMINAL_STATUSES, place=place,
+                  live=job.status not in TERMINAL_STATES, place=place,
                   state=job_views.STATE_LABELS.get(job.status, job.status),
                   context=job_views.context_of(job.kind, raw.get("payload"), job.result),
                   outcome=job_views.outcome_of(job.kind, job.status, job.result, job.error),
@@ -68,4 +67,5 @@ async def cancel_job(request: Request, job_id: str, queue: QueueDep):
 @router.get("/{job_id}/images/{name}")
 def job_image(job_id: str, name: str, queue: QueueDep) -> Response:
     """The API's GET /v1/jobs/{id}/images/{name}, reachable with the console's cookie."""
-    return jobs_api.get_job_image(job_id, name, queue)
+    data, content_type = service.get_job_image(queue, job_id, name)
+    return Response(content=data, media_type=content_type, headers=service.IMAGE_HEADERS)

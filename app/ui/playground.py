@@ -46,7 +46,7 @@ async def select_page(
         body = {"pool": pool, "question": question, "passage": passage or None}
         if max_examples.strip():
             body["max_examples"] = _int(max_examples, "max_examples")
-        spec = parse_form(SelectIn, body)
+        spec = parse_form(request, SelectIn, body)
 
         def run(strategy: str):
             return selection.select(spec.pool, spec.question, passage=spec.passage,
@@ -92,7 +92,7 @@ async def run_solve(
         body["task"] = {"template": template, "seed": _int(seed, "seed")}
     if expected.strip():
         body["expected"] = _number(expected.strip())
-    spec = parse_form(SolveIn, body)
+    spec = parse_form(request, SolveIn, body)
     domain, _problem = await run_in_threadpool(check_request, services, spec)
     if domain == TABLETOP_DOMAIN:
         job = await submit_solve(services.queue, spec, services.settings)

@@ -7,9 +7,9 @@ from typing import Annotated
 from urllib.parse import urlencode
 
 from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
+from fastapi.responses import StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.api import pools as pools_api
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
 from app.domains.checks import AnswerChecker
 from app.errors import InvalidInput
@@ -34,7 +34,7 @@ def pools_page(request: Request, session: SessionDep,
 @router.post("", dependencies=[Depends(ui_write)])
 def create_pool(request: Request, session: SessionDep, name: Annotated[str, Form()],
                 domain: Annotated[str, Form()], description: Annotated[str, Form()] = ""):
-    spec = parse_form(PoolIn, {"name": name.strip(), "domain": domain,
+    spec = parse_form(request, PoolIn, {"name": name.strip(), "domain": domain,
                                "description": description.strip() or None})
     service.create_pool(session, spec)
     session.commit()
@@ -105,6 +105,8 @@ async def import_file(request: Request, name: str, session: SessionDep, embedder
 
 
 @router.get("/{name}/export", dependencies=[Depends(ui_read)])
-def export_pool(name: str, session: SessionDep, services: ServicesDep):
+def export_pool(name: str, session: SessionDep, services: ServicesDep) -> StreamingResponse:
     """The API's export (GET /v1/pools/{name}/export), reachable with the console's cookie."""
-    return pools_api.export_pool(name, session, services)
+    return StreamingResponse(service.export_lines(session, services.sessions, name),
+                             media_type="application/x-ndjson",
+                             headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})

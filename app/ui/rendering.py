@@ -27,6 +27,7 @@ from pydantic import BaseModel, ValidationError
 from starlette.exceptions import HTTPException
 
 from app.errors import ExemplarError, InvalidInput
+from app.examples.limits import ContentLimits
 from app.ui import security
 from app.ui.job_views import instruction_of
 from app.ui.pool_views import answer_lines
@@ -130,10 +131,12 @@ def redirect(request: Request, url: str) -> Response:
     return RedirectResponse(url, status_code=303)
 
 
-def parse_form(model: type[BaseModel], data: dict[str, Any]) -> Any:
-    """`model` from form fields, or InvalidInput naming the first bad field (a 422 page)."""
+def parse_form(request: Request, model: type[BaseModel], data: dict[str, Any]) -> Any:
+    """`model` from form fields (held to the content limits, as the API's bodies are), or
+    InvalidInput naming the first bad field (a 422 page)."""
+    context = ContentLimits.of(request.app.state.services.settings).context()
     try:
-        return model.model_validate(data)
+        return model.model_validate(data, context=context)
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err["loc"]) or None

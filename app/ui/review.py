@@ -15,8 +15,8 @@ from urllib.parse import urlencode
 from fastapi import APIRouter, Depends, Form, Query, Request
 from starlette.concurrency import run_in_threadpool
 
+from app.actors import actor_of
 from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep
-from app.api.review import actor_of
 from app.domains.checks import AnswerChecker
 from app.errors import InvalidInput
 from app.examples import review, service
@@ -57,7 +57,7 @@ def decide(request: Request, name: str, session: SessionDep,
            next: Annotated[str, Form()] = ""):
     if not ids:
         raise InvalidInput("tick at least one example first", field="ids")
-    decision = parse_form(ReviewIn, {"ids": ids, "state": state, "reason": reason.strip() or None})
+    decision = parse_form(request, ReviewIn, {"ids": ids, "state": state, "reason": reason.strip() or None})
     pool = service.get_pool(session, name)
     changed, unchanged = review.review(session, pool, decision, actor=actor_of(request))
     session.commit()
@@ -118,7 +118,7 @@ async def edit_example(request: Request, name: str, example_id: int, session: Se
                               "reason": reason.strip() or None}
     if review_state:
         fields["review_state"] = review_state
-    patch = parse_form(ExamplePatch, fields)
+    patch = parse_form(request, ExamplePatch, fields)
     actor = actor_of(request)
 
     def run() -> None:

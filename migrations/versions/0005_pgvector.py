@@ -27,8 +27,8 @@ def upgrade() -> None:
     conn = op.get_bind()
     if conn.dialect.name != "postgresql":
         return
-    dim = pgvector.stored_dim(conn) or int(context.config.attributes.get("embedding_dim") or 384)
-    pgvector.install(conn, dim)
+    # the migrating process's encoder's dimension, from app/store/migrate.py (or the default)
+    pgvector.install(conn, pgvector.new_column_dim(conn, context.config.attributes.get("embedding_dim")))
 
 
 def downgrade() -> None:

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import pytest
 
 from app.job_kinds import register_job_kinds
+from app.jobs.states import TERMINAL_STATES
 from app.jobs.worker import Worker
 from app.llm import LLMProvider
 from app.services import build_services
@@ -73,7 +74,7 @@ def _run_worker(settings, scripted, embedder, **kw):
     return worker, thread, services
 
 
-def _job(client, job_id, until=("succeeded", "failed", "cancelled"), timeout_s=120):
+def _job(client, job_id, until=TERMINAL_STATES, timeout_s=120):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         job = client.get(f"/v1/jobs/{job_id}").json()

@@ -13,7 +13,7 @@ import pytest
 from jobs_fake_handlers import tiny_png
 from jobs_testing import wait_until
 
-from app.jobs.queue import as_utc
+from app.core.clock import as_utc
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 CLI = "import sys; from app.cli import main; sys.exit(main(sys.argv[1:]))"
