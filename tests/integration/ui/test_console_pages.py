@@ -54,6 +54,27 @@ def test_job_listing_newest_first_with_counts(client, settings):
     assert 'hx-trigger="every 2s"' in page.text  # a queued job: the list refreshes itself
 
 
+def test_console_export_and_job_image_answer_as_the_api_does(client, settings):
+    _pool(client, examples=[{"question": "Q?", "answer": "ans = 1"}])
+    ui, api = client.get("/ui/pools/p/export"), client.get("/v1/pools/p/export")
+    assert ui.status_code == api.status_code == 200 and ui.text == api.text and '"Q?"' in ui.text
+    assert ui.headers["content-disposition"] == api.headers["content-disposition"]
+    assert client.get("/ui/pools/nope/export").status_code == 404
+    engine = make_engine(settings.database_url)
+    queue = JobQueue(engine)
+    try:
+        job_id = queue.enqueue("tabletop", {})
+        lease = queue.claim("worker-1", lease_s=30)
+        assert lease is not None and queue.complete(lease, {"success": True}, images={"after": b"png"})
+    finally:
+        engine.dispose()
+    ui, api = (client.get(f"/ui/jobs/{job_id}/images/after"),
+               client.get(f"/v1/jobs/{job_id}/images/after"))
+    assert ui.status_code == api.status_code == 200 and ui.content == api.content == b"png"
+    assert ui.headers["cache-control"] == api.headers["cache-control"]
+    assert client.get(f"/ui/jobs/{job_id}/images/other").status_code == 404
+
+
 def test_lineage_page_nests_stages_under_their_parents(client):
     (seed,) = _pool(client, examples=[{"question": "Seed question?", "answer": "ans = 1"}])
     def aug(q, parent, stage, it):
