@@ -258,13 +258,13 @@ def run_bench_augment(services: Services, options: AugmentBenchOptions, *,
     from app.augmentation.adapters import AUGMENT_TEMPLATES, SandboxExecutor, template_demos
     from app.augmentation.service import llm_generator
     from app.evaluation import report as reporting
-    from app.store.migrate import upgrade
+    from app.services import migrate_database
 
     o = options
     settings = services.settings
     # The bench reads its seeds from the data set, not from pools; the database only keeps
     # the LLM cache and call accounting, so a fresh checkout's database is migrated.
-    upgrade(settings.database.url)
+    migrate_database(settings)
     llm = services.llm.get()
     started = time.monotonic()
     folder = o.data_dir or Path(settings.paths.data_dir)

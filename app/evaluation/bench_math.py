@@ -89,7 +89,7 @@ def run_bench_math(services: Services, options: MathBenchOptions, *,
     from app.evaluation.math import ResultLog, run_math_bench
     from app.evaluation.solvers import math_solver, metered_llm
     from app.selection.auto import calibrated_choice
-    from app.store.migrate import upgrade
+    from app.services import migrate_database
 
     o = options
     strategies = list(o.strategies)
@@ -97,7 +97,7 @@ def run_bench_math(services: Services, options: MathBenchOptions, *,
     stages = list(o.augment_stages)
     started = time.monotonic()
     settings = services.settings
-    upgrade(settings.database.url)
+    migrate_database(settings)
     folder = Path(o.data_dir or settings.paths.data_dir)
     reports = o.reports or report.reports_root(settings)
     questions = load_math_questions(o.dataset, folder, o.limit)

@@ -71,18 +71,18 @@ def run_bench_tabletop(services: Services, options: TabletopBenchOptions, *,
 
     from app.evaluation import bench_pool, report
     from app.evaluation import tabletop as tt
-    from app.jobs.queue import TERMINAL_STATUSES
+    from app.jobs.states import TERMINAL_STATES, JobState
     from app.jobs.worker import Worker
     from app.solve.jobs import SOLVE_KIND, enqueue_solve
     from app.solve.schemas import SolveIn
-    from app.store.migrate import upgrade
+    from app.services import migrate_database
 
     o = options
     strategies = list(o.strategies)
     specs = o.specs()
     started = time.monotonic()
     settings = services.settings
-    upgrade(settings.database.url)
+    migrate_database(settings)
     pool_name = o.pool or "bench-tabletop"
     pool_info = (bench_pool.ensure_tabletop_pool(services, pool_name, augment=o.augment,
                                                  pool_file=o.pool_file, log=say)
@@ -98,7 +98,7 @@ def run_bench_tabletop(services: Services, options: TabletopBenchOptions, *,
     for s, spec in todo:
         key = (s, spec["template"], spec["seed"])
         job = queue.get(jobs[key]) if key in jobs else None
-        if job is None or job["status"] in ("failed", "cancelled"):
+        if job is None or job["status"] in (JobState.FAILED, JobState.CANCELLED):
             jobs[key] = enqueue_solve(queue, SolveIn(pool=pool_name, task=spec, strategy=s,
                                                      retries=o.retries), settings)
             log.queued(s, spec, jobs[key])
@@ -124,7 +124,7 @@ def run_bench_tabletop(services: Services, options: TabletopBenchOptions, *,
             still = []
             for s, spec in waiting:
                 job = queue.get(jobs[(s, spec["template"], spec["seed"])])
-                if job and job["status"] in TERMINAL_STATUSES:
+                if job and job["status"] in TERMINAL_STATES:
                     trial = tt.trial_from_job(s, spec, job)
                     done[(s, spec["template"], spec["seed"])] = trial
                     log.finished(trial)

@@ -347,7 +347,7 @@ def total_tokens(result: Any) -> float:
 def store_auto_choice(sessions: Any, pool: str, choice: Mapping[str, Any], source: str) -> None:
     """Keep the choice and its evidence in the pool's selection_params["auto"] (what
     `strategy: "auto"` reads); the pool's own selection knobs stay as they were."""
-    import datetime as dt
+    from app.core.clock import utcnow
 
     from sqlalchemy import select
 
@@ -364,7 +364,7 @@ def store_auto_choice(sessions: Any, pool: str, choice: Mapping[str, Any], sourc
         params[AUTO_KEY] = {
             "strategy": choice["strategy"], "overrides": dict(choice["overrides"]),
             "setting": choice["chosen"], "why": choice["why"], "on": source,
-            "at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+            "at": utcnow().isoformat(timespec="seconds"),
             "evidence": {k: choice[k] for k in ("baseline", "questions", "alpha", "margin_points",
                                                 "test_has_power", "settings")}}
         row.selection_params = params
