@@ -11,17 +11,17 @@ import sys
 import typer
 from typer.exceptions import TyperException
 
-from app.commands import augment, jobs, keys, reembed, service, tune, worker
+from app.commands import augment, jobs, keys, reembed, server, tune, worker
 from app.commands import bench as bench_commands
 
 cli = typer.Typer(name="exemplar", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Few-shot example store, augmentation, selection and safe execution.")
-cli.command(short_help="run the HTTP API")(service.serve)
-cli.command(short_help="apply database migrations")(service.migrate)
-cli.command(short_help="load the built-in seed pools")(service.seed)
-cli.command(short_help="write openapi.yaml from the app")(service.openapi)
-cli.command("llm-server", short_help="serve the embedded LLM for the host")(service.llm_server)
+cli.command(short_help="run the HTTP API")(server.serve)
+cli.command(short_help="apply database migrations")(server.migrate)
+cli.command(short_help="load the built-in seed pools")(server.seed)
+cli.command(short_help="write openapi.yaml from the app")(server.openapi)
+cli.command("llm-server", short_help="serve the embedded LLM for the host")(server.llm_server)
 cli.command(short_help="claim and run jobs until SIGTERM")(worker.worker)
 cli.command(short_help="augment a pool's examples with the LLM")(augment.augment)
 cli.command(short_help="tune a pool's selection weights")(tune.tune)

@@ -67,7 +67,7 @@ class DatabaseSettings(_Area):
 
 
 class EmbeddingSettings(_Area):
-    """The sentence encoder, local or remote (app/embeddings.py, app/embedders)."""
+    """The sentence encoder, local or remote (app/embedders/loading.py, app/embedders)."""
 
     model_config = SettingsConfigDict(env_prefix="EXEMPLAR_EMBEDDING_")
 

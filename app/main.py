@@ -51,7 +51,7 @@ def create_app(settings: Settings | None = None, *, services: Services | None = 
             # tied to the thread that starts it (it dies with it). Nothing is served yet.
             services.llm.start()
         if settings.sandbox.prestart:
-            threading.Thread(target=_start_quietly, args=(services.math_pool,),
+            threading.Thread(target=_start_quietly, args=(services.math_sandbox,),
                              name="sandbox-prestart", daemon=True).start()
         try:
             yield

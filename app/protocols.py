@@ -1,12 +1,12 @@
 """The seams between the service's parts, as Protocols: what a caller may rely on, and what a
 test double or another implementation must provide.
 
-- `Encoder`: a sentence encoder. `app.embeddings.Embedder` (torch), `OpenVINOEmbedder`,
+- `Encoder`: a sentence encoder. `app.embedders.loading.Embedder` (torch), `OpenVINOEmbedder`,
   `RemoteEmbedder` and the `MicroBatcher` around any of them (`app/embedders/`).
 - `LanguageModel`: one configured LLM (`app.llm.LLM`); `LLMSource` hands it out, starting it on
   first use (`app.llm.LLMProvider`, the one `Services.llm` holds).
 - `ProgramRunner`: runs a program in the sandbox and returns a `RunResult`
-  (`app.sandbox.SandboxPool`, and the `RoutedPool` of the math sandbox).
+  (`app.sandbox.Sandbox`, and the `RoutedSandbox` of the math sandbox).
 - `JobHandler`: runs one job (`app.jobs.registry.register_handler`, `app/job_kinds.py`).
 
 They are structural: an implementation does not inherit from them. Only `TYPE_CHECKING`
@@ -22,13 +22,13 @@ if TYPE_CHECKING:
     import numpy as np
 
     from app.jobs.registry import JobContext, JobOutput
+    from app.llm.completion import Completion
     from app.llm.prompts import PromptTemplate
-    from app.llm.service import Completion
     from app.llm.store import UsageSummary
-    from app.sandbox.pool import RunResult
+    from app.sandbox.host import RunResult
 
 # A program's calls to the host (child LLM programs, action reports): (name, args, kwargs) ->
-# the answer sent back into the sandbox (the same shape as `app.sandbox.pool.HostHandler`).
+# the answer sent back into the sandbox (the same shape as `app.sandbox.host.HostHandler`).
 HostHandler = Callable[[str, list[Any], dict[str, Any]], Any]
 
 

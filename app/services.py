@@ -25,8 +25,8 @@ from app.protocols import Encoder, LLMSource
 
 if TYPE_CHECKING:
     from app.jobs.queue import JobQueue
-    from app.sandbox.pool import RoutedPool, SandboxPool
-    from app.selection.service import SelectionService
+    from app.sandbox.host import RoutedSandbox, Sandbox
+    from app.selection.selector import SelectionService
 
 T = TypeVar("T")
 
@@ -35,8 +35,8 @@ class Services:
     """One per process. Thread-safe: each lazy part is built once, under its own lock."""
 
     def __init__(self, settings: Settings, *, embedder: Encoder | None = None,
-                 llm: LLMSource | None = None, math_pool: RoutedPool | None = None,
-                 tabletop_pool: SandboxPool | None = None) -> None:
+                 llm: LLMSource | None = None, math_sandbox: RoutedSandbox | None = None,
+                 tabletop_sandbox: Sandbox | None = None) -> None:
         """`embedder`, `llm` and the pools, when given, replace the ones the settings describe
         (tests, benchmarks with a fixed endpoint). The caller keeps the pools: `close()` leaves
         a pool it was given running, for its owner to close."""
@@ -51,7 +51,7 @@ class Services:
         self.llm: LLMSource = llm if llm is not None else LLMProvider(settings.llm, session_factory=self.sessions)
         self._parts: dict[str, Any] = {}
         self._borrowed: set[str] = set()
-        for name, part in (("embedder", embedder), ("math_pool", math_pool), ("tabletop_pool", tabletop_pool)):
+        for name, part in (("embedder", embedder), ("math_sandbox", math_sandbox), ("tabletop_sandbox", tabletop_sandbox)):
             if part is not None:
                 self._parts[name] = part
                 self._borrowed.add(name)
@@ -89,8 +89,8 @@ class Services:
     @property
     def embedder(self) -> Encoder:
         """The encoder the settings name (local: ~1 s and 90 MB to load; see
-        `app.embeddings.embedder_from_settings`)."""
-        from app.embeddings import embedder_from_settings
+        `app.embedders.loading.embedder_from_settings`)."""
+        from app.embedders.loading import embedder_from_settings
 
         def load() -> Encoder:
             encoder: Encoder = embedder_from_settings(self.settings)
@@ -99,29 +99,29 @@ class Services:
         return self._part("embedder", load)
 
     @property
-    def math_pool(self) -> RoutedPool:
+    def math_sandbox(self) -> RoutedSandbox:
         """The math sandbox (routed lite / numpy / sympy pools), started on first run."""
-        from app.sandbox.service import make_pool
+        from app.sandbox.execution import make_math_sandbox
 
-        return self._part("math_pool", lambda: make_pool(self.settings))
+        return self._part("math_sandbox", lambda: make_math_sandbox(self.settings))
 
     @property
-    def python_pool(self) -> SandboxPool:
+    def python_sandbox(self) -> Sandbox:
         """The python domain's sandbox (app/domains/python_profile.py), started on first run."""
-        from app.domains.python_profile import make_python_pool
+        from app.domains.python_profile import make_python_sandbox
 
-        return self._part("python_pool", lambda: make_python_pool(self.settings))
+        return self._part("python_sandbox", lambda: make_python_sandbox(self.settings))
 
     @property
-    def tabletop_pool(self) -> SandboxPool:
+    def tabletop_sandbox(self) -> Sandbox:
         """Warm sandboxes holding a PyBullet scene, for robot programs."""
         from app.tabletop.execution import make_tabletop_pool
 
-        def make() -> SandboxPool:
-            pool: SandboxPool = make_tabletop_pool(self.settings)
+        def make() -> Sandbox:
+            pool: Sandbox = make_tabletop_pool(self.settings)
             return pool
 
-        return self._part("tabletop_pool", make)
+        return self._part("tabletop_sandbox", make)
 
     @property
     def selection(self) -> SelectionService:
@@ -147,13 +147,13 @@ class Services:
         checks["embedder"] = ({"ok": True, "model": embedder.name, "dim": embedder.dim}
                               if embedder is not None else {"ok": False, "error": "loading"})
         checks["llm"] = _probe(self.llm.readiness)
-        checks["sandbox"] = _probe(lambda: isolation_status(self.math_pool))
+        checks["sandbox"] = _probe(lambda: isolation_status(self.math_sandbox))
         return checks
 
     def close(self) -> None:
         """Stop what was started (LLM server, sandbox parents) and release the database."""
         self._closed = True
-        for name in ("math_pool", "python_pool", "tabletop_pool"):
+        for name in ("math_sandbox", "python_sandbox", "tabletop_sandbox"):
             pool = self._parts.pop(name, None)
             if pool is not None and name not in self._borrowed:
                 _quietly(pool.close)
@@ -169,18 +169,18 @@ class Services:
 
 
 def build_services(settings: Settings | None = None, *, embedder: Encoder | None = None,
-                   llm: LLMSource | None = None, math_pool: RoutedPool | None = None,
-                   tabletop_pool: SandboxPool | None = None) -> Services:
+                   llm: LLMSource | None = None, math_sandbox: RoutedSandbox | None = None,
+                   tabletop_sandbox: Sandbox | None = None) -> Services:
     """The services the settings describe (`get_settings()` when none are given); the parts
     given replace the configured ones, as in `Services`."""
-    return Services(settings or get_settings(), embedder=embedder, llm=llm, math_pool=math_pool,
-                    tabletop_pool=tabletop_pool)
+    return Services(settings or get_settings(), embedder=embedder, llm=llm, math_sandbox=math_sandbox,
+                    tabletop_sandbox=tabletop_sandbox)
 
 
 def migrate_database(settings: Settings, revision: str = "head") -> None:
     """The process's database brought to `revision` (`app.store.migrate.upgrade`); a pgvector
     column it creates is sized for the configured encoder, read from the model's files only then."""
-    from app.embeddings import model_dim
+    from app.embedders.loading import model_dim
     from app.store.migrate import upgrade
 
     upgrade(settings.database.url, revision, embedding_dim=lambda: model_dim(settings.embedding.model))

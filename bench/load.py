@@ -92,10 +92,10 @@ def pool_programs_per_s(seconds: float) -> tuple[float, int, float]:
     """The sandbox pool's own rate on `ans = 12 * 5`, as the API builds it (app settings), and
     the CPU it used per program (its processes and the feeding threads)."""
     from app.config import Settings
-    from app.sandbox.service import make_pool
+    from app.sandbox.execution import make_math_sandbox
 
     settings = Settings()
-    pool = make_pool(settings)
+    pool = make_math_sandbox(settings)
     done = [0]
     lock = threading.Lock()
     with pool:

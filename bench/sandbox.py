@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from app.core.answers import floatify_ans  # noqa: E402
-from app.sandbox import SandboxPool, math_pool  # noqa: E402
+from app.sandbox import Sandbox, math_sandbox  # noqa: E402
 
 
 def make_programs(n: int) -> list[str]:
@@ -86,8 +86,8 @@ def main() -> None:
     args = parser.parse_args()
     programs = make_programs(args.programs)
 
-    pool = (SandboxPool(args.profile, workers=args.workers, isolation_mode=args.isolation)
-            if args.profile else math_pool(workers=args.workers, isolation_mode=args.isolation))
+    pool = (Sandbox(args.profile, workers=args.workers, isolation_mode=args.isolation)
+            if args.profile else math_sandbox(workers=args.workers, isolation_mode=args.isolation))
     with pool:
         status = pool.status()
         import contextlib

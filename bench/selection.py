@@ -287,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     import httpx
 
     from app.config import Settings
-    from app.embeddings import load_embedder
+    from app.embedders.loading import load_embedder
     from app.store import pgvector
     from app.store.db import make_engine, make_sessionmaker
     from app.store.migrate import upgrade

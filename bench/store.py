@@ -28,7 +28,7 @@ from fastapi.testclient import TestClient
 from app.config import Settings, get_settings
 from app.core.texts import embedded_text
 from app.embedders.batcher import MicroBatcher
-from app.embeddings import embedder_from_settings, load_embedder
+from app.embedders.loading import embedder_from_settings, load_embedder
 from app.main import create_app
 from app.services import build_services
 from app.store.migrate import upgrade

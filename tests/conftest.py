@@ -167,7 +167,7 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 @pytest.fixture(scope="session")
 def embedder():
-    from app.embeddings import load_embedder
+    from app.embedders.loading import load_embedder
 
     return load_embedder()
 
@@ -287,9 +287,9 @@ def shared_math_pool():
     """The math sandbox of the default settings, one for the run: its warm parents start once
     (seconds), not once per test. `services` borrows it; a test that needs other sandbox
     settings builds its own."""
-    from app.sandbox.service import make_pool
+    from app.sandbox.execution import make_math_sandbox
 
-    pool = make_pool(Settings())
+    pool = make_math_sandbox(Settings())
     yield pool
     pool.close()
 
@@ -310,8 +310,8 @@ def services(settings, embedder, shared_math_pool, shared_tabletop_pool):
     (the engine, LLM provider and selection caches are this test's own)."""
     from app.services import build_services
 
-    built = build_services(settings, embedder=embedder, math_pool=shared_math_pool,
-                           tabletop_pool=shared_tabletop_pool)
+    built = build_services(settings, embedder=embedder, math_sandbox=shared_math_pool,
+                           tabletop_sandbox=shared_tabletop_pool)
     yield built
     built.close()
 

@@ -11,11 +11,11 @@ from app.api.bodies import BoundedJSONRoute
 from app.api.deps import QueueDep, SessionDep, SettingsDep
 from app.api.errors import error_responses
 from app.augmentation import AUGMENT_KIND
+from app.augmentation.run import check_limits, load_seeds
 from app.augmentation.schemas import AugmentIn
-from app.augmentation.service import check_limits, load_seeds
 from app.errors import InvalidInput
+from app.jobs.operations import get_job
 from app.jobs.schemas import JobOut
-from app.jobs.service import get_job
 
 router = APIRouter(prefix="/v1", tags=["augment"], route_class=BoundedJSONRoute)
 

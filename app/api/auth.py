@@ -31,7 +31,7 @@ from app import context
 from app.api.errors import ErrorOut
 from app.api.ratelimit import rate_limits, too_many
 from app.config import Settings
-from app.keys.service import MISS, ApiKeyInfo, KeyVerifier, scope_allows
+from app.keys.store import MISS, ApiKeyInfo, KeyVerifier, scope_allows
 
 _bearer = HTTPBearer(auto_error=False, scheme_name="bearer",
                      description="`Authorization: Bearer <key>`; create one with "

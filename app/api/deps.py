@@ -14,7 +14,7 @@ from app.config import Settings
 from app.errors import Unavailable
 from app.jobs.queue import JobQueue
 from app.protocols import Encoder, LanguageModel
-from app.selection.service import SelectionService
+from app.selection.selector import SelectionService
 from app.services import Services
 
 

@@ -12,7 +12,7 @@ from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep, comm
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
 from app.domains.checks import AnswerChecker, check_python_batch
-from app.examples import service
+from app.examples import store
 from app.examples.schemas import (
     AddExamplesOut,
     DuplicateOut,
@@ -34,12 +34,12 @@ def add_examples(name: PoolName, batch: ExampleBatchIn, request: Request, sessio
                  embedder: EmbedderDep, services: ServicesDep) -> Response:
     """In a python pool each example must pass the pool's answer_check (422 naming the first
     that does not); other domains store what they are given (imports are checked)."""
-    pool = service.get_pool(session, name)
+    pool = store.get_pool(session, name)
     check_python_batch(pool, batch.examples, AnswerChecker(services))
-    result = service.add_examples(session, pool, batch.examples, embedder,
+    result = store.add_examples(session, pool, batch.examples, embedder,
                                   actor=actor_of(request))
     return commit_answer(session, AddExamplesOut(
-        created=[service.example_out(e, name) for e in result.created],
+        created=[store.example_out(e, name) for e in result.created],
         duplicates=[DuplicateOut(index=i, existing_id=x) for i, x in result.duplicates],
     ), status_code=status.HTTP_201_CREATED)
 
@@ -58,27 +58,27 @@ def list_examples(
     include_embeddings: bool = False,
     review_state: ReviewState | None = None,
 ) -> ExamplePage:
-    pool = service.get_pool(session, name)
-    rows, next_cursor = service.list_examples(
-        session, pool, origin=origin, metadata=service.parse_metadata_filters(metadata),
+    pool = store.get_pool(session, name)
+    rows, next_cursor = store.list_examples(
+        session, pool, origin=origin, metadata=store.parse_metadata_filters(metadata),
         cursor=cursor, limit=min(limit or settings.limits.page_size_default, settings.limits.page_size_max), q=q,
         review_state=review_state)
-    return ExamplePage(items=[service.example_out(e, name, with_vectors=include_embeddings)
+    return ExamplePage(items=[store.example_out(e, name, with_vectors=include_embeddings)
                               for e in rows], next_cursor=next_cursor)
 
 
 @router.get("/{example_id}", response_model=ExampleOut, responses=error_responses(404))
 def get_example(name: PoolName, example_id: ExampleId, session: SessionDep,
                 include_embeddings: bool = False) -> ExampleOut:
-    pool = service.get_pool(session, name)
-    return service.example_out(service.get_example(session, pool, example_id), name,
+    pool = store.get_pool(session, name)
+    return store.example_out(store.get_example(session, pool, example_id), name,
                                with_vectors=include_embeddings)
 
 
 @router.delete("/{example_id}", status_code=status.HTTP_204_NO_CONTENT,
                responses=error_responses(404))
 def delete_example(name: PoolName, example_id: ExampleId, session: SessionDep) -> Response:
-    pool = service.get_pool(session, name)
-    service.delete_example(session, pool, example_id)
+    pool = store.get_pool(session, name)
+    store.delete_example(session, pool, example_id)
     session.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -18,8 +18,8 @@ from app.api.params import WaitS
 from app.errors import InvalidInput, Unavailable
 from app.jobs.schemas import JobOut
 from app.sandbox import SandboxUnavailable
+from app.sandbox.execution import execute_python
 from app.sandbox.schemas import ExecuteIn, ExecuteOut
-from app.sandbox.service import execute_python
 from app.tabletop.jobs import submit_tabletop
 from app.tabletop.schemas import TabletopExecuteIn
 
@@ -71,10 +71,10 @@ async def execute(
         raise InvalidInput(f"timeout_s: at most {settings.sandbox.timeout_max_s:g} s "
                            "(EXEMPLAR_SANDBOX_TIMEOUT_MAX_S)", field="timeout_s")
     try:
-        with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",
+        with telemetry.span("sandbox.run", {"exemplar.sandbox.profile": "math",
                                             "exemplar.sandbox.timeout_s": body.timeout_s}) as span:
             out = await run_in_threadpool(
-                execute_python, services.math_pool, body.code, timeout_s=body.timeout_s,
+                execute_python, services.math_sandbox, body.code, timeout_s=body.timeout_s,
                 expected=body.expected, rel_tol=body.rel_tol, use_abs=body.use_abs)
             telemetry.set_attributes(span, {"exemplar.sandbox.error": (out.get("error") or {}).get("type")})
     except SandboxUnavailable as exc:

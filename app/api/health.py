@@ -9,7 +9,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
 from app.api.deps import ServicesDep
-from app.jobs.workers import recent_workers
+from app.jobs.presence import recent_workers
 
 router = APIRouter(tags=["health"])
 

@@ -12,7 +12,7 @@ from app.api.deps import QueueDep
 from app.api.errors import error_responses
 from app.api.params import PollWaitS
 from app.job_kinds import JOB_KINDS
-from app.jobs import service
+from app.jobs import operations
 from app.jobs.schemas import JobList, JobOut, JobStatus
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], route_class=BoundedJSONRoute)
@@ -28,7 +28,7 @@ def list_jobs(
     kind: JobKind | None = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> JobList:
-    return service.list_jobs(queue, status=status, kind=kind, limit=limit)
+    return operations.list_jobs(queue, status=status, kind=kind, limit=limit)
 
 
 @router.get("/{job_id}", response_model=JobOut, responses=error_responses(404))
@@ -37,7 +37,7 @@ async def get_job(
     queue: QueueDep,
     wait_s: PollWaitS,
 ) -> JobOut:
-    return await service.wait_for_job(queue, job_id, wait_s)
+    return await operations.wait_for_job(queue, job_id, wait_s)
 
 
 @router.get(
@@ -47,14 +47,14 @@ async def get_job(
                      "description": "The PNG"}, **error_responses(404)},
 )
 def get_job_image(job_id: str, name: str, queue: QueueDep) -> Response:
-    data, content_type = service.get_job_image(queue, job_id, name)
-    return Response(content=data, media_type=content_type, headers=service.IMAGE_HEADERS)
+    data, content_type = operations.get_job_image(queue, job_id, name)
+    return Response(content=data, media_type=content_type, headers=operations.IMAGE_HEADERS)
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut,
              responses=error_responses(404, 409, s409="the job already finished"))
 def cancel_job(job_id: str, queue: QueueDep) -> JobOut:
-    return service.cancel_job(queue, job_id)
+    return operations.cancel_job(queue, job_id)
 
 
 @router.post("/{job_id}/retry", response_model=JobOut,
@@ -63,4 +63,4 @@ def cancel_job(job_id: str, queue: QueueDep) -> JobOut:
 def retry_job(job_id: str, queue: QueueDep) -> JobOut:
     """Queues a failed job again with one more attempt allowed; it runs as soon as a worker is
     free. Its `history` keeps the attempts before (and their errors)."""
-    return service.retry_job(queue, job_id)
+    return operations.retry_job(queue, job_id)

@@ -19,7 +19,7 @@ from fastapi.responses import JSONResponse
 
 from app import context
 from app.api.errors import error_body
-from app.keys.service import holds_key, redact_keys
+from app.keys.store import holds_key, redact_keys
 from app.metrics import HTTP_LATENCY
 
 log = logging.getLogger("exemplar.access")

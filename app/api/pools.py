@@ -23,12 +23,12 @@ from app.api.deps import (
 from app.api.errors import error_responses
 from app.api.params import PoolName
 from app.domains.checks import AnswerChecker
-from app.examples import service
+from app.examples import store
 from app.examples.importers import FORMATS
 from app.examples.reembed import submit_reembed
 from app.examples.schemas import ImportOut, PoolIn, PoolList, PoolOut
+from app.jobs.operations import get_job
 from app.jobs.schemas import JobOut
-from app.jobs.service import get_job
 
 router = APIRouter(prefix="/v1/pools", tags=["pools"], route_class=BoundedJSONRoute)
 
@@ -39,24 +39,24 @@ assert ImportFormat.__args__ == FORMATS  # type: ignore[attr-defined]
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=PoolOut,
              responses=error_responses(409, s409="a pool of that name exists"))
 def create_pool(spec: PoolIn, session: SessionDep) -> Response:
-    pool = service.create_pool(session, spec)
-    return commit_answer(session, service.pool_out(session, pool),
+    pool = store.create_pool(session, spec)
+    return commit_answer(session, store.pool_out(session, pool),
                          status_code=status.HTTP_201_CREATED)
 
 
 @router.get("", response_model=PoolList)
 def list_pools(session: SessionDep) -> PoolList:
-    return PoolList(items=service.list_pools(session))
+    return PoolList(items=store.list_pools(session))
 
 
 @router.get("/{name}", response_model=PoolOut, responses=error_responses(404))
 def get_pool(name: PoolName, session: SessionDep) -> PoolOut:
-    return service.pool_out(session, service.get_pool(session, name))
+    return store.pool_out(session, store.get_pool(session, name))
 
 
 @router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, responses=error_responses(404))
 def delete_pool(name: PoolName, session: SessionDep) -> Response:
-    service.delete_pool(session, name)
+    store.delete_pool(session, name)
     session.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
@@ -93,13 +93,13 @@ async def import_file(
     each its own transaction: an import that stops (after EXEMPLAR_IMPORT_TIMEOUT_S: 413, or
     when the client goes away) keeps the batches written, and the same file sent again reports
     them as duplicates."""
-    text = service.decode_import(await request.body(), settings.limits.max_import_bytes)
-    pool = service.get_pool(session, name)
+    text = store.decode_import(await request.body(), settings.limits.max_import_bytes)
+    pool = store.get_pool(session, name)
     gone = threading.Event()
     watcher = asyncio.create_task(_watch_disconnect(request, gone))
     try:
         result = await run_in_threadpool(
-            service.import_text, session, pool, text, format, embedder,
+            store.import_text, session, pool, text, format, embedder,
             settings.limits.max_batch_examples, checker=AnswerChecker(services), dry_run=dry_run,
             max_records=settings.limits.max_import_records, timeout_s=settings.limits.import_timeout_s,
             batch_examples=settings.limits.import_batch_examples, stopped=gone.is_set)
@@ -124,7 +124,7 @@ async def _watch_disconnect(request: Request, gone: threading.Event) -> None:
                        **error_responses(404)},
             summary="Export a pool as JSONL (import reads it back)")
 def export_pool(name: PoolName, session: SessionDep, services: ServicesDep) -> StreamingResponse:
-    return StreamingResponse(service.export_lines(session, services.sessions, name),
+    return StreamingResponse(store.export_lines(session, services.sessions, name),
                              media_type="application/x-ndjson",
                              headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})
 

@@ -12,7 +12,7 @@ from app.api.deps import EmbedderDep, ServicesDep, SessionDep, commit_answer
 from app.api.errors import error_responses
 from app.api.params import ExampleId, PoolName
 from app.domains.checks import AnswerChecker
-from app.examples import review, service
+from app.examples import review, store
 from app.examples.review_schemas import (
     EventOut,
     EventPage,
@@ -37,8 +37,8 @@ def event_out(event: ExampleEvent) -> EventOut:
 @router.patch("/v1/pools/{name}", response_model=PoolOut, responses=error_responses(404),
               summary="Change a pool's options (require_approval, description)")
 def update_pool(name: PoolName, patch: PoolPatch, session: SessionDep) -> Response:
-    pool = review.update_pool(session, service.get_pool(session, name), patch)
-    return commit_answer(session, service.pool_out(session, pool))
+    pool = review.update_pool(session, store.get_pool(session, name), patch)
+    return commit_answer(session, store.pool_out(session, pool))
 
 
 @router.patch("/v1/pools/{name}/examples/{example_id}", response_model=ExampleOut,
@@ -54,12 +54,12 @@ async def update_example(name: PoolName, example_id: ExampleId, patch: ExamplePa
     actor = actor_of(request)
 
     def run() -> Response:
-        pool = service.get_pool(session, name)
-        example = service.get_example(session, pool, example_id)
+        pool = store.get_pool(session, name)
+        example = store.get_example(session, pool, example_id)
         review.update_example(session, pool, example, patch, embedder=embedder,
                               checker=AnswerChecker(services), actor=actor)
         session.flush()
-        return commit_answer(session, service.example_out(example, name))
+        return commit_answer(session, store.example_out(example, name))
 
     return await run_in_threadpool(run)
 
@@ -68,7 +68,7 @@ async def update_example(name: PoolName, example_id: ExampleId, patch: ExamplePa
              responses=error_responses(404), summary="Approve or reject many examples at once")
 def review_examples(name: PoolName, decision: ReviewIn, request: Request,
                     session: SessionDep) -> ReviewOut:
-    pool = service.get_pool(session, name)
+    pool = store.get_pool(session, name)
     changed, unchanged = review.review(session, pool, decision, actor=actor_of(request))
     return commit_answer(session, ReviewOut(
         changed=[ReviewChangeOut(id=i, previous=p, state=s) for i, p, s in changed],
@@ -78,8 +78,8 @@ def review_examples(name: PoolName, decision: ReviewIn, request: Request,
 @router.get("/v1/pools/{name}/examples/{example_id}/events", response_model=EventPage,
             responses=error_responses(404), summary="An example's history: who changed what, when")
 def example_events(name: PoolName, example_id: ExampleId, session: SessionDep) -> EventPage:
-    pool = service.get_pool(session, name)
+    pool = store.get_pool(session, name)
     events = review.events(session, pool, example_id)
     if not events:
-        service.get_example(session, pool, example_id)  # 404 when it never existed
+        store.get_example(session, pool, example_id)  # 404 when it never existed
     return EventPage(items=[event_out(e) for e in events])

@@ -17,7 +17,7 @@ from app.jobs.schemas import JobOut
 from app.jobs.states import JobState
 from app.solve import SolveIn, SolveOut, check_request, solve
 from app.solve.jobs import job_error_status, submit_solve
-from app.solve.service import TABLETOP_DOMAIN
+from app.solve.solver import TABLETOP_DOMAIN
 
 router = APIRouter(prefix="/v1", tags=["solve"], route_class=BoundedJSONRoute)
 

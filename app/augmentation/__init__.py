@@ -2,7 +2,7 @@
 the configured LLM and the sandbox, accepted examples stored through `add_examples`.
 
     from app.augmentation.schemas import AugmentIn
-    from app.augmentation.service import run_augment
+    from app.augmentation.run import run_augment
     result = run_augment(services, AugmentIn(pool="math", stages=[1, 2, 3], iterations=2),
                          tag="notebook")
     result.counts             # AugmentCounts(seeds=..., accepted=..., rejected=..., ...)

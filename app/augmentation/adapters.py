@@ -93,7 +93,7 @@ class SandboxExecutor:
         self.timeout_s = timeout_s
 
     def run(self, program: str, item: Item) -> list[RunOutcome]:
-        with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",
+        with telemetry.span("sandbox.run", {"exemplar.sandbox.profile": "math",
                                             "exemplar.sandbox.timeout_s": self.timeout_s}) as span:
             result = self.pool.run(program, timeout_s=self.timeout_s)
             telemetry.set_attributes(span, {"exemplar.sandbox.error":

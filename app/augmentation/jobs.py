@@ -15,8 +15,8 @@ from app.jobs.registry import JobContext, RetryableJobError
 
 
 def run_augment_job(ctx: JobContext) -> dict[str, Any]:
+    from app.augmentation.run import run_augment
     from app.augmentation.schemas import AugmentIn
-    from app.augmentation.service import run_augment
     from app.llm.errors import LLMTimeout, LLMUnavailable
     from app.sandbox import SandboxUnavailable
 

@@ -44,7 +44,7 @@ def augment(
     The options are POST /v1/augment's body (`AugmentIn`), checked the same way."""
     from tqdm import tqdm
 
-    from app.augmentation.service import check_limits, run_augment
+    from app.augmentation.run import check_limits, run_augment
     from app.errors import InvalidInput
     from app.services import build_services
 

@@ -53,7 +53,7 @@ def purge(
 
 def retry(job_id: Annotated[str, typer.Argument(help="the failed job's id")]) -> None:
     """Queue a failed job for one more attempt (POST /v1/jobs/{id}/retry)."""
-    from app.jobs.service import retry_job
+    from app.jobs.operations import retry_job
 
     queue = _queue()
     try:

@@ -1,7 +1,7 @@
 """The pure half of solving: what counts as a failed try, whether to try again, and the
 follow-up prompt that sends a failed program back to the LLM with its error.
 
-No I/O: `app.solve.service` runs the LLM and the sandbox and asks these functions what to do.
+No I/O: `app.solve.solver` runs the LLM and the sandbox and asks these functions what to do.
 
 A base (completion) model continues text, so the follow-up is not a chat message but the same
 few-shot prompt, continued: the original prompt (ending with the open query), the failed

@@ -24,7 +24,7 @@ _TESTS_MARK = "# --- tests ---"
 
 
 class Runner(Protocol):
-    """A sandbox pool (`app.sandbox.SandboxPool`, `RoutedPool`)."""
+    """A sandbox pool (`app.sandbox.Sandbox`, `RoutedSandbox`)."""
 
     def run(self, code: str, *, timeout_s: float | None = None) -> Any: ...
 
@@ -175,11 +175,11 @@ class AnswerChecker:
                 reason = parse_reason(answer)
                 return Check(reason is None, reason)
             if pool.domain == PYTHON_DOMAIN:
-                return run_python(self.services.python_pool, answer,
+                return run_python(self.services.python_sandbox, answer,
                                   answer_check=pool.answer_check or "ans",
                                   expected=expected_output,
                                   tests=(metadata or {}).get(TESTS_KEY))
-            return run_math(self.services.math_pool, answer)
+            return run_math(self.services.math_sandbox, answer)
         except SandboxUnavailable as exc:
             raise Unavailable(f"the sandbox is not available to check answers: {exc}") from None
 

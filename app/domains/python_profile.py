@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from typing import Any
 
     from app.config import Settings
-    from app.sandbox.pool import SandboxPool
+    from app.sandbox.host import Sandbox
 
 PYTHON_MODULES = (
     "math", "itertools", "functools", "collections", "operator", "heapq", "bisect", "string",
@@ -61,11 +61,11 @@ PYTHON = Profile(
 )
 
 
-def make_python_pool(settings: Settings) -> SandboxPool:
+def make_python_sandbox(settings: Settings) -> Sandbox:
     """The python domain's sandbox as the settings describe the math one (not started)."""
-    from app.sandbox import SandboxPool
+    from app.sandbox import Sandbox
 
-    return SandboxPool("app.domains.python_profile:PYTHON", workers=settings.sandbox.workers,
+    return Sandbox("app.domains.python_profile:PYTHON", workers=settings.sandbox.workers,
                        timeout_s=settings.sandbox.timeout_s, memory_mb=settings.sandbox.memory_mb,
                        max_output_chars=settings.sandbox.max_output_chars,
                        max_timeout_s=settings.sandbox.timeout_max_s,

@@ -1,4 +1,4 @@
-"""Running a solve's program in the python domain (`app.solve.service` picks this for pools of
+"""Running a solve's program in the python domain (`app.solve.solver` picks this for pools of
 domain ``python``): the python sandbox, and the expected ``ans`` compared as a whole value."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from app.domains.checks import Runner, values_equal
 
 def execute_program(pool: Runner, code: str, *, timeout_s: float | None = None,
                     expected: Any = None, **_pot_options: Any) -> dict[str, Any]:
-    """As `app.sandbox.service.execute_python` (``{ans, stdout, error, duration_ms}``, plus
+    """As `app.sandbox.execution.execute_python` (``{ans, stdout, error, duration_ms}``, plus
     ``correct`` with ``expected``), with ``ans`` the program's JSON value."""
-    from app.sandbox.service import clean_text, jsonable_answer
+    from app.sandbox.execution import clean_text, jsonable_answer
 
     result = pool.run(code, timeout_s=timeout_s)
     out: dict[str, Any] = {

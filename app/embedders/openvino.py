@@ -30,7 +30,7 @@ import numpy as np
 # from every process that converts or compiles a model: a service must not phone home, and with
 # no network each API/worker start spent hundreds of DNS lookups on it. Set to 0 to send them.
 os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
-# ImportError here is how app.embeddings learns it is not installed.
+# ImportError here is how app.embedders.loading learns it is not installed.
 import openvino as ov  # noqa: E402
 
 log = logging.getLogger("exemplar.embeddings")
@@ -70,7 +70,7 @@ class OpenVINOEmbedder:
              cache_dir: Path | None = None) -> OpenVINOEmbedder:
         from sentence_transformers import SentenceTransformer
 
-        from app.embeddings import quiet_model_loading
+        from app.embedders.loading import quiet_model_loading
 
         quiet_model_loading()
         st = SentenceTransformer(path, device="cpu", local_files_only=True)

@@ -256,7 +256,7 @@ def run_bench_augment(services: Services, options: AugmentBenchOptions, *,
     import datetime as dt
 
     from app.augmentation.adapters import AUGMENT_TEMPLATES, SandboxExecutor, template_demos
-    from app.augmentation.service import llm_generator
+    from app.augmentation.run import llm_generator
     from app.evaluation import report as reporting
     from app.services import migrate_database
 
@@ -269,10 +269,10 @@ def run_bench_augment(services: Services, options: AugmentBenchOptions, *,
     started = time.monotonic()
     folder = o.data_dir or Path(settings.paths.data_dir)
     result = run_augment_bench(
-        data_dir=folder, llm=llm, pool=services.math_pool,
+        data_dir=folder, llm=llm, pool=services.math_sandbox,
         embed=services.embedder.encode,
         generator=llm_generator(llm, settings, "bench:augment"),
-        executor=SandboxExecutor(services.math_pool), limit=o.limit, iterations=o.iterations,
+        executor=SandboxExecutor(services.math_sandbox), limit=o.limit, iterations=o.iterations,
         retries=o.retries, threshold=settings.augment.similarity_threshold,
         seed=settings.augment.seed, log=log,
         templates=AUGMENT_TEMPLATES, demos=template_demos(AUGMENT_TEMPLATES))

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 from sqlalchemy import func, select
 
 from app.evaluation.data import load_pot_prompts
-from app.examples import service as examples
+from app.examples import store as examples
 from app.examples.schemas import PoolIn
 from app.store.models import Example, Pool
 
@@ -117,8 +117,8 @@ def ensure_tabletop_pool(services: Services, name: str, *, augment: bool = True,
 def _augment(services: Services, pool: str, domain: str, stages: Sequence[int], iterations: int,
              retries: int, log: Callable[[str], None]) -> dict[str, Any]:
     """One augmentation run over the pool's seeds, as `exemplar augment` and the job run it."""
+    from app.augmentation.run import run_augment
     from app.augmentation.schemas import AugmentIn
-    from app.augmentation.service import run_augment
 
     request = AugmentIn(pool=pool, stages=sorted(set(stages)), iterations=iterations,
                         retries=retries)

@@ -73,9 +73,9 @@ def run_bench_tabletop(services: Services, options: TabletopBenchOptions, *,
     from app.evaluation import tabletop as tt
     from app.jobs.states import TERMINAL_STATES, JobState
     from app.jobs.worker import Worker
+    from app.services import migrate_database
     from app.solve.jobs import SOLVE_KIND, enqueue_solve
     from app.solve.schemas import SolveIn
-    from app.services import migrate_database
 
     o = options
     strategies = list(o.strategies)

@@ -347,10 +347,9 @@ def total_tokens(result: Any) -> float:
 def store_auto_choice(sessions: Any, pool: str, choice: Mapping[str, Any], source: str) -> None:
     """Keep the choice and its evidence in the pool's selection_params["auto"] (what
     `strategy: "auto"` reads); the pool's own selection knobs stay as they were."""
-    from app.core.clock import utcnow
-
     from sqlalchemy import select
 
+    from app.core.clock import utcnow
     from app.selection.auto import AUTO_KEY
     from app.store.models import Pool
 

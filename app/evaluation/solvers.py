@@ -17,7 +17,7 @@ from app.evaluation.data import MathQuestion
 from app.evaluation.math import QuestionResult, strategy_spec
 
 if TYPE_CHECKING:
-    from app.llm.service import LLM
+    from app.llm.completion import LLM
     from app.protocols import LanguageModel
     from app.services import Services
 
@@ -99,7 +99,7 @@ class MeteredLLM:
         return done
 
     def run(self, template, examples, query, **kwargs: Any):
-        from app.llm.service import LLM
+        from app.llm.completion import LLM
 
         return LLM.run(self, template, examples, query, **kwargs)  # renders, then self.complete
 
@@ -139,7 +139,7 @@ def math_solver(services: Services, pool: str, llm: MeteredLLM, *, use_abs: bool
     `strategy_spec`'s (calibration's grid)."""
     from app.selection.llm_features import LlmFeatureSource
     from app.selection.schemas import SelectKnobs
-    from app.selection.service import SelectionService
+    from app.selection.selector import SelectionService
     from app.solve import SolveIn, solve
 
     base = services.selection
@@ -149,7 +149,7 @@ def math_solver(services: Services, pool: str, llm: MeteredLLM, *, use_abs: bool
     def view_for(name: str) -> BenchServices:
         if name not in views:
             selection = SelectionService(base.sessions, base.embedder, features,
-                                         defaults=base.defaults, pool_cache=base.pool_cache,
+                                         defaults=base.defaults, matrix_cache=base.matrix_cache,
                                          prompt_order=base.prompt_order)
             views[name] = BenchServices(services, llm, selection)
         return views[name]

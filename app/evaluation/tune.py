@@ -367,7 +367,7 @@ def run_tune(services: Services, options: TuneOptions, *, say: Callable[[str], N
     from app.llm import prompts
     from app.selection.concepts import fill_example_concepts
     from app.selection.llm_features import LlmFeatureSource
-    from app.selection.service import FORMAT_TEMPLATES, SelectionService, params_from_settings, resolve_params
+    from app.selection.selector import FORMAT_TEMPLATES, SelectionService, params_from_settings, resolve_params
     from app.store.db import redact_url
 
     o = options
@@ -395,7 +395,7 @@ def run_tune(services: Services, options: TuneOptions, *, say: Callable[[str], N
                             tag=f"tune:{study_name}").text
 
     def run(code: str) -> Any:
-        result = services.math_pool.run(code)
+        result = services.math_sandbox.run(code)
         return None if result.error else result.ans
 
     for item in tqdm(dev_set, desc="question features", unit="q"):

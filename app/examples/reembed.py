@@ -21,7 +21,7 @@ from sqlalchemy import bindparam, select, update
 from sqlalchemy.orm import Session
 
 from app.core.texts import embedded_text
-from app.examples.service import get_pool
+from app.examples.store import get_pool
 from app.jobs.registry import JobContext
 from app.store.models import Example, Pool
 from app.store.pgvector import write_question_vectors

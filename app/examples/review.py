@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 from app.context import current_key_id
 from app.core.texts import embedded_text
 from app.domains.checks import AnswerChecker
-from app.embeddings import Embedder
+from app.embedders.loading import Embedder
 from app.errors import Conflict, InvalidInput, NotFound
 from app.examples.pool_embedding import claim_for_write
 from app.examples.review_schemas import ExamplePatch, PoolPatch, ReviewIn
@@ -85,7 +85,7 @@ def update_example(session: Session, pool: Pool, example: Example, patch: Exampl
     """Apply ``patch``: re-embed on a new question/passage/answer, re-check on a new answer,
     expected_output or metadata (InvalidInput with the check's reason, nothing written),
     record the change. Conflict when the edit makes it a copy of another example."""
-    from app.examples.service import bump_version, complexity_of, content_hash
+    from app.examples.store import bump_version, complexity_of, content_hash
 
     given = patch.model_fields_set - {"reason"}
     new: dict[str, Any] = {}
@@ -161,7 +161,7 @@ def review(session: Session, pool: Pool, decision: ReviewIn, *,
            actor: str | None = None) -> tuple[list[tuple[int, str, str]], list[int]]:
     """Set many examples' state at once: ([(id, previous, state)], unchanged ids). Seeds asked
     to be ``pending`` stay seeds. NotFound (nothing changed) when an id is not in the pool."""
-    from app.examples.service import bump_version
+    from app.examples.store import bump_version
 
     ids = list(dict.fromkeys(decision.ids))
     rows = {e.id: e for e in session.scalars(select(Example).where(
@@ -189,7 +189,7 @@ def review(session: Session, pool: Pool, decision: ReviewIn, *,
 
 
 def update_pool(session: Session, pool: Pool, patch: PoolPatch) -> Pool:
-    from app.examples.service import bump_version
+    from app.examples.store import bump_version
 
     given = patch.model_fields_set
     if "require_approval" in given and patch.require_approval is not None \
@@ -203,6 +203,6 @@ def update_pool(session: Session, pool: Pool, patch: PoolPatch) -> Pool:
 
 
 def _jsonable(changes: dict[str, Any]) -> dict[str, Any]:
-    from app.sandbox.service import jsonable_answer
+    from app.sandbox.execution import jsonable_answer
 
     return jsonable_answer(changes)

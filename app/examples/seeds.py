@@ -9,7 +9,7 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.examples import service
+from app.examples import store
 from app.examples.schemas import PoolIn
 from app.protocols import Encoder
 from app.store.models import Pool
@@ -46,11 +46,11 @@ def load_builtin_seeds(session: Session, embedder: Encoder) -> dict[str, dict[st
             continue
         pool = session.scalar(select(Pool).where(Pool.name == seed.name))
         if pool is None:
-            pool = service.create_pool(session, PoolIn(
+            pool = store.create_pool(session, PoolIn(
                 name=seed.name, domain=seed.domain, prompt_format=seed.prompt_format,
                 description=seed.description, prompt_header=seed.header))
         records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-        drafts = service.drafts_from_records(records)
-        result = service.add_examples(session, pool, drafts, embedder)
+        drafts = store.drafts_from_records(records)
+        result = store.add_examples(session, pool, drafts, embedder)
         report[seed.name] = {"created": len(result.created), "duplicates": len(result.duplicates)}
     return report

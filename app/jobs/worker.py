@@ -287,11 +287,11 @@ class Worker:
         return str(getattr(llm, "endpoint", "") or "")
 
     def _registry(self, action: str, **kwargs: Any) -> None:
-        """Keep this worker's row in `workers` (app.jobs.workers); a failure only logs."""
-        from app.jobs import workers
+        """Keep this worker's row in `workers` (app.jobs.presence); a failure only logs."""
+        from app.jobs import presence
 
         try:
-            getattr(workers, action)(self.queue.engine, self.worker_id, **kwargs)
+            getattr(presence, action)(self.queue.engine, self.worker_id, **kwargs)
         except Exception:  # noqa: BLE001 - the row is for operators; jobs matter more
             log.warning("worker %s: could not %s in the workers table", self.worker_id, action)
 

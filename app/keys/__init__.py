@@ -1,6 +1,6 @@
 """API keys: create, list, revoke and verify them (`exemplar keys ...`, /v1/keys, app/api/auth.py)."""
 
-from app.keys.service import (
+from app.keys.store import (
     SCOPES,
     ApiKeyInfo,
     KeyVerifier,

@@ -31,6 +31,7 @@ See docs/llm.md for the settings and for pointing at a real endpoint.
 """
 
 from app.llm.client import OpenAICompatClient
+from app.llm.completion import LLM, Completion, Usage
 from app.llm.embedded import EmbeddedServer
 from app.llm.errors import (
     LLMBadResponse,
@@ -42,7 +43,6 @@ from app.llm.errors import (
 )
 from app.llm.factory import LLMProvider
 from app.llm.prompts import Prompt, PromptTemplate, render
-from app.llm.service import LLM, Completion, Usage
 from app.llm.store import CallRecord, LLMStore, MemoryLLMStore, UsageSummary
 
 __all__ = [

@@ -7,8 +7,8 @@ import threading
 from typing import TYPE_CHECKING, Any
 
 from app.llm.client import OpenAICompatClient
+from app.llm.completion import LLM, Api, Dialect
 from app.llm.embedded import EmbeddedServer
-from app.llm.service import LLM, Api, Dialect
 from app.llm.store import LLMStore, MemoryLLMStore
 
 if TYPE_CHECKING:

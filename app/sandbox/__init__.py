@@ -5,7 +5,7 @@ and IPC namespace, started by a warm parent that never sees client data, and kil
 started when its result arrives or its time is up; the host talks to the run over the run's
 own pipes and trusts nothing it reads beyond a bounded, checked frame.
 
-Untrusted code never runs in the calling process. :class:`SandboxPool` keeps ``workers`` warm
+Untrusted code never runs in the calling process. :class:`Sandbox` keeps ``workers`` warm
 parents, each inside bubblewrap when it works here (new user/pid/net/ipc/uts namespaces, no
 capabilities, a read-only root with only the Python install and ``app/``), with its profile's
 modules already imported; after its profile's ``setup()`` it drops every capability and
@@ -20,11 +20,11 @@ timeout, with bounded stdout/stderr. :func:`isolation_status` says what is in fo
 
 Running a math (PoT) program::
 
-    from app.sandbox import SandboxPool
-    with SandboxPool(workers=1) as pool:          # profile "app.sandbox.profiles:MATH"
-        result = pool.run("import math\\nans = math.sqrt(16)", timeout_s=5)
+    from app.sandbox import Sandbox
+    with Sandbox(workers=1) as pool:          # profile "app.sandbox.profiles:MATH"
+        result = host.run("import math\\nans = math.sqrt(16)", timeout_s=5)
         assert result.ans == 4.0 and result.error is None
-        bad = pool.run("x = 1\\ny = x / 0")
+        bad = host.run("x = 1\\ny = x / 0")
         assert (bad.error.type, bad.error.line) == ("ZeroDivisionError", 2)
 
 Reusing it for other programs (robot code) takes a :class:`Profile`, defined at module level
@@ -35,7 +35,7 @@ warm parent imports the profile again inside it), named as ``"package.module:NAM
 - ``setup()``: runs once in the warm parent after the preload, returns ``state`` (a scene);
 - ``make_globals(state, context, host)``: runs in each child before the program (already
   under the rlimits and seccomp filter: no file writes, no forks) and returns the globals it
-  sees; ``context`` is the JSON ``pool.run(..., context=...)`` passed, and
+  sees; ``context`` is the JSON ``host.run(..., context=...)`` passed, and
   ``host.call(name, *args, **kwargs)`` sends a request over the pipe to the host process, whose
   ``host_handler(name, args, kwargs)`` answers it with JSON (the sandbox has no network; the
   host makes the LLM call). Waiting for the host does not count against the timeout;
@@ -44,21 +44,21 @@ warm parent imports the profile again inside it), named as ``"package.module:NAM
 
 ``app/sandbox/example_profile.py`` is such a profile; this runs as is::
 
-    from app.sandbox import SandboxPool
+    from app.sandbox import Sandbox
 
     def answer(name, args, kwargs):              # runs in the host; may call the LLM
         assert name == "parse_obj_name"
         return args[0].upper()
 
-    with SandboxPool("app.sandbox.example_profile:ROBOT_EXAMPLE", workers=1,
+    with Sandbox("app.sandbox.example_profile:ROBOT_EXAMPLE", workers=1,
                      host_handler=answer) as pool:
-        r = pool.run("ret_val = [parse_obj_name(o) for o in objects], table",
+        r = host.run("ret_val = [parse_obj_name(o) for o in objects], table",
                      context={"objects": ["red block"]})
         assert r.ans == [["RED BLOCK"], "wooden"]
 
 The pool is thread-safe (each call takes an idle warm parent, blocking while all are busy), so
-FastAPI's sync routes call ``pool.run`` directly; it starts lazily on first use (or with
-``start()``) and ``close()`` shuts every warm parent down. :func:`math_pool` (what
+FastAPI's sync routes call ``host.run`` directly; it starts lazily on first use (or with
+``start()``) and ``close()`` shuts every warm parent down. :func:`math_sandbox` (what
 POST /v1/execute uses) routes each program to a light stdlib-only pool, or to one with numpy or
 sympy (or the less common standard modules) preloaded when the program names them. A warm
 parent that dies (a child killed it, or it stopped answering) is replaced and the program
@@ -81,37 +81,37 @@ TYPE_CHECKING = False  # typing stays out of the warm parent (see app.sandbox.pr
 if TYPE_CHECKING:
     from typing import Any
 
-    from app.sandbox.pool import RoutedPool, SandboxPool
+    from app.sandbox.host import RoutedSandbox, Sandbox
 
 __all__ = [
-    "HostHandler", "MATH", "Profile", "ProgramError", "RoutedPool", "RunResult", "SandboxPool",
-    "SandboxUnavailable", "isolation_status", "math_pool",
+    "HostHandler", "MATH", "Profile", "ProgramError", "RoutedSandbox", "RunResult", "Sandbox",
+    "SandboxUnavailable", "isolation_status", "math_sandbox",
 ]
-_FROM_POOL = {"HostHandler", "ProgramError", "RoutedPool", "RunResult", "SandboxPool",
-              "SandboxUnavailable", "math_pool"}
+_FROM_HOST = {"HostHandler", "ProgramError", "RoutedSandbox", "RunResult", "Sandbox",
+              "SandboxUnavailable", "math_sandbox"}
 
 
 def __getattr__(name: str) -> Any:
     # The pool (threads, subprocess) is imported on first use: the warm parent, which imports
     # this package too, must not, since every import with an at-fork hook (threading's) makes
     # each fork touch more memory.
-    if name in _FROM_POOL:
-        from app.sandbox import pool
+    if name in _FROM_HOST:
+        from app.sandbox import host
 
-        return getattr(pool, name)
+        return getattr(host, name)
     raise AttributeError(f"module 'app.sandbox' has no attribute {name!r}")
 
 
-def isolation_status(pool: SandboxPool | RoutedPool | None = None) -> dict[str, Any]:
+def isolation_status(sandbox: Sandbox | RoutedSandbox | None = None) -> dict[str, Any]:
     """What isolation the sandbox gives here, for /readyz.
 
-    With a started ``pool`` it reports what that pool's warm parents achieved; otherwise what a
+    With a started ``sandbox`` it reports what that pool's warm parents achieved; otherwise what a
     pool would get (probing bubblewrap once), with ``"started": False``.
     """
     from app.sandbox import isolation, seccomp
 
-    if pool is not None and pool.status().get("started"):
-        return {"ok": True, **pool.status()}
+    if sandbox is not None and sandbox.status().get("started"):
+        return {"ok": True, **sandbox.status()}
     probe = isolation.bubblewrap_probe()
     bwrap = probe.path is not None
     use_seccomp = seccomp.seccomp_supported()

@@ -1,7 +1,7 @@
 """The warm parent: a zygote inside the sandbox that preloads a profile and starts one run per
 program, each in a PID and IPC namespace of its own. It never sees a client's data.
 
-Started by :class:`app.sandbox.pool.WarmProcess` as
+Started by :class:`app.sandbox.host.WarmProcess` as
 ``python -c "from app.sandbox.warm import main; main()"``, inside bubblewrap when available,
 with a ``SOCK_SEQPACKET`` control socket as its stdin. Control messages are one JSON object a
 datagram:

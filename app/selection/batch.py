@@ -26,7 +26,7 @@ from app.examples.pool_embedding import check_selectable
 from app.schema_types import NoNulText
 from app.selection.features import LlmText, QueryFeatureCache, QueryFeatures, feature_key
 from app.selection.schemas import SelectKnobs, SelectOut, StrategyName
-from app.selection.service import SelectionService, resolve_params
+from app.selection.selector import SelectionService, resolve_params
 
 MAX_BATCH_QUESTIONS = 256
 

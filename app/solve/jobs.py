@@ -1,5 +1,5 @@
 """Job kind `solve`: a whole solve (selection, LLM calls, every episode and retry) in a worker,
-and its submission. The API queues a tabletop solve as this job (see app.solve.service for why);
+and its submission. The API queues a tabletop solve as this job (see app.solve.solver for why);
 a benchmark may queue any solve, math too, to spread questions over workers.
 
 Payload: `SolveIn` as JSON. Result: `SolveOut` as JSON, its render URLs pointing at this job's
@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING, Any
 from starlette.concurrency import run_in_threadpool
 
 from app.errors import Unavailable
+from app.jobs.operations import get_job, wait_for_job
 from app.jobs.queue import JobQueue
 from app.jobs.registry import JobContext, JobOutput, RetryableJobError
 from app.jobs.schemas import JobOut
-from app.jobs.service import get_job, wait_for_job
 from app.solve.schemas import SolveIn
-from app.solve.service import solve
+from app.solve.solver import solve
 
 if TYPE_CHECKING:
     from app.config import Settings

@@ -30,9 +30,9 @@ CHILD_MAX_TOKENS = 384
 
 def make_tabletop_pool(settings: Settings) -> Any:
     """Warm tabletop sandboxes (one per job a worker runs at once), started on first use."""
-    from app.sandbox import SandboxPool
+    from app.sandbox import Sandbox
 
-    return SandboxPool(
+    return Sandbox(
         SPEC,
         workers=max(1, int(settings.worker.concurrency)),
         timeout_s=float(settings.tabletop.timeout_s) + SANDBOX_MARGIN_S,
@@ -99,7 +99,7 @@ def run_program(
     Raises `SandboxUnavailable` when no sandbox could start."""
     context = {"code": code, "scene": scene, "task": task, "timeout_s": timeout_s,
                "max_actions": max_actions, "report_actions": report_actions}
-    with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "tabletop",
+    with telemetry.span("sandbox.run", {"exemplar.sandbox.profile": "tabletop",
                                         "exemplar.sandbox.timeout_s": timeout_s}) as span:
         run = pool.run(PROGRAM, timeout_s=timeout_s + SANDBOX_MARGIN_S, context=context,
                        host_handler=host_handler)

@@ -3,7 +3,7 @@ submission (what POST /v1/execute with kind "tabletop" calls).
 
 Payload: `TabletopExecuteIn` (``{"code", "scene" | "task", "timeout_s", "max_actions"}``, the
 limits filled from the settings when the job is queued). The episode runs in the worker's
-tabletop pool (`Services.tabletop_pool`); a child program's LLM call comes back over the pipe
+tabletop pool (`Services.tabletop_sandbox`); a child program's LLM call comes back over the pipe
 and is answered through the worker's LLM (`app.tabletop.execution.host_calls`).
 
 Result: what `app.tabletop.runner.run_episode` returns (success against the task's check when a
@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING
 from starlette.concurrency import run_in_threadpool
 
 from app.errors import InvalidInput
+from app.jobs.operations import get_job, wait_for_job
 from app.jobs.queue import JobQueue
 from app.jobs.registry import JobContext, JobOutput, RetryableJobError
 from app.jobs.schemas import JobOut
-from app.jobs.service import get_job, wait_for_job
 from app.jobs.states import TERMINAL_STATES
 from app.tabletop.execution import host_calls, run_program
 from app.tabletop.schemas import TabletopExecuteIn
@@ -61,7 +61,7 @@ def run_tabletop_job(ctx: JobContext) -> JobOutput:
 
     try:
         episode = run_program(
-            ctx.services.tabletop_pool, spec.code, scene=spec.scene, task=spec.task,
+            ctx.services.tabletop_sandbox, spec.code, scene=spec.scene, task=spec.task,
             timeout_s=spec.timeout_s or settings.tabletop.timeout_s,
             max_actions=spec.max_actions or settings.tabletop.max_actions,
             host_handler=handler, report_actions=True)

@@ -17,7 +17,7 @@ from fastapi.staticfiles import StaticFiles
 
 from app.api.deps import QueueDep, SessionDep, SettingsDep
 from app.evaluation.report import reports_root
-from app.examples import service as examples
+from app.examples import store as examples
 from app.ui import access, jobs, playground, pools, reports, review
 from app.ui.rendering import UIRoute, render
 

@@ -23,7 +23,7 @@ from app.api.auth import (
     authorize_write,
     verify_key_limited,
 )
-from app.keys.service import scope_allows
+from app.keys.store import scope_allows
 from app.ui.rendering import UIRoute, redirect, render
 
 ui_read = authorize_read

@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import QueueDep, SessionDep
 from app.errors import NotFound
-from app.jobs import service
+from app.jobs import operations
 from app.jobs.schemas import JobStatus
 from app.jobs.states import TERMINAL_STATES, JobState
 from app.solve import SolveOut
@@ -41,7 +41,7 @@ async def job_page(request: Request, job_id: str, queue: QueueDep, session: Sess
     raw = await run_in_threadpool(queue.get, job_id)
     if raw is None:
         raise NotFound(f"no job {job_id!r}", field="job_id")
-    job = await run_in_threadpool(service.get_job, queue, job_id)
+    job = await run_in_threadpool(operations.get_job, queue, job_id)
     solved = None
     if job.kind == "solve" and job.result is not None:
         solved = SolveOut.model_validate(job.result)
@@ -60,12 +60,12 @@ async def job_page(request: Request, job_id: str, queue: QueueDep, session: Sess
 @router.post("/{job_id}/cancel", dependencies=[Depends(ui_write)])
 async def cancel_job(request: Request, job_id: str, queue: QueueDep):
     """The API's POST /v1/jobs/{id}/cancel: a queued job stops now, a running one soon."""
-    await run_in_threadpool(service.cancel_job, queue, job_id)
+    await run_in_threadpool(operations.cancel_job, queue, job_id)
     return redirect(request, f"/ui/jobs/{job_id}")
 
 
 @router.get("/{job_id}/images/{name}")
 def job_image(job_id: str, name: str, queue: QueueDep) -> Response:
     """The API's GET /v1/jobs/{id}/images/{name}, reachable with the console's cookie."""
-    data, content_type = service.get_job_image(queue, job_id, name)
-    return Response(content=data, media_type=content_type, headers=service.IMAGE_HEADERS)
+    data, content_type = operations.get_job_image(queue, job_id, name)
+    return Response(content=data, media_type=content_type, headers=operations.IMAGE_HEADERS)

@@ -12,11 +12,11 @@ from fastapi import APIRouter, Depends, Form, Query, Request
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import ServicesDep, SessionDep
-from app.examples import service as examples
+from app.examples import store as examples
 from app.selection.schemas import SelectIn
 from app.solve import SolveIn, check_request, solve
 from app.solve.jobs import submit_solve
-from app.solve.service import TABLETOP_DOMAIN
+from app.solve.solver import TABLETOP_DOMAIN
 from app.tabletop.tasks import TEMPLATES
 from app.ui import pool_views, security
 from app.ui.access import require_write, ui_read, ui_write

@@ -13,7 +13,7 @@ from starlette.concurrency import run_in_threadpool
 from app.api.deps import EmbedderDep, ServicesDep, SessionDep, SettingsDep
 from app.domains.checks import AnswerChecker
 from app.errors import InvalidInput
-from app.examples import service
+from app.examples import store
 from app.examples.importers import FORMATS
 from app.examples.schemas import PoolIn
 from app.ui import pool_views
@@ -27,8 +27,8 @@ PAGE = 50
 @router.get("", dependencies=[Depends(ui_read)])
 def pools_page(request: Request, session: SessionDep,
                deleted: Annotated[str, Query(max_length=100)] = ""):
-    return render(request, "pools.html", pools=service.list_pools(session),
-                  origins=service.origin_counts(session), deleted=deleted)
+    return render(request, "pools.html", pools=store.list_pools(session),
+                  origins=store.origin_counts(session), deleted=deleted)
 
 
 @router.post("", dependencies=[Depends(ui_write)])
@@ -36,7 +36,7 @@ def create_pool(request: Request, session: SessionDep, name: Annotated[str, Form
                 domain: Annotated[str, Form()], description: Annotated[str, Form()] = ""):
     spec = parse_form(request, PoolIn, {"name": name.strip(), "domain": domain,
                                "description": description.strip() or None})
-    service.create_pool(session, spec)
+    store.create_pool(session, spec)
     session.commit()
     return redirect(request, f"/ui/pools/{spec.name}")
 
@@ -45,11 +45,11 @@ def create_pool(request: Request, session: SessionDep, name: Annotated[str, Form
 def delete_pool(request: Request, name: str, session: SessionDep,
                 confirm: Annotated[str, Form(max_length=200)] = ""):
     """Delete a pool and its examples, once the form's confirmation names it."""
-    pool = service.get_pool(session, name)
+    pool = store.get_pool(session, name)
     if confirm.strip() != pool.name:
         raise InvalidInput(f"to delete pool {pool.name!r} and its examples, type its name "
                            f"{pool.name!r} in the confirmation box", field="confirm")
-    service.delete_pool(session, pool.name)
+    store.delete_pool(session, pool.name)
     session.commit()
     return redirect(request, "/ui/pools?" + urlencode({"deleted": pool.name}))
 
@@ -60,7 +60,7 @@ def pool_page(request: Request, name: str, session: SessionDep, settings: Settin
               origin: Annotated[str, Query(pattern="^(|seed|augmented)$")] = "",
               sort: pool_views.SortKey = "id",
               page: Annotated[int, Query(ge=1, le=1_000_000)] = 1):
-    pool = service.get_pool(session, name)
+    pool = store.get_pool(session, name)
     found = pool_views.examples_page(session, pool, q=q, origin=origin, sort=sort, page=page,
                                      per_page=PAGE)
 
@@ -68,7 +68,7 @@ def pool_page(request: Request, name: str, session: SessionDep, settings: Settin
         return f"/ui/pools/{name}?" + urlencode({"q": q, "origin": origin, "sort": sort,
                                                   "page": number})
 
-    context = dict(pool=service.pool_out(session, pool), examples=found.rows, found=found, q=q,
+    context = dict(pool=store.pool_out(session, pool), examples=found.rows, found=found, q=q,
                    origin=origin, sort=sort, sorts=pool_views.SORTS,
                    prev_url=page_url(found.page - 1) if found.page > 1 else None,
                    next_url=page_url(found.page + 1) if found.page < found.pages else None,
@@ -76,25 +76,25 @@ def pool_page(request: Request, name: str, session: SessionDep, settings: Settin
     if is_htmx(request) and request.headers.get("HX-Target") == "examples":
         return render(request, "_examples.html", **context)
     return render(request, "pool.html", formats=FORMATS,
-                  counts=service.origin_counts(session).get(pool.name, {}), **context)
+                  counts=store.origin_counts(session).get(pool.name, {}), **context)
 
 
 @router.get("/{name}/examples/{example_id}", dependencies=[Depends(ui_read)])
 def example_page(request: Request, name: str, example_id: int, session: SessionDep):
-    pool = service.get_pool(session, name)
-    example = service.get_example(session, pool, example_id)
+    pool = store.get_pool(session, name)
+    example = store.get_example(session, pool, example_id)
     return render(request, "example.html", pool=pool, example=example,
-                  root=service.lineage(session, pool, example))
+                  root=store.lineage(session, pool, example))
 
 
 @router.post("/{name}/import", dependencies=[Depends(ui_write)])
 async def import_file(request: Request, name: str, session: SessionDep, embedder: EmbedderDep,
                       settings: SettingsDep, services: ServicesDep, file: Annotated[UploadFile, File()],
                       format: Annotated[str, Form()] = "auto"):
-    text = service.decode_import(await file.read(settings.limits.max_import_bytes + 1),
+    text = store.decode_import(await file.read(settings.limits.max_import_bytes + 1),
                                  settings.limits.max_import_bytes)
-    pool = service.get_pool(session, name)
-    result = await run_in_threadpool(service.import_text, session, pool, text, format, embedder,
+    pool = store.get_pool(session, name)
+    result = await run_in_threadpool(store.import_text, session, pool, text, format, embedder,
                                      settings.limits.max_batch_examples, checker=AnswerChecker(services))
     session.commit()
     summary = (f"{file.filename}: {result.records} records ({result.format}), {result.created} "
@@ -107,6 +107,6 @@ async def import_file(request: Request, name: str, session: SessionDep, embedder
 @router.get("/{name}/export", dependencies=[Depends(ui_read)])
 def export_pool(name: str, session: SessionDep, services: ServicesDep) -> StreamingResponse:
     """The API's export (GET /v1/pools/{name}/export), reachable with the console's cookie."""
-    return StreamingResponse(service.export_lines(session, services.sessions, name),
+    return StreamingResponse(store.export_lines(session, services.sessions, name),
                              media_type="application/x-ndjson",
                              headers={"Content-Disposition": f'attachment; filename="{name}.jsonl"'})

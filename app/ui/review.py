@@ -19,9 +19,9 @@ from app.actors import actor_of
 from app.api.deps import EmbedderDep, QueueDep, ServicesDep, SessionDep
 from app.domains.checks import AnswerChecker
 from app.errors import InvalidInput
-from app.examples import review, service
+from app.examples import review, store
 from app.examples.review_schemas import ExamplePatch, PoolPatch, ReviewIn
-from app.jobs import service as jobs
+from app.jobs import operations as jobs
 from app.ui.access import ui_read, ui_write
 from app.ui.rendering import UIRoute, parse_form, redirect, render
 
@@ -39,12 +39,12 @@ def _back(target: str, fallback: str) -> str:
 def pool_review_page(request: Request, name: str, session: SessionDep,
                      state: Annotated[str, Query(pattern="^(pending|approved|rejected|seed|all)$")] = "pending",
                      cursor: str | None = None):
-    pool = service.get_pool(session, name)
-    rows, next_cursor = service.list_examples(
+    pool = store.get_pool(session, name)
+    rows, next_cursor = store.list_examples(
         session, pool, review_state=None if state == "all" else state, cursor=cursor, limit=PAGE)
     next_url = (f"/ui/review/pools/{name}?" + urlencode({"state": state, "cursor": next_cursor})
                 if next_cursor else None)
-    return render(request, "review_pool.html", pool=service.pool_out(session, pool),
+    return render(request, "review_pool.html", pool=store.pool_out(session, pool),
                   examples=rows, state=state, states=STATE_FILTERS, next_url=next_url,
                   here=f"/ui/review/pools/{name}?state={state}",
                   done=request.query_params.get("done"))
@@ -58,7 +58,7 @@ def decide(request: Request, name: str, session: SessionDep,
     if not ids:
         raise InvalidInput("tick at least one example first", field="ids")
     decision = parse_form(request, ReviewIn, {"ids": ids, "state": state, "reason": reason.strip() or None})
-    pool = service.get_pool(session, name)
+    pool = store.get_pool(session, name)
     changed, unchanged = review.review(session, pool, decision, actor=actor_of(request))
     session.commit()
     done = f"{len(changed)} set to {decision.state}" + (f", {len(unchanged)} already were"
@@ -72,7 +72,7 @@ def decide(request: Request, name: str, session: SessionDep,
 def pool_options(request: Request, name: str, session: SessionDep,
                  require_approval: Annotated[str, Form()] = ""):
     patch = PoolPatch(require_approval=require_approval == "on")
-    review.update_pool(session, service.get_pool(session, name), patch)
+    review.update_pool(session, store.get_pool(session, name), patch)
     session.commit()
     verdict = "on" if patch.require_approval else "off"
     return redirect(request, f"/ui/review/pools/{name}?" + urlencode(
@@ -81,8 +81,8 @@ def pool_options(request: Request, name: str, session: SessionDep,
 
 @router.get("/pools/{name}/examples/{example_id}", dependencies=[Depends(ui_read)])
 def example_review_page(request: Request, name: str, example_id: int, session: SessionDep):
-    pool = service.get_pool(session, name)
-    example = service.get_example(session, pool, example_id)
+    pool = store.get_pool(session, name)
+    example = store.get_example(session, pool, example_id)
     return render(request, "review_example.html", pool=pool, example=example,
                   events=review.events(session, pool, example_id),
                   metadata_json=json.dumps(example.meta or {}, indent=2, ensure_ascii=False),
@@ -122,8 +122,8 @@ async def edit_example(request: Request, name: str, example_id: int, session: Se
     actor = actor_of(request)
 
     def run() -> None:
-        pool = service.get_pool(session, name)
-        example = service.get_example(session, pool, example_id)
+        pool = store.get_pool(session, name)
+        example = store.get_example(session, pool, example_id)
         review.update_example(session, pool, example, patch, embedder=embedder,
                               checker=AnswerChecker(services), actor=actor)
         session.commit()
@@ -160,6 +160,6 @@ def _states(services: Any, pool_name: str, ids: list[int]) -> dict[int, str]:
     from app.store.models import Example
 
     with services.sessions() as session:
-        pool = service.get_pool(session, pool_name)
+        pool = store.get_pool(session, pool_name)
         return dict(session.execute(select(Example.id, Example.review_state).where(
             Example.pool_id == pool.id, Example.id.in_(ids))).all())

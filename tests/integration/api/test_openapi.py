@@ -1,4 +1,4 @@
-from app.commands.service import render_openapi
+from app.commands.server import render_openapi
 from app.config import PROJECT_ROOT
 
 

@@ -11,7 +11,7 @@ from app.config import get_settings
 DATA = get_settings().paths.data_dir
 
 
-def make_pool(client, name="p1", domain="math"):
+def make_math_sandbox(client, name="p1", domain="math"):
     r = client.post("/v1/pools", json={"name": name, "domain": domain})
     assert r.status_code == 201, r.text
     return r.json()
@@ -22,7 +22,7 @@ def ex(q, a, **kw):
 
 
 def test_create_add_list_reports_embedding_dimension(client):
-    make_pool(client)
+    make_math_sandbox(client)
     r = client.post("/v1/pools/p1/examples", json={"examples": [
         ex("How many apples?", "apples = 3\nans = apples * 2", metadata={"topic": "fruit"}),
         ex("How far?", "ans = 60 * 2"),
@@ -43,7 +43,7 @@ def test_create_add_list_reports_embedding_dimension(client):
 
 
 def test_same_question_and_answer_twice_is_reported_not_duplicated(client):
-    make_pool(client)
+    make_math_sandbox(client)
     first = client.post("/v1/pools/p1/examples", json={"examples": [ex("q", "ans = 1")]}).json()
     r = client.post("/v1/pools/p1/examples",
                     json={"examples": [ex("q", "ans = 1"), ex("q2", "ans = 2"), ex("q2", "ans = 2")]})
@@ -55,8 +55,8 @@ def test_same_question_and_answer_twice_is_reported_not_duplicated(client):
 
 
 def test_pools_are_isolated(client):
-    make_pool(client, "a")
-    make_pool(client, "b")
+    make_math_sandbox(client, "a")
+    make_math_sandbox(client, "b")
     client.post("/v1/pools/a/examples", json={"examples": [ex("q", "ans = 1")]})
     r = client.post("/v1/pools/b/examples", json={"examples": [ex("q", "ans = 1")]})
     assert len(r.json()["created"]) == 1, "a duplicate in another pool is not a duplicate"
@@ -69,7 +69,7 @@ def test_pools_are_isolated(client):
 
 
 def test_filters_and_cursor_pagination(client):
-    make_pool(client)
+    make_math_sandbox(client)
     items = [ex(f"q{i}", f"ans = {i}", metadata={"parity": "even" if i % 2 == 0 else "odd"},
                 origin="augmented" if i >= 5 else "seed") for i in range(7)]
     client.post("/v1/pools/p1/examples", json={"examples": items})
@@ -92,7 +92,7 @@ def test_filters_and_cursor_pagination(client):
 
 
 def test_delete_example(client):
-    make_pool(client)
+    make_math_sandbox(client)
     eid = client.post("/v1/pools/p1/examples",
                       json={"examples": [ex("q", "ans = 1")]}).json()["created"][0]["id"]
     assert client.delete(f"/v1/pools/p1/examples/{eid}").status_code == 204
@@ -100,7 +100,7 @@ def test_delete_example(client):
 
 
 def test_import_pot_gsm8k_and_export_round_trip(client):
-    make_pool(client, "gsm8k")
+    make_math_sandbox(client, "gsm8k")
     r = client.post("/v1/pools/gsm8k/import", content=(DATA / "pot" / "gsm8k_prompts.jsonl").read_bytes())
     assert r.status_code == 200, r.text
     # two of PoT's own nine prompt programs name a variable they never set: not stored
@@ -116,18 +116,18 @@ def test_import_pot_gsm8k_and_export_round_trip(client):
     assert exported.headers["content-type"].startswith("application/x-ndjson")
     lines = [json.loads(line) for line in exported.text.splitlines()]
     assert len(lines) == 7 and lines[0]["metadata"]["source_id"] == "pot-gsm8k-1"
-    make_pool(client, "copy")
+    make_math_sandbox(client, "copy")
     back = client.post("/v1/pools/copy/import", content=exported.content).json()
     assert back["created"] == 7 and back["rejected"] == []
 
 
 def test_import_svamp_and_cap(client):
-    make_pool(client, "svamp")
+    make_math_sandbox(client, "svamp")
     r = client.post("/v1/pools/svamp/import", content=(DATA / "pot" / "svamp_prompts.jsonl").read_bytes())
     assert r.json()["created"] == 7
     item = client.get("/v1/pools/svamp/examples", params={"limit": 1}).json()["items"][0]
     assert item["passage"].startswith("James bought")
-    make_pool(client, "cap", domain="tabletop")
+    make_math_sandbox(client, "cap", domain="tabletop")
     r = client.post("/v1/pools/cap/import?format=cap",
                     content=(DATA / "cap" / "sim_tabletop_ui.txt").read_bytes())
     assert r.status_code == 200, r.text
@@ -146,7 +146,7 @@ def test_import_svamp_and_cap(client):
     (json.dumps({"examples": [{"question": "q", "answer": "a"}] * 1001}), 422, "at most 1000"),
 ])
 def test_bad_batches_get_a_4xx_naming_the_problem_and_write_nothing(client, body, status, needle):
-    make_pool(client)
+    make_math_sandbox(client)
     r = client.post("/v1/pools/p1/examples", content=body,
                     headers={"content-type": "application/json"})
     assert r.status_code == status, r.text
@@ -159,13 +159,13 @@ def test_unknown_pool_and_bad_pool_specs(client):
     assert r.status_code == 404 and "nope" in r.json()["detail"]
     assert client.post("/v1/pools", json={"name": "x", "domain": "poetry"}).status_code == 422
     assert client.post("/v1/pools", json={"name": "bad name!", "domain": "math"}).status_code == 422
-    make_pool(client, "dup")
+    make_math_sandbox(client, "dup")
     r = client.post("/v1/pools", json={"name": "dup", "domain": "math"})
     assert r.status_code == 409 and "already exists" in r.json()["detail"]
 
 
 def test_import_in_wrong_shape_writes_nothing(client):
-    make_pool(client)
+    make_math_sandbox(client)
     good_then_bad = '{"question": "q1", "answer": "ans = 1"}\n{"question": "q2"}\n'
     r = client.post("/v1/pools/p1/import", content=good_then_bad)
     assert r.status_code == 422 and "line 2" in r.json()["detail"]
@@ -179,7 +179,7 @@ def test_import_in_wrong_shape_writes_nothing(client):
 
 
 def test_bad_cursor_and_filter(client):
-    make_pool(client)
+    make_math_sandbox(client)
     assert client.get("/v1/pools/p1/examples", params={"cursor": "zzz"}).status_code == 422
     assert client.get("/v1/pools/p1/examples", params={"metadata": "nocolon"}).status_code == 422
     assert client.get("/v1/pools/p1/examples", params={"limit": 0}).status_code == 422

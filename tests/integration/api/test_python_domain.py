@@ -124,9 +124,9 @@ def test_a_pool_checked_by_tests_runs_them_beside_the_program(http):
 def test_augmenting_a_python_pool_checks_consistency_by_the_whole_answer(settings, embedder):
     """Stage 1 over the python sandbox: the rephrased question's program must leave the same
     whole list as the seed's (a list with the same first item is not the same answer)."""
+    from app.augmentation.run import run_augment
     from app.augmentation.schemas import AugmentIn
-    from app.augmentation.service import run_augment
-    from app.examples import service as examples
+    from app.examples import store as examples
     from app.examples.schemas import ExampleIn, PoolIn
     from app.llm import LLMProvider
     from app.services import build_services
@@ -173,9 +173,9 @@ def test_augmenting_a_python_pool_checks_consistency_by_the_whole_answer(setting
 def test_augmenting_a_pool_checked_by_tests_runs_each_seeds_own_tests(settings, embedder):
     """With answer_check "tests" a candidate's program must pass the tests of the seed it came
     from (bound per seed): one that leaves the same ans but breaks the seed's function fails."""
+    from app.augmentation.run import run_augment
     from app.augmentation.schemas import AugmentIn
-    from app.augmentation.service import run_augment
-    from app.examples import service as examples
+    from app.examples import store as examples
     from app.examples.schemas import ExampleIn, PoolIn
     from app.llm import LLMProvider
     from app.services import build_services

@@ -32,7 +32,7 @@ def http(live_url):
         yield c
 
 
-def make_pool(http, name="m", **options):
+def make_math_sandbox(http, name="m", **options):
     r = http.post("/v1/pools", json={"name": name, "domain": options.pop("domain", "math"),
                                      **options})
     assert r.status_code == 201, r.text
@@ -52,7 +52,7 @@ def selected(http, pool, question="How many pens?"):
 
 
 def test_approval_gates_what_selection_uses(http):
-    pool = make_pool(http, require_approval=True)
+    pool = make_math_sandbox(http, require_approval=True)
     assert pool["require_approval"] is True
     seeds = add(http, "m", SEEDS)
     augmented = add(http, "m", AUGMENTED)
@@ -85,7 +85,7 @@ def test_approval_gates_what_selection_uses(http):
 
 
 def test_bulk_review_is_all_or_nothing_and_seeds_stay_seeds(http):
-    make_pool(http)
+    make_math_sandbox(http)
     seeds = add(http, "m", SEEDS)
     augmented = add(http, "m", AUGMENTED)
     r = http.post("/v1/pools/m/review", json={"ids": [augmented[0], 999_999], "state": "approved"})
@@ -108,7 +108,7 @@ def test_bulk_review_is_all_or_nothing_and_seeds_stay_seeds(http):
 
 
 def test_patch_reembeds_rechecks_and_keeps_the_history(http):
-    make_pool(http)
+    make_math_sandbox(http)
     seed, = add(http, "m", SEEDS[:1])
     aug, = add(http, "m", AUGMENTED[:1])
     before = http.get(f"/v1/pools/m/examples/{aug}", params={"include_embeddings": True}).json()
@@ -176,7 +176,7 @@ def test_patch_reembeds_rechecks_and_keeps_the_history(http):
 
 
 def test_math_imports_store_only_programs_that_run_and_set_ans(http):
-    make_pool(http)
+    make_math_sandbox(http)
     lines = [
         {"question": "Natalia sold clips to 48 friends in April, and half as many in May. How "
                      "many clips did she sell?",
@@ -207,7 +207,7 @@ def test_math_imports_store_only_programs_that_run_and_set_ans(http):
 
 
 def test_tabletop_imports_must_parse(http):
-    make_pool(http, "t", domain="tabletop")
+    make_math_sandbox(http, "t", domain="tabletop")
     text = ("objects = ['red block', 'blue bowl']\n# put the red block in the blue bowl.\n"
             "put_first_on_second('red block', 'blue bowl')\n"
             "objects = ['red block', 'blue bowl']\n# stack them.\n"

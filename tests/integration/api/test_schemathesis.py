@@ -71,7 +71,7 @@ def test_schemathesis_finds_no_failure(settings, tmp_path, auth):
 
 
 def _admin_key(database_url: str) -> str:
-    from app.keys.service import create_key
+    from app.keys.store import create_key
     from app.store.db import make_engine, make_sessionmaker, session_scope
 
     engine = make_engine(database_url)

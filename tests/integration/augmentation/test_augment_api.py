@@ -85,7 +85,7 @@ def _job(client, job_id, until=TERMINAL_STATES, timeout_s=120):
 
 
 @pytest.fixture
-def math_pool(client):
+def math_sandbox(client):
     assert client.post("/v1/pools", json={"name": "m", "domain": "math"}).status_code == 201
     r = client.post("/v1/pools/m/examples", json={"examples": SEEDS})
     assert r.status_code == 201, r.text
@@ -96,7 +96,7 @@ def _augmented(client):
     return client.get("/v1/pools/m/examples", params={"origin": "augmented", "limit": 500}).json()["items"]
 
 
-def test_augment_job_stores_accepted_examples_with_lineage(client, settings, math_pool, scripted, embedder):
+def test_augment_job_stores_accepted_examples_with_lineage(client, settings, math_sandbox, scripted, embedder):
     r = client.post("/v1/augment", json={"pool": "m", "stages": [1, 2, 3], "iterations": 2,
                                          "retries": 1})
     assert r.status_code == 202, r.text
@@ -125,7 +125,7 @@ def test_augment_job_stores_accepted_examples_with_lineage(client, settings, mat
         assert e["embedding"]["dim"] > 0 and e["complexity"] == e["answer"].count("\n")
         # stage 1 hangs off its seed, stage 3 iteration 1 off stage 1, iteration 2 off 1
         if e["stage"] == 1:
-            assert e["parent_id"] in math_pool and e["iteration"] == 0
+            assert e["parent_id"] in math_sandbox and e["iteration"] == 0
         else:
             parent = stored[e["parent_id"]]
             assert (parent["stage"], parent["iteration"]) in ((1, 0), (3, e["iteration"] - 1))
@@ -137,7 +137,7 @@ def test_augment_job_stores_accepted_examples_with_lineage(client, settings, mat
     assert all(r.get("answer") not in answers for r in result["rejected"])
 
 
-def test_rerun_stores_nothing_twice(client, settings, math_pool, scripted, embedder):
+def test_rerun_stores_nothing_twice(client, settings, math_sandbox, scripted, embedder):
     ids = []
     for _ in range(2):
         r = client.post("/v1/augment", json={"pool": "m", "stages": [1], "retries": 0})
@@ -151,7 +151,7 @@ def test_rerun_stores_nothing_twice(client, settings, math_pool, scripted, embed
     assert len(_augmented(client)) == 2
 
 
-def test_cancel_stops_the_job(client, settings, math_pool, scripted, embedder):
+def test_cancel_stops_the_job(client, settings, math_sandbox, scripted, embedder):
     gate = threading.Event()
     scripted["llm"] = ScriptedLLM(gate)
     r = client.post("/v1/augment", json={"pool": "m"})
@@ -170,7 +170,7 @@ def test_cancel_stops_the_job(client, settings, math_pool, scripted, embedder):
     assert scripted["llm"].calls == 1
 
 
-def test_bad_requests_are_4xx_naming_the_field(client, math_pool):
+def test_bad_requests_are_4xx_naming_the_field(client, math_sandbox):
     r = client.post("/v1/augment", json={"pool": "nope"})
     assert r.status_code == 404 and "nope" in r.text
     r = client.post("/v1/augment", json={"pool": "m", "example_ids": [999999]})

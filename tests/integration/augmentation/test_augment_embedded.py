@@ -15,15 +15,15 @@ import pytest
 from sqlalchemy import select
 
 from app.augmentation.adapters import LLMGenerator, SandboxExecutor
+from app.augmentation.run import augment_pool
 from app.augmentation.schemas import AugmentIn
-from app.augmentation.service import augment_pool
 from app.config import PROJECT_ROOT, get_settings
 from app.core.answers import answers_match
 from app.core.augmentation import Item, problem_text
 from app.examples.schemas import ExampleIn, PoolIn
-from app.examples.service import add_examples, create_pool
+from app.examples.store import add_examples, create_pool
 from app.llm import LLM, MemoryLLMStore, OpenAICompatClient
-from app.sandbox import SandboxPool
+from app.sandbox import Sandbox
 from app.store.db import make_engine, make_sessionmaker
 from app.store.migrate import upgrade
 from app.store.models import Example
@@ -70,7 +70,7 @@ def run(embedded_llm_server, embedder, tmp_path_factory):
     llm = LLM(client, model=embedded_llm_server.model, store=MemoryLLMStore(),
               dialect=embedded_llm_server.dialect)
     results = {}
-    with SandboxPool(workers=1) as sandbox:
+    with Sandbox(workers=1) as sandbox:
         for name in pools:
             generator = LLMGenerator(llm, temperature=0.8, seed=0, tag=f"test:{name}")
             results[name] = augment_pool(

@@ -24,10 +24,10 @@ class NoChildLLM:
 
 @pytest.fixture(scope="module")
 def executor():
-    from app.sandbox import SandboxPool
+    from app.sandbox import Sandbox
     from app.tabletop.sandbox_profile import SPEC
 
-    with SandboxPool(SPEC, workers=1, timeout_s=90) as pool:
+    with Sandbox(SPEC, workers=1, timeout_s=90) as pool:
         yield TabletopExecutor(pool, NoChildLLM, timeout_s=60, max_actions=200,
                                scene_seeds=(0, 1))
 

@@ -21,7 +21,7 @@ PROGRAM = "a = 1\nans = a + 1"
 
 @pytest.fixture
 def bench_env(fake_llm_server, tmp_path, monkeypatch):
-    from app.embeddings import default_model_path
+    from app.embedders.loading import default_model_path
 
     # The encoder's name is the bundled model's directory: `upgrade` sizes a pgvector column
     # from the configured model's files, whatever endpoint serves it.

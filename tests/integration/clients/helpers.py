@@ -46,7 +46,7 @@ def fresh_venv(path: Path, *requirements: str, reuse_env: str | None = None) -> 
 
 
 def admin_key(database_url: str) -> str:
-    from app.keys.service import create_key
+    from app.keys.store import create_key
     from app.store.db import make_engine, make_sessionmaker, session_scope
 
     engine = make_engine(database_url)

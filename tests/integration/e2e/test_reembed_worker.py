@@ -15,11 +15,11 @@ from sqlalchemy import text
 
 from app.config import Settings
 from app.embedders.remote import RemoteEmbedder
-from app.examples import service as examples
+from app.examples import store as examples
 from app.examples.schemas import ExampleIn
 from app.selection import SelectionService
 from app.selection.schemas import SelectIn
-from app.selection.service import params_from_settings
+from app.selection.selector import params_from_settings
 from app.store.db import make_engine, make_sessionmaker
 from app.store.migrate import upgrade
 from app.store.pgvector import vector_type

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from app.config import Settings
-from app.embeddings import Embedder, embedder_from_settings
+from app.embedders.loading import Embedder, embedder_from_settings
 
 pytest.importorskip("openvino")
 

@@ -135,6 +135,6 @@ def test_a_solve_is_one_trace_from_the_request_through_the_worker(
                    for s in spans)
 
     runs = [s for s in spans if s.name == "sandbox.run"]
-    assert len(runs) == 2 and all(s.attributes["exemplar.sandbox.pool"] == "tabletop" for s in runs)
+    assert len(runs) == 2 and all(s.attributes["exemplar.sandbox.profile"] == "tabletop" for s in runs)
     assert all(s.attributes.get("exemplar.sandbox.error") is None for s in runs)
     assert worker.poll() is None

@@ -2,10 +2,10 @@
 
 import pytest
 
-from app.sandbox import SandboxPool
+from app.sandbox import Sandbox
 
 
 @pytest.fixture(scope="session")
 def sandbox_pool():
-    with SandboxPool(workers=2, timeout_s=5.0, memory_mb=512) as pool:
+    with Sandbox(workers=2, timeout_s=5.0, memory_mb=512) as pool:
         yield pool

@@ -78,9 +78,9 @@ def test_hostile_program_is_stopped_and_the_host_is_unchanged(path, sandbox_pool
 
 
 def test_no_sandbox_process_outlives_its_pool():
-    from app.sandbox import SandboxPool
+    from app.sandbox import Sandbox
 
-    with SandboxPool(workers=1) as pool:
+    with Sandbox(workers=1) as pool:
         for name in ("37_thread_outlives_via_escape.py", "01_infinite_loop.py"):
             pool.run((HOSTILE / name).read_text(), timeout_s=1)
         root = pool._all[0].proc.pid

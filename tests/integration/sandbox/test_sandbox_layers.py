@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from app.sandbox import SandboxPool, seccomp
+from app.sandbox import Sandbox, seccomp
 
 
 def _in_filtered_child(check) -> int:
@@ -65,7 +65,7 @@ def test_fallback_without_namespaces_still_stops_escapes(tmp_path):
     from pathlib import Path
 
     hostile = Path(__file__).resolve().parents[2] / "data" / "hostile"
-    with SandboxPool(workers=1, isolation_mode="process") as pool:
+    with Sandbox(workers=1, isolation_mode="process") as pool:
         assert pool.status()["bubblewrap"] is False
         assert pool.status()["level"] == "seccomp"
         for name in ("05_fork_bomb_via_escape.py", "21_os_system_via_escape.py",

@@ -14,7 +14,7 @@ import uuid
 import owned_process as attacks
 import pytest
 
-from app.sandbox import SandboxPool, isolation
+from app.sandbox import Sandbox, isolation
 
 pytestmark = pytest.mark.skipif(isolation.bubblewrap_works() is None,
                                 reason="the OS boundary under test is bubblewrap's")
@@ -22,16 +22,16 @@ pytestmark = pytest.mark.skipif(isolation.bubblewrap_works() is None,
 
 @pytest.fixture(scope="module")
 def pool():
-    with SandboxPool(workers=1, timeout_s=5.0, memory_mb=512, max_output_chars=65_536) as p:
+    with Sandbox(workers=1, timeout_s=5.0, memory_mb=512, max_output_chars=65_536) as p:
         yield p
 
 
-def _warm_pid(pool: SandboxPool) -> int:
+def _warm_pid(pool: Sandbox) -> int:
     (proc,) = pool._all
     return proc.proc.pid
 
 
-def _collect(pool: SandboxPool) -> dict:
+def _collect(pool: Sandbox) -> dict:
     result = pool.run(attacks.COLLECT, timeout_s=20)
     assert result.error is None, result.error
     return json.loads(result.ans)

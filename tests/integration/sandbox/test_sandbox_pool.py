@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from app.sandbox import SandboxPool, isolation_status
+from app.sandbox import Sandbox, isolation_status
 
 
 def test_program_answer_and_stdout(sandbox_pool):
@@ -115,7 +115,7 @@ def test_host_calls_are_answered_by_the_host_handler():
         time.sleep(1.5)  # longer than the program's timeout: host time does not count
         return args[0].upper()
 
-    with SandboxPool("app.sandbox.example_profile:ROBOT_EXAMPLE", workers=1,
+    with Sandbox("app.sandbox.example_profile:ROBOT_EXAMPLE", workers=1,
                      host_handler=handler) as pool:
         r = pool.run("ret_val = [parse_obj_name(o) for o in objects], table", timeout_s=1,
                      context={"objects": ["red block"]})
@@ -128,7 +128,7 @@ def test_host_calls_are_answered_by_the_host_handler():
 
 
 def test_a_dead_warm_parent_is_replaced():
-    with SandboxPool(workers=1) as pool:
+    with Sandbox(workers=1) as pool:
         first = pool._all[0]
         os.killpg(first.proc.pid, 9)
         first.proc.wait()
@@ -138,7 +138,7 @@ def test_a_dead_warm_parent_is_replaced():
 
 
 def test_close_ends_every_sandbox_process():
-    pool = SandboxPool(workers=2).start()
+    pool = Sandbox(workers=2).start()
     procs = [w.proc for w in pool._all]
     pool.close()
     assert all(p.poll() is not None for p in procs)

@@ -36,7 +36,7 @@ def augmented_copies(seed: dict) -> list[dict]:
 @pytest.fixture(scope="module")
 def gsm8k_pool(tmp_path_factory, embedder):
     """(sessionmaker, pool name, {example id: family id}) with seeds and augmented copies."""
-    from app.examples import service as examples
+    from app.examples import store as examples
     from app.examples.schemas import ExampleIn, PoolIn
     from app.store.db import make_engine, make_sessionmaker
     from app.store.migrate import upgrade

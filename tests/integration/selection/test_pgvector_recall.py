@@ -17,7 +17,7 @@ import pytest
 from sqlalchemy import insert, text
 
 from app.config import Settings
-from app.selection.service import SelectionService, candidate_count, params_from_settings
+from app.selection.selector import SelectionService, candidate_count, params_from_settings
 from app.store import pgvector
 from app.store.models import Example, Pool
 from app.store.vectors import to_blob

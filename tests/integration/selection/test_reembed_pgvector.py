@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from sqlalchemy import text
 
-from app.examples import service as examples
+from app.examples import store as examples
 from app.examples.reembed import reembed_pool
 from app.examples.schemas import ExampleIn, PoolIn
 from app.selection import SelectionService
@@ -114,7 +114,7 @@ def test_same_dimension_reembed_rewrites_the_column(two_pools):
     on_pg = SelectionService(sessions, other)
     on_numpy = SelectionService(sessions, other, vector_search=False)
     assert _selections(on_pg, "a") == _selections(on_numpy, "a")
-    assert on_pg.pool_cache.loads == 0, "a fully indexed pool was read whole"
+    assert on_pg.matrix_cache.loads == 0, "a fully indexed pool was read whole"
 
 
 def test_other_dimension_reembed_nulls_the_column_and_selects_in_numpy(two_pools):
@@ -130,11 +130,11 @@ def test_other_dimension_reembed_nulls_the_column_and_selects_in_numpy(two_pools
     on_pg = SelectionService(sessions, small)
     on_numpy = SelectionService(sessions, small, vector_search=False)
     assert _selections(on_pg, "a") == _selections(on_numpy, "a")
-    assert on_pg.pool_cache.loads == 1, "the pool was not selected in numpy"
+    assert on_pg.matrix_cache.loads == 1, "the pool was not selected in numpy"
     # The untouched pool still takes its candidates from the index.
     first = SelectionService(sessions, FIRST)
     first.select("b", QUESTIONS[0])
-    assert first.pool_cache.loads == 0
+    assert first.matrix_cache.loads == 0
 
     # New examples of the reembedded pool are the small model's: NULL in the column too.
     with sessions() as session:
@@ -156,6 +156,6 @@ def test_a_pool_with_one_unindexed_row_is_selected_in_numpy(two_pools):
     on_pg = SelectionService(sessions, FIRST)
     on_numpy = SelectionService(sessions, FIRST, vector_search=False)
     assert _selections(on_pg, "b") == _selections(on_numpy, "b")
-    assert on_pg.pool_cache.loads == 1
+    assert on_pg.matrix_cache.loads == 1
     on_pg.select("a", QUESTIONS[0])
-    assert on_pg.pool_cache.loads == 1, "pool a is fully indexed and should not be read whole"
+    assert on_pg.matrix_cache.loads == 1, "pool a is fully indexed and should not be read whole"

@@ -9,7 +9,7 @@ import numpy as np
 
 from app.config import PROJECT_ROOT
 from app.selection.batch import MAX_BATCH_QUESTIONS, BatchQuestion, select_batch
-from app.selection.service import SelectionService
+from app.selection.selector import SelectionService
 
 SEEDS = PROJECT_ROOT / "app" / "seeds" / "math.jsonl"
 NO_LLM = {"concept": 0, "similarity": 0}

@@ -48,7 +48,7 @@ class HashEmbedder:
 
 
 def _fill(url: str, embedder: HashEmbedder):
-    from app.examples import service as examples
+    from app.examples import store as examples
     from app.examples.schemas import ExampleIn, PoolIn
     from app.store.db import make_engine, make_sessionmaker
     from app.store.migrate import upgrade
@@ -159,8 +159,8 @@ def test_pgvector_and_numpy_select_the_same_examples(two_backends, strategy):
             assert x.metrics == pytest.approx(y.metrics, abs=1e-5)
         assert a.stop_reason == b.stop_reason and a.candidates == b.candidates
         pruned += sum(1 for s in a.trace if s.pruned is not None)
-    assert on_pg.pool_cache.loads == 0, "the pgvector path read the whole pool"
-    assert on_numpy.pool_cache.loads == 1
+    assert on_pg.matrix_cache.loads == 0, "the pgvector path read the whole pool"
+    assert on_numpy.matrix_cache.loads == 1
     if strategy == "scheme1":
         assert pruned > 0, "no near-duplicate was ever pruned: the pool does not test Scheme 1"
 
@@ -172,4 +172,4 @@ def test_the_numpy_path_still_serves_a_pgvector_database_when_switched_off(two_b
     for question in QUESTIONS[:5]:
         assert ([e.id for e in off.select("clusters", question).examples]
                 == [e.id for e in on_numpy.select("clusters", question).examples])
-    assert off.pool_cache.loads == 1
+    assert off.matrix_cache.loads == 1

@@ -36,7 +36,7 @@ def test_about_four_examples_and_never_two_near_duplicates(gsm8k_pool, embedder,
         ids = [e.id for e in result.examples]
         families = [family[i] for i in ids]
         assert len(families) == len(set(families)), f"seed and its copy both chosen for {question!r}"
-        matrix = next(iter(service.pool_cache._items.values()))
+        matrix = next(iter(service.matrix_cache._items.values()))
         rows = [int(np.flatnonzero(matrix.example_ids == i)[0]) for i in ids]
         vectors = matrix.answer_vectors[rows]
         sims = vectors @ vectors.T
@@ -48,14 +48,14 @@ def test_about_four_examples_and_never_two_near_duplicates(gsm8k_pool, embedder,
 
 
 def test_pool_matrix_is_read_once_and_reloaded_after_a_write(gsm8k_pool, embedder, test_questions):
-    from app.examples import service as examples
+    from app.examples import store as examples
     from app.examples.schemas import ExampleIn
 
     sessions, pool, _ = gsm8k_pool
     service = SelectionService(sessions, embedder, NoLlmFeatures())
     for question in test_questions[:5]:
         service.select(pool, question)
-    assert service.pool_cache.loads == 1
+    assert service.matrix_cache.loads == 1
     with sessions() as session:
         row = examples.get_pool(session, pool)
         added = examples.add_examples(session, row, [ExampleIn(
@@ -64,13 +64,13 @@ def test_pool_matrix_is_read_once_and_reloaded_after_a_write(gsm8k_pool, embedde
         session.commit()
         new_id = added[0].id
     result = service.select(pool, "A farmer has 20 cows and buys 7 more. How many cows are there now?")
-    assert service.pool_cache.loads == 2
+    assert service.matrix_cache.loads == 2
     assert new_id in [e.id for e in result.examples]
     with sessions() as session:
         examples.delete_example(session, examples.get_pool(session, pool), new_id)
         session.commit()
     result = service.select(pool, "A farmer has 20 cows and buys 7 more. How many cows are there now?")
-    assert service.pool_cache.loads == 3 and new_id not in [e.id for e in result.examples]
+    assert service.matrix_cache.loads == 3 and new_id not in [e.id for e in result.examples]
 
 
 def test_question_features_are_computed_once(gsm8k_pool, embedder, test_questions):

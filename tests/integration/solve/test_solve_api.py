@@ -34,7 +34,7 @@ def fake_llm(fake_llm_server, monkeypatch):
     return fake_llm_server
 
 
-def make_pool(http, name="m", examples=EXAMPLES, domain="math"):
+def make_math_sandbox(http, name="m", examples=EXAMPLES, domain="math"):
     r = http.post("/v1/pools", json={"name": name, "domain": domain})
     assert r.status_code == 201, r.text
     r = http.post(f"/v1/pools/{name}/examples", json={"examples": examples})
@@ -43,7 +43,7 @@ def make_pool(http, name="m", examples=EXAMPLES, domain="math"):
 
 def test_a_crashing_program_goes_back_with_its_error_and_the_second_try_answers(fake_llm, live_url):
     http = httpx.Client(base_url=live_url, timeout=120)
-    make_pool(http)
+    make_math_sandbox(http)
     fake_llm.reply(CRASHING, CORRECT)
     r = http.post("/v1/solve", json={"pool": "m", "question": QUESTION, "strategy": "top_k",
                                      "retries": 2, "expected": 13})
@@ -81,7 +81,7 @@ def test_a_crashing_program_goes_back_with_its_error_and_the_second_try_answers(
 
 
 def test_without_retries_the_crash_is_the_answer_and_a_missing_ans_is_a_failure(fake_llm, client):
-    make_pool(client)
+    make_math_sandbox(client)
     fake_llm.reply(CRASHING)
     body = client.post("/v1/solve", json={"pool": "m", "question": QUESTION, "strategy": "fixed"}).json()
     assert len(body["tries"]) == 1 and not body["ok"] and body["error"]["type"] == "ZeroDivisionError"
@@ -97,7 +97,7 @@ def test_without_retries_the_crash_is_the_answer_and_a_missing_ans_is_a_failure(
 def test_errors_are_4xx_and_5xx_with_detail_and_field(fake_llm, client, monkeypatch):
     r = client.post("/v1/solve", json={"pool": "nope", "question": QUESTION})
     assert r.status_code == 404 and r.json()["field"] == "pool"
-    make_pool(client)
+    make_math_sandbox(client)
     r = client.post("/v1/solve", json={"pool": "m", "question": QUESTION, "strategy": "best"})
     assert r.status_code == 422 and "strategy" in r.json()["detail"]
     r = client.post("/v1/solve", json={"pool": "m", "question": QUESTION, "select": {"epsilon": -1}})
@@ -108,7 +108,7 @@ def test_errors_are_4xx_and_5xx_with_detail_and_field(fake_llm, client, monkeypa
     assert r.status_code == 422 and r.json()["field"] == "question"
     r = client.post("/v1/solve", json={"pool": "m", "question": QUESTION, "task": {"template": "pick_place"}})
     assert r.status_code == 422 and r.json()["field"] == "task"
-    make_pool(client, "robot", [{"question": "objects = ['red block', 'blue bowl']\n# put the red block "
+    make_math_sandbox(client, "robot", [{"question": "objects = ['red block', 'blue bowl']\n# put the red block "
                                  "in the blue bowl.", "answer": "put_first_on_second('red block', 'blue bowl')"}],
               domain="tabletop")
     r = client.post("/v1/solve", json={"pool": "robot", "question": "stack the blocks"})
@@ -127,7 +127,7 @@ def test_the_embedded_llm_solves_through_the_whole_path(embedded_llm_env, client
     if not POT_PROMPTS.exists():
         pytest.skip(f"{POT_PROMPTS} not found")
     seeds = [json.loads(line) for line in POT_PROMPTS.read_text().splitlines() if line.strip()]
-    make_pool(client, "pot", [{"question": s["question"], "answer": s["answer"]} for s in seeds])
+    make_math_sandbox(client, "pot", [{"question": s["question"], "answer": s["answer"]} for s in seeds])
     question = "A baker makes 12 loaves a day and sells them for $3 each. How many dollars does he make in 5 days?"
     r = client.post("/v1/solve", json={"pool": "pot", "question": question, "strategy": "scheme1",
                                        "retries": 1, "expected": 180})

@@ -8,7 +8,7 @@ from __future__ import annotations
 import httpx
 import pytest
 
-from tests.integration.solve.test_solve_api import CORRECT, CRASHING, EXAMPLES, QUESTION, make_pool
+from tests.integration.solve.test_solve_api import CORRECT, CRASHING, EXAMPLES, QUESTION, make_math_sandbox
 
 MORE = EXAMPLES + [
     {"question": "A box holds 6 eggs. How many eggs are in 4 boxes?", "answer": "ans = 6 * 4"},
@@ -42,7 +42,7 @@ def calibrate_top_k_2(services, pool: str) -> dict:
 
 def test_auto_uses_the_calibrated_choice_and_reports_it(fake_llm, live_url, services):
     http = httpx.Client(base_url=live_url, timeout=120)
-    make_pool(http, "m", MORE)
+    make_math_sandbox(http, "m", MORE)
     # not calibrated: no strategy is Scheme 1 (as before), auto is the fixed prompt, said so
     fake_llm.reply(CORRECT)
     body = http.post("/v1/solve", json={"pool": "m", "question": QUESTION, "strategy": "auto"}).json()
@@ -80,7 +80,7 @@ def test_auto_uses_the_calibrated_choice_and_reports_it(fake_llm, live_url, serv
 
 def test_self_consistency_votes_over_the_samples_that_ran_with_retries(fake_llm, live_url):
     http = httpx.Client(base_url=live_url, timeout=120)
-    make_pool(http, "m", MORE)
+    make_math_sandbox(http, "m", MORE)
     # sample 1: crashes, its retry answers 12; sample 2: 13; sample 3: crashes twice (no vote).
     # 12 and 13 tie with one vote each: the first (sample 1's 12) wins.
     fake_llm.reply(CRASHING, "ans = 12", "ans = 13", CRASHING, CRASHING)
@@ -109,7 +109,7 @@ def test_self_consistency_votes_over_the_samples_that_ran_with_retries(fake_llm,
     assert r.status_code == 422 and "temperature" in r.text
     r = http.post("/v1/solve", json={"pool": "m", "question": QUESTION, "samples": 11})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "samples"
-    make_pool(http, "robot", [{"question": "objects = ['red block', 'blue bowl']\n# put the red block "
+    make_math_sandbox(http, "robot", [{"question": "objects = ['red block', 'blue bowl']\n# put the red block "
                                "in the blue bowl.", "answer": "put_first_on_second('red block', 'blue bowl')"}],
               domain="tabletop")
     r = http.post("/v1/solve", json={"pool": "robot", "task": {"template": "pick_place"}, "samples": 3})
@@ -126,7 +126,7 @@ def test_a_calibration_run_through_the_solve_service_chooses_and_auto_uses_it(fa
     from app.evaluation.solvers import MeteredLLM
 
     http = httpx.Client(base_url=live_url, timeout=120)
-    make_pool(http, "m", MORE)
+    make_math_sandbox(http, "m", MORE)
     dev = [MathQuestion(i, f"Ann has {i} bags and finds 13 marbles. How many marbles did she find?", 13.0)
            for i in range(10)]
     fake_llm.reply(*["ans = 13"] * 20)

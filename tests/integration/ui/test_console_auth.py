@@ -11,7 +11,7 @@ import httpx
 import pytest
 from selenium.webdriver.common.by import By
 
-from app.keys.service import create_key
+from app.keys.store import create_key
 from app.store.db import make_engine, make_sessionmaker
 from tests.conftest import _truncate
 from tests.integration.api.serving import serve

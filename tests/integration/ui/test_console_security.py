@@ -16,7 +16,7 @@ import pytest
 from selenium.webdriver.common.by import By
 from sqlalchemy import func, select
 
-from app.keys.service import create_key
+from app.keys.store import create_key
 from app.store.db import make_engine, make_sessionmaker
 from app.store.models import LlmCacheEntry, LlmCall
 from tests.conftest import _truncate

@@ -120,7 +120,7 @@ def _nested(depth: int) -> list:
     {"op": "result", "stdout": "", "stderr": "", "ans": _nested(100)},
 ])
 def test_a_malformed_result_frame_is_refused_by_the_host(frame):
-    from app.sandbox.pool import BadResult, parse_result
+    from app.sandbox.host import BadResult, parse_result
 
     with pytest.raises(BadResult):
         parse_result(frame, max_output_chars=100, elapsed_ms=5.0)
@@ -128,7 +128,7 @@ def test_a_malformed_result_frame_is_refused_by_the_host(frame):
 
 def test_the_host_caps_output_and_normalises_the_answer():
     from app.core.answers import floatify_ans
-    from app.sandbox.pool import parse_result
+    from app.sandbox.host import parse_result
 
     result = parse_result({"op": "result", "ans": {"x": ["  42 ", 1]}, "stdout": "hi\n",
                            "stderr": "", "extra": 1, "duration_ms": 1e9,

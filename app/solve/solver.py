@@ -10,8 +10,8 @@ error; what POST /v1/solve, the `solve` job and the benchmarks call.
         solved.out.ans, solved.out.correct, [s.step for s in solved.out.steps]
 
 Where each part runs. The LLM's program never runs in the calling process: math programs go
-to the math sandbox (`Services.math_pool`, forked children without network or file writes),
-robot programs to the tabletop sandbox (`Services.tabletop_pool`, a PyBullet scene per child).
+to the math sandbox (`Services.math_sandbox`, forked children without network or file writes),
+robot programs to the tabletop sandbox (`Services.tabletop_sandbox`, a PyBullet scene per child).
 The API runs a math solve itself (the LLM call and the sandbox run take a thread of its pool,
 as /v1/select and /v1/execute do). A tabletop solve needs the simulator, which only workers
 hold, and each retry needs the previous episode's verdict; so the API never waits per try:
@@ -148,7 +148,7 @@ def solve(
     `tag` labels the LLM calls (`llm.usage(tag=...)`); `job_id` makes render URLs.
     """
     from app.llm import prompts
-    from app.selection.service import FORMAT_TEMPLATES
+    from app.selection.selector import FORMAT_TEMPLATES
 
     report = progress or (lambda _p: None)
     cancelled = check_cancelled or (lambda: None)
@@ -283,11 +283,11 @@ def _math_runner(services: Services, spec: SolveIn, domain: str = "math") -> Run
     (try fields, LLM usage, images) per program."""
     from app.domains import PYTHON_DOMAIN
     from app.sandbox import SandboxUnavailable
-    from app.sandbox.service import execute_python
+    from app.sandbox.execution import execute_python
 
     if domain == PYTHON_DOMAIN:
         from app.domains.solving import execute_program as execute_python  # noqa: F811
-    sandbox = services.python_pool if domain == PYTHON_DOMAIN else services.math_pool
+    sandbox = services.python_sandbox if domain == PYTHON_DOMAIN else services.math_sandbox
 
     limit = services.settings.sandbox.timeout_max_s
     if spec.timeout_s is not None and spec.timeout_s > limit:
@@ -299,7 +299,7 @@ def _math_runner(services: Services, spec: SolveIn, domain: str = "math") -> Run
             execution = {"ans": None, "stdout": "", "error": EMPTY_PROGRAM}
         else:
             try:
-                with telemetry.span("sandbox.run", {"exemplar.sandbox.pool": "math",
+                with telemetry.span("sandbox.run", {"exemplar.sandbox.profile": "math",
                                                     "exemplar.sandbox.timeout_s": spec.timeout_s}) as span:
                     execution = execute_python(sandbox, code, timeout_s=spec.timeout_s,
                                                expected=spec.expected, use_abs=spec.use_abs)
@@ -350,7 +350,7 @@ def _episode_runner(services: Services, spec: SolveIn, problem: Problem, tag: st
         child_llm = _CountingLLM(services.llm.get)
         try:
             episode = run_program(
-                services.tabletop_pool, code, scene=problem.scene, task=problem.task,
+                services.tabletop_sandbox, code, scene=problem.scene, task=problem.task,
                 timeout_s=spec.timeout_s or settings.tabletop.timeout_s,
                 max_actions=settings.tabletop.max_actions,
                 host_handler=host_calls(lambda: child_llm, tag=tag))

@@ -9,14 +9,14 @@ from typing import Any
 
 from app.config import Settings
 from app.core.answers import answers_match
-from app.sandbox.pool import RoutedPool, RunResult, SandboxPool, math_pool
+from app.sandbox.host import RoutedSandbox, RunResult, Sandbox, math_sandbox
 
 _SURROGATE = re.compile("[\ud800-\udfff]")
 
 
-def make_pool(settings: Settings) -> RoutedPool:
+def make_math_sandbox(settings: Settings) -> RoutedSandbox:
     """The math sandbox the settings describe (not started: it starts on first use)."""
-    return math_pool(
+    return math_sandbox(
         workers=settings.sandbox.workers,
         timeout_s=settings.sandbox.timeout_s,
         memory_mb=settings.sandbox.memory_mb,
@@ -45,7 +45,7 @@ def jsonable_answer(ans: Any) -> Any:
 
 
 def execute_python(
-    pool: SandboxPool | RoutedPool,
+    pool: Sandbox | RoutedSandbox,
     code: str,
     *,
     timeout_s: float | None = None,

@@ -142,10 +142,10 @@ def _matrix(rows, pool_id: int, version: object, *, dim: int | None = None,
     )
 
 
-class PoolMatrixCache:
+class MatrixCache:
     """Pool matrices by pool id, each valid for one pool version; LRU over pools.
 
-    >>> cache = PoolMatrixCache(max_pools=4)
+    >>> cache = MatrixCache(max_pools=4)
     >>> cache.get(1, version=3) is None
     True
     """

@@ -8,7 +8,7 @@ rendered in the pool's format.
 
 The candidates come from one of two places, with the same result:
 - numpy (SQLite, PostgreSQL without pgvector): one matrix-vector product over the pool matrix,
-  which is read once per pool version and cached (`pool_cache.py`);
+  which is read once per pool version and cached (`matrix_cache.py`);
 - pgvector (PostgreSQL with the extension, every example of the pool indexed): one query over
   the HNSW index returns the K nearest ids, and only those K rows are read. Nothing grows with
   the pool in the process, and a restarted process has nothing to load.
@@ -55,7 +55,7 @@ from app.selection.features import (
     compute_query_features,
     feature_key,
 )
-from app.selection.pool_cache import PoolMatrix, PoolMatrixCache, approx_tokens, load_rows_matrix
+from app.selection.matrix_cache import MatrixCache, PoolMatrix, approx_tokens, load_rows_matrix
 from app.selection.schemas import ChosenOut, MetricsOut, ParamsOut, SelectOut, TraceStepOut
 from app.store import pgvector
 from app.store.models import Pool
@@ -140,7 +140,7 @@ class SelectionService:
         features: FeatureSource | None = None,
         *,
         defaults: SelectionParams | None = None,
-        pool_cache: PoolMatrixCache | None = None,
+        matrix_cache: MatrixCache | None = None,
         feature_cache: QueryFeatureCache | None = None,
         prompt_order: PromptOrder = "best_last",
         vector_search: bool = True,
@@ -150,7 +150,7 @@ class SelectionService:
         self.embedder = embedder
         self.features = features or NoLlmFeatures()
         self.defaults = defaults or SelectionParams()
-        self.pool_cache = pool_cache or PoolMatrixCache()
+        self.matrix_cache = matrix_cache or MatrixCache()
         self.feature_cache = feature_cache or QueryFeatureCache()
         self.prompt_order = prompt_order
         self.vector_search = vector_search
@@ -174,7 +174,7 @@ class SelectionService:
                         row.embedding_model, row.embedding_dim, bool(row.require_approval))
 
     def pool_matrix(self, session: Session, info: PoolInfo) -> PoolMatrix:
-        return self.pool_cache.get_or_load(session, info.id, info.stamp, info.states)
+        return self.matrix_cache.get_or_load(session, info.id, info.stamp, info.states)
 
     def pool_stats(self, session: Session, info: PoolInfo) -> PoolStats | None:
         """Count, indexed count and complexity range of a pool on a pgvector database (else
@@ -186,7 +186,7 @@ class SelectionService:
             return hit[1]
         count, all_indexed, low, high = pgvector.pool_stats(session, info.id, info.states)
         stats = PoolStats(count, all_indexed, (low, high))
-        if len(self._stats) >= 4 * self.pool_cache.max_pools:
+        if len(self._stats) >= 4 * self.matrix_cache.max_pools:
             self._stats.clear()
         self._stats[info.id] = (info.stamp, stats)
         return stats
@@ -223,7 +223,7 @@ class SelectionService:
         return embed
 
     def invalidate(self, pool_id: int | None = None) -> None:
-        self.pool_cache.invalidate(pool_id)
+        self.matrix_cache.invalidate(pool_id)
 
     # --- the whole request ------------------------------------------------------------------
 

@@ -403,10 +403,10 @@ def _answer_call(handler: HostHandler | None, message: dict[str, Any]) -> dict[s
         return {"op": "reply", "error": f"{type(exc).__name__}: {exc}"}
 
 
-class SandboxPool:
+class Sandbox:
     """Runs programs in fresh forks of ``workers`` warm parents, from any number of threads.
 
-    >>> with SandboxPool(workers=1) as pool:
+    >>> with Sandbox(workers=1) as pool:
     ...     pool.run("ans = 6 * 7").ans
     42.0
     """
@@ -442,7 +442,7 @@ class SandboxPool:
         self._spawner: ThreadPoolExecutor | None = None
 
     # --- lifecycle ------------------------------------------------------------------------
-    def start(self) -> "SandboxPool":
+    def start(self) -> "Sandbox":
         with self._lock:
             if self._started:
                 return self
@@ -484,7 +484,7 @@ class SandboxPool:
                 self._spawner.shutdown(wait=True)
             self._started = False
 
-    def __enter__(self) -> "SandboxPool":
+    def __enter__(self) -> "Sandbox":
         return self.start()
 
     def __exit__(self, *exc: Any) -> None:
@@ -562,18 +562,18 @@ class SandboxPool:
         return status
 
 
-class RoutedPool:
+class RoutedSandbox:
     """Sends each program to one of several pools, chosen from its source by ``route``.
 
     Forks cost in proportion to the warm parent's memory, so the math sandbox keeps a light
     pool (stdlib only) for most programs and starts heavier ones (numpy, sympy) when a program
     names them. A program that reaches a module its pool did not preload still runs: the child
-    imports it, only slower. Same interface as :class:`SandboxPool`; pools start on first use.
+    imports it, only slower. Same interface as :class:`Sandbox`; pools start on first use.
     """
 
-    def __init__(self, pools: dict[str, SandboxPool], route: Callable[[str], str]) -> None:
+    def __init__(self, pools: dict[str, Sandbox], route: Callable[[str], str]) -> None:
         if not pools:
-            raise ValueError("RoutedPool needs at least one pool")
+            raise ValueError("RoutedSandbox needs at least one pool")
         self.pools = pools
         self.route = route
         self.default = next(iter(pools))
@@ -586,7 +586,7 @@ class RoutedPool:
     def max_output_chars(self) -> int:
         return self.pools[self.default].max_output_chars
 
-    def start(self) -> "RoutedPool":
+    def start(self) -> "RoutedSandbox":
         self.pools[self.default].start()
         return self
 
@@ -598,7 +598,7 @@ class RoutedPool:
         for pool in self.pools.values():
             pool.close()
 
-    def __enter__(self) -> "RoutedPool":
+    def __enter__(self) -> "RoutedSandbox":
         return self.start()
 
     def __exit__(self, *exc: Any) -> None:
@@ -623,13 +623,13 @@ def route_math(code: str) -> str:
     return "lite"
 
 
-def math_pool(**kwargs: Any) -> RoutedPool:
-    """The math sandbox: pools "lite", "numpy" and "sympy", each with ``SandboxPool(**kwargs)``.
+def math_sandbox(**kwargs: Any) -> RoutedSandbox:
+    """The math sandbox: pools "lite", "numpy" and "sympy", each with ``Sandbox(**kwargs)``.
 
-    >>> with math_pool(workers=1) as pool:
+    >>> with math_sandbox(workers=1) as pool:
     ...     pool.run("ans = 2 + 2").ans
     4.0
     """
     profiles = {"lite": "MATH_LITE", "numpy": "MATH_NUMPY", "sympy": "MATH"}
-    return RoutedPool({name: SandboxPool(f"app.sandbox.profiles:{attr}", **kwargs)
+    return RoutedSandbox({name: Sandbox(f"app.sandbox.profiles:{attr}", **kwargs)
                        for name, attr in profiles.items()}, route_math)

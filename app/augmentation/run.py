@@ -36,7 +36,7 @@ from app.domains import PYTHON_DOMAIN
 from app.domains.checks import TESTS_KEY, CanonicalAnswer
 from app.errors import InvalidInput
 from app.examples.schemas import ExampleIn
-from app.examples.service import add_examples, get_pool
+from app.examples.store import add_examples, get_pool
 from app.store.models import Example
 
 if TYPE_CHECKING:
@@ -100,11 +100,11 @@ def build_executor(domain: str, services: Services, tag: str | None = None,
     """The executor that checks a candidate's program: the math sandbox, the python domain's
     (with the pool's answer_check), or the tabletop."""
     if domain == "math":
-        return SandboxExecutor(services.math_pool)
+        return SandboxExecutor(services.math_sandbox)
     if domain == PYTHON_DOMAIN:
-        return PythonExecutor(services.python_pool, answer_check=answer_check or "ans")
+        return PythonExecutor(services.python_sandbox, answer_check=answer_check or "ans")
     settings = services.settings
-    return TabletopExecutor(services.tabletop_pool, services.llm.get,
+    return TabletopExecutor(services.tabletop_sandbox, services.llm.get,
                             timeout_s=settings.tabletop.timeout_s,
                             max_actions=settings.tabletop.max_actions, tag=tag)
 
@@ -243,7 +243,7 @@ def store_accepted(sessions: sessionmaker, pool_id: int, seed_id: int,
 
 
 def _jsonable(value: Any) -> Any:
-    from app.sandbox.service import jsonable_answer
+    from app.sandbox.execution import jsonable_answer
 
     if isinstance(value, CanonicalAnswer):  # the python domain's: the value itself
         return jsonable_answer(value.value)
