@@ -1,4 +1,4 @@
-"""Runs untrusted, LLM-written Python in separate, limited processes: a pool of warm parents.
+"""Runs untrusted, LLM-written Python in separate, limited processes: a set of warm parents.
 
 A program is assumed to own its process (docs/security.md): each run is PID 1 of its own PID
 and IPC namespace, started by a warm parent that never sees client data, and killed with all it

@@ -1,4 +1,4 @@
-"""The sandbox as the services use it: the math pool the settings describe, and Python
+"""The sandbox as the services use it: the math sandbox the settings describe, and Python
 execution with a verdict."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The host side: a thread-safe pool of warm parents, each running one program at a time."""
+"""The host side: a thread-safe set of warm parents (`Sandbox`), each running one program at a time."""
 
 from __future__ import annotations
 

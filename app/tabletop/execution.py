@@ -1,4 +1,4 @@
-"""Running one robot program in the tabletop sandbox: the pool, the host-call handler, the run.
+"""Running one robot program in the tabletop sandbox: the sandbox, the host-call handler, the run.
 
 Used by the `tabletop` job (app.tabletop.jobs) and augmentation's robot executor
 (app.augmentation.adapters.TabletopExecutor). The program runs in a warm sandbox that holds the
