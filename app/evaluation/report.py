@@ -390,6 +390,8 @@ def results_table(root: Path, *, glob: str = "accuracy-*") -> str:
     conclusions = []
     for path in sorted(root.glob(f"math/*/{glob}/result.json")) + sorted(root.glob(f"tabletop/*/{glob}/result.json")):
         result = json.loads(path.read_text(encoding="utf-8"))
+        if result.get("bench") not in ("math", "tabletop"):  # a calibration's, listed below
+            continue
         meta = result["meta"]
         link = f"[report]({relative(path.parent / 'report.md', root.parent)})"
         partial = " (partial)" if result.get("partial") else ""
@@ -414,7 +416,11 @@ def results_table(root: Path, *, glob: str = "accuracy-*") -> str:
                          f"{'' if tokens is None else f'{tokens:.0f}'} | "
                          f"{'' if seconds is None else f'{seconds:.1f}'} | {link if i == 0 else ''} |")
         if result.get("conclusion"):
-            conclusions.append(f"- {bench}, {protocol}: {result['conclusion']}")
+            # its links are relative to its report's directory; the table's, to the checkout
+            text = re.sub(r"\]\((?!https?:|/)([^)]+)\)",
+                          lambda m, here=path.parent: f"]({relative((here / m.group(1)).resolve(), root.parent.resolve())})",
+                          result["conclusion"])
+            conclusions.append(f"- {bench}, {protocol}: {text}")
     calibrations = []
     for path in sorted(root.glob("math/*/calibration-*/result.json")):
         cal = json.loads(path.read_text(encoding="utf-8"))

@@ -89,3 +89,27 @@ def test_too_few_right_answers_for_the_test_keeps_fixed_however_cheap_the_other(
     assert paired["cheap"]["verdict"] == "not worse" and paired["cheap"]["tokens_ratio"] < 0.5
     line = conclusion(summary, paired, baseline="fixed", pool="p", model="m")
     assert line.startswith("**Use `fixed`**") and "only 4 of 100 questions right" in line
+
+
+def test_results_table_passes_over_calibrations_and_rewrites_links_for_the_checkout(tmp_path):
+    import json
+
+    from app.evaluation.report import results_table
+
+    root = tmp_path / "reports"
+    run = root / "math" / "m" / "accuracy-svamp-oneshot"
+    cal = root / "math" / "m" / "calibration-bench-svamp-n100"
+    run.mkdir(parents=True)
+    cal.mkdir(parents=True)
+    row = {"accuracy": 0.1, "accuracy_ci95": [0.05, 0.2], "tokens_per_question": 800,
+           "llm_seconds": {"total": 3.0}}
+    (run / "result.json").write_text(json.dumps({
+        "bench": "math", "meta": {"dataset": "svamp"}, "questions": 100,
+        "summary": {"fixed": row, "auto": row}, "paired": {},
+        "conclusion": "Use fixed ([calibration](../calibration-bench-svamp-n100/report.md))."}))
+    (cal / "result.json").write_text(json.dumps({
+        "pool": "bench-svamp", "choice": {"chosen": "fixed", "why": "too few right"}}))
+    table = results_table(root, glob="*")
+    assert table.count("| math svamp, 100 questions |") == 1
+    assert "([calibration](reports/math/m/calibration-bench-svamp-n100/report.md))." in table
+    assert "`auto` for pool `bench-svamp`: `fixed`" in table
