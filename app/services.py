@@ -115,10 +115,10 @@ class Services:
     @property
     def tabletop_sandbox(self) -> Sandbox:
         """Warm sandboxes holding a PyBullet scene, for robot programs."""
-        from app.tabletop.execution import make_tabletop_pool
+        from app.tabletop.execution import make_tabletop_sandbox
 
         def make() -> Sandbox:
-            pool: Sandbox = make_tabletop_pool(self.settings)
+            pool: Sandbox = make_tabletop_sandbox(self.settings)
             return pool
 
         return self._part("tabletop_sandbox", make)

@@ -51,8 +51,8 @@ FIXTURE_TIERS = {
 # and tests/llm_fixtures.py): a database, the app and its services, a server, a model.
 NOT_FOR_UNIT_TESTS = frozenset({
     "db_url", "settings", "services", "app", "client", "live_url", "pgvector_server",
-    "embedder", "embedded_llm_server", "llm", "embedded_llm_env", "shared_math_pool",
-    "shared_tabletop_pool",
+    "embedder", "embedded_llm_server", "llm", "embedded_llm_env", "shared_math_sandbox",
+    "shared_tabletop_sandbox",
 })
 _HEAVY_FIXTURE_MODULES = frozenset({__name__, "tests.llm_fixtures"})
 
@@ -283,7 +283,7 @@ def settings(db_url: str) -> Settings:
 
 
 @pytest.fixture(scope="session")
-def shared_math_pool():
+def shared_math_sandbox():
     """The math sandbox of the default settings, one for the run: its warm parents start once
     (seconds), not once per test. `services` borrows it; a test that needs other sandbox
     settings builds its own."""
@@ -295,23 +295,23 @@ def shared_math_pool():
 
 
 @pytest.fixture(scope="session")
-def shared_tabletop_pool():
+def shared_tabletop_sandbox():
     """Warm tabletop sandboxes (a PyBullet scene each) of the default settings, for the run."""
-    from app.tabletop.execution import make_tabletop_pool
+    from app.tabletop.execution import make_tabletop_sandbox
 
-    pool = make_tabletop_pool(Settings())
+    pool = make_tabletop_sandbox(Settings())
     yield pool
     pool.close()
 
 
 @pytest.fixture
-def services(settings, embedder, shared_math_pool, shared_tabletop_pool):
+def services(settings, embedder, shared_math_sandbox, shared_tabletop_sandbox):
     """The app's resources on the emptied database, sharing the run's embedder and sandboxes
     (the engine, LLM provider and selection caches are this test's own)."""
     from app.services import build_services
 
-    built = build_services(settings, embedder=embedder, math_sandbox=shared_math_pool,
-                           tabletop_sandbox=shared_tabletop_pool)
+    built = build_services(settings, embedder=embedder, math_sandbox=shared_math_sandbox,
+                           tabletop_sandbox=shared_tabletop_sandbox)
     yield built
     built.close()
 

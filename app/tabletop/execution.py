@@ -28,7 +28,7 @@ CHILD_STOPS = ["\n#", "\nobjects = ["]
 CHILD_MAX_TOKENS = 384
 
 
-def make_tabletop_pool(settings: Settings) -> Any:
+def make_tabletop_sandbox(settings: Settings) -> Any:
     """Warm tabletop sandboxes (one per job a worker runs at once), started on first use."""
     from app.sandbox import Sandbox
 
