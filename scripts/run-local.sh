@@ -63,6 +63,14 @@ pids+=($api)
 wait "$api"
 status=$?
 [ "$stopping" = 1 ] && exit 0
+if [ "$status" = 0 ]; then
+  # The API exits 0 only when asked to stop: Ctrl-C reaches the whole group, and the API can
+  # finish before this shell has run its trap.
+  stopping=1
+  say INFO "stopping: the API stopped, then the workers and LLM server"
+  stop_all
+  exit 0
+fi
 say ERROR "the API stopped (exit $status); stopping the workers and the LLM server"
 stop_all
 exit "$status"
